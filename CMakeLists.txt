@@ -1,0 +1,53 @@
+cmake_minimum_required(VERSION 3.22)
+project(FlowAnything VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "" FORCE)
+endif()
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+option(FLOWANYTHING_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(FLOWANYTHING_BUILD_BENCHMARKS "Build the Google Benchmark binary" ON)
+
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs photo)
+find_package(CLI11 REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(Threads REQUIRED)
+
+# One library holds all the logic; the executable is a thin shell over it.
+file(GLOB_RECURSE FA_SOURCES CONFIGURE_DEPENDS src/flowanything/*.cc)
+file(GLOB_RECURSE FA_TESTS CONFIGURE_DEPENDS src/flowanything/*_test.cc)
+list(REMOVE_ITEM FA_SOURCES ${FA_TESTS})
+list(FILTER FA_SOURCES EXCLUDE REGEX "/testing/")
+
+add_library(flowanything_lib STATIC ${FA_SOURCES})
+target_include_directories(flowanything_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_compile_options(flowanything_lib PRIVATE -Wall -Wextra)
+target_link_libraries(flowanything_lib PUBLIC ${OpenCV_LIBS} CLI11::CLI11 nlohmann_json::nlohmann_json Threads::Threads)
+target_compile_definitions(flowanything_lib PUBLIC FLOWANYTHING_VERSION="${PROJECT_VERSION}")
+
+add_executable(flowanything cmd/flowanything.cc)
+target_link_libraries(flowanything PRIVATE flowanything_lib)
+
+if(FLOWANYTHING_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  add_executable(flowanything_tests ${FA_TESTS} src/flowanything/testing/test_data.cc)
+  target_link_libraries(flowanything_tests PRIVATE flowanything_lib GTest::gtest GTest::gtest_main)
+  # Tests find the real data in ../shared/data relative to the project root, and the CLI binary here.
+  target_compile_definitions(flowanything_tests PRIVATE
+    FA_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
+    FA_CLI_PATH="$<TARGET_FILE:flowanything>")
+  add_dependencies(flowanything_tests flowanything)
+  include(GoogleTest)
+  gtest_discover_tests(flowanything_tests DISCOVERY_TIMEOUT 60)
+endif()
+
+if(FLOWANYTHING_BUILD_BENCHMARKS)
+  find_package(benchmark REQUIRED)
+  add_executable(flowanything_bench bench/generate_bench.cc)
+  target_link_libraries(flowanything_bench PRIVATE flowanything_lib benchmark::benchmark)
+endif()

@@ -1,0 +1,92 @@
+// `flowanything bench`: milliseconds per pair by stage on the built-in scene, and peak memory.
+#include <sys/resource.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+
+#include "flowanything/cli/commands.h"
+#include "flowanything/dataset/pair_generator.h"
+#include "flowanything/dataset/sample_writer.h"
+#include "flowanything/scene/demo_scene.h"
+#include "flowanything/util/error.h"
+#include "flowanything/util/parallel.h"
+
+namespace fa {
+namespace {
+
+struct BenchArgs {
+  std::vector<std::string> sizes = {"640x480", "1242x375"};
+  std::vector<int> threads = {1, 2};
+  int planes = 64;
+  int repeat = 7;
+  std::string preset = "driving";
+};
+
+double Median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+int RunBench(const BenchArgs& a) {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / ("flowanything-bench-" + std::to_string(::getpid()));
+  std::printf("%-9s %7s %6s %9s %9s %9s %9s %9s\n", "size", "threads", "planes", "mpi_ms", "render_ms", "inpaint_ms",
+              "write_ms", "total_ms");
+  for (const std::string& s : a.sizes) {
+    int w = 0, h = 0;
+    if (std::sscanf(s.c_str(), "%dx%d", &w, &h) != 2 || w < 16 || h < 16) throw Error("--sizes: bad size '" + s + "'");
+    const DemoScene demo = MakeDemoScene(w, h);
+    GeneratorOptions o;
+    o.planes = a.planes;
+    o.ranges = MotionRanges::Preset(a.preset);
+    for (int t : a.threads) {
+      SetNumThreads(t);
+      std::vector<double> mpi, render, inpaint, write;
+      for (int r = 0; r < a.repeat; ++r) {
+        const auto t0 = std::chrono::steady_clock::now();
+        ImageScene scene(demo.image, MakeSceneDepth(demo.depth, DepthKind::kDepth, 1.0, "demo"), demo.intrinsics, o);
+        const auto t1 = std::chrono::steady_clock::now();
+        StageTimes st;
+        const Pair pair = scene.Render(scene.MotionFor(1000 + r), &st);
+        const auto t2 = std::chrono::steady_clock::now();
+        SampleWriter writer((dir / s).string(), WriterOptions{});
+        SampleInfo info;
+        info.id = "bench";
+        writer.Write(pair, info);
+        const auto t3 = std::chrono::steady_clock::now();
+        mpi.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
+        render.push_back(st.render_ms);
+        inpaint.push_back(st.inpaint_ms);
+        write.push_back(std::chrono::duration<double, std::milli>(t3 - t2).count());
+      }
+      const double m = Median(mpi), rn = Median(render), ip = Median(inpaint), wr = Median(write);
+      std::printf("%-9s %7d %6d %9.2f %9.2f %9.2f %9.2f %9.2f\n", s.c_str(), t, a.planes, m, rn, ip, wr, m + rn + ip + wr);
+      std::fflush(stdout);
+    }
+  }
+  std::error_code ec;
+  fs::remove_all(dir, ec);
+  rusage ru{};
+  getrusage(RUSAGE_SELF, &ru);
+  std::printf("peak RSS: %.1f MiB (median of %d runs per row; mpi = MPI build incl. background completion)\n",
+              ru.ru_maxrss / 1024.0, a.repeat);
+  return 0;
+}
+
+}  // namespace
+
+std::function<int()> AddBenchCommand(CLI::App& app) {
+  auto args = std::make_shared<BenchArgs>();
+  CLI::App* c = app.add_subcommand("bench", "Time one pair per stage on the built-in scene (ms, median) and report peak memory");
+  c->add_option("--sizes", args->sizes, "WxH sizes")->delimiter(',')->capture_default_str();
+  c->add_option("--threads", args->threads, "Thread counts")->delimiter(',')->capture_default_str();
+  c->add_option("--planes", args->planes, "MPI planes")->capture_default_str();
+  c->add_option("--repeat", args->repeat, "Runs per row")->capture_default_str();
+  c->add_option("--preset", args->preset, "Motion preset")->capture_default_str();
+  return [args] { return RunBench(*args); };
+}
+
+}  // namespace fa

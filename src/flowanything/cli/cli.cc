@@ -1,0 +1,34 @@
+#include "flowanything/cli/cli.h"
+
+#include <iostream>
+
+#include "flowanything/cli/commands.h"
+#include "flowanything/util/error.h"
+
+namespace fa {
+
+int RunCli(int argc, char** argv) {
+  CLI::App app{"FlowAnything: optical-flow training pairs from single photos (MPI rendering)."};
+  app.set_version_flag("--version", FLOWANYTHING_VERSION);
+  app.require_subcommand(1);
+  auto generate = AddGenerateCommand(app);
+  auto bench = AddBenchCommand(app);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  try {
+    if (app.got_subcommand("generate")) return generate();
+    if (app.got_subcommand("bench")) return bench();
+  } catch (const Error& e) {
+    std::cerr << "flowanything: error: " << e.what() << "\n";
+    return 1;
+  } catch (const std::exception& e) {
+    std::cerr << "flowanything: internal error: " << e.what() << "\n";
+    return 3;
+  }
+  return 0;
+}
+
+}  // namespace fa

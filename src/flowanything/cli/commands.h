@@ -1,0 +1,13 @@
+#pragma once
+// Subcommand registration; each lives in its own file.
+#include <functional>
+
+#include <CLI/CLI.hpp>
+
+namespace fa {
+
+// Adds the subcommand to `app`; the returned function runs it after parsing (returns exit status).
+std::function<int()> AddGenerateCommand(CLI::App& app);
+std::function<int()> AddBenchCommand(CLI::App& app);
+
+}  // namespace fa

@@ -1,0 +1,210 @@
+// `flowanything generate`: images with depth -> training pairs on disk.
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <memory>
+#include <sstream>
+
+#include "flowanything/cli/commands.h"
+#include "flowanything/dataset/input_list.h"
+#include "flowanything/dataset/pair_generator.h"
+#include "flowanything/dataset/sample_writer.h"
+#include "flowanything/io/image_io.h"
+#include "flowanything/scene/demo_scene.h"
+#include "flowanything/util/error.h"
+#include "flowanything/util/parallel.h"
+#include "flowanything/util/rng.h"
+
+namespace fa {
+namespace {
+
+struct GenerateArgs {
+  std::string image, depth, images, depths, out;
+  std::string depth_kind = "inverse";
+  double depth_scale = 1.0;
+  std::string intrinsics;
+  double fov = kDefaultFovDeg;
+  std::string motion;
+  std::string preset = "driving";
+  std::vector<std::string> ranges;
+  int planes = 64;
+  int pairs_per_image = 1;
+  uint64_t seed = 0;
+  std::string format = "flo", layout = "samples", inpaint = "telea";
+  bool save_depth = false, preview = false, quiet = false;
+  int threads = 0;
+};
+
+std::vector<double> ParseNumbers(const std::string& text, const std::string& flag) {
+  std::vector<double> v;
+  std::stringstream ss(text);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    try {
+      size_t used = 0;
+      v.push_back(std::stod(item, &used));
+      if (used != item.size()) throw std::invalid_argument(item);
+    } catch (const std::logic_error&) {
+      throw Error(flag + ": '" + item + "' is not a number");
+    }
+  }
+  return v;
+}
+
+Rigid3 ParseMotion(const std::string& text) {
+  const std::vector<double> v = ParseNumbers(text, "--motion");
+  if (v.size() == 6) return Rigid3::FromEuler(v[0], v[1], v[2], v[3], v[4], v[5]);
+  if (v.size() == 12) {
+    Rigid3 m;
+    for (int i = 0; i < 9; ++i) m.R.val[i] = v[i];
+    m.t = {v[9], v[10], v[11]};
+    const cv::Matx33d e = m.R.t() * m.R - cv::Matx33d::eye();
+    if (cv::norm(e) > 1e-4 || cv::determinant(m.R) < 0) throw Error("--motion: the 9 numbers of R are not a rotation");
+    return m;
+  }
+  throw Error("--motion: need 6 numbers (tx,ty,tz,ax,ay,az) or 12 (R row-major, then t)");
+}
+
+Intrinsics IntrinsicsFor(const GenerateArgs& a, int width, int height) {
+  if (a.intrinsics.empty()) return Intrinsics::FromHorizontalFov(width, height, a.fov);
+  const std::vector<double> v = ParseNumbers(a.intrinsics, "--intrinsics");
+  if (v.size() != 4 || !(v[0] > 0 && v[1] > 0)) throw Error("--intrinsics: need fx,fy,cx,cy with fx, fy > 0");
+  return {v[0], v[1], v[2], v[3]};
+}
+
+GeneratorOptions OptionsFor(const GenerateArgs& a) {
+  GeneratorOptions o;
+  o.planes = a.planes;
+  o.ranges = MotionRanges::Preset(a.preset);
+  for (const std::string& r : a.ranges) {
+    const size_t colon = r.find(':');
+    if (colon == std::string::npos) throw Error("--range: expected NAME:LO,HI, got '" + r + "'");
+    const std::vector<double> v = ParseNumbers(r.substr(colon + 1), "--range");
+    if (v.size() != 2) throw Error("--range: expected NAME:LO,HI, got '" + r + "'");
+    o.ranges.Override(r.substr(0, colon), v[0], v[1]);
+  }
+  if (!a.motion.empty()) o.motion = ParseMotion(a.motion);
+  o.inpainter = a.inpaint;
+  return o;
+}
+
+// One image's scene: its photo and depth loaded and checked, its MPI built.
+struct LoadedInput {
+  std::string image_path, depth_path, stem;
+  std::unique_ptr<ImageScene> scene;
+};
+
+LoadedInput Load(const InputItem& item, const GenerateArgs& a, const GeneratorOptions& o, bool quiet) {
+  std::string note;
+  cv::Mat3b image = ReadPhoto(item.image, &note);
+  if (!note.empty() && !quiet) std::cerr << "flowanything: note: " << note << "\n";
+  const cv::Mat1f raw = ReadDepthFile(item.depth);
+  if (raw.size() != image.size())
+    throw FileError(item.depth, "depth is " + std::to_string(raw.cols) + "x" + std::to_string(raw.rows) +
+                                    " but the image " + item.image + " is " + std::to_string(image.cols) + "x" +
+                                    std::to_string(image.rows));
+  SceneDepth depth = MakeSceneDepth(raw, ParseDepthKind(a.depth_kind), a.depth_scale, item.depth);
+  const Intrinsics k = IntrinsicsFor(a, image.cols, image.rows);
+  return {item.image, item.depth, item.stem, std::make_unique<ImageScene>(std::move(image), std::move(depth), k, o)};
+}
+
+LoadedInput LoadDemo(const GeneratorOptions& o) {
+  DemoScene demo = MakeDemoScene();
+  SceneDepth depth = MakeSceneDepth(demo.depth, DepthKind::kDepth, 1.0, "built-in demo scene");
+  return {"builtin:demo", "builtin:demo", "demo",
+          std::make_unique<ImageScene>(demo.image, std::move(depth), demo.intrinsics, o)};
+}
+
+int RunGenerate(const GenerateArgs& a) {
+  SetNumThreads(a.threads);
+  const GeneratorOptions options = OptionsFor(a);
+  const WriterOptions wo{ParseFlowFormat(a.format), ParseLayout(a.layout), a.save_depth, a.preview};
+  if (a.pairs_per_image < 1) throw Error("--pairs-per-image: must be at least 1");
+  if (a.planes < 2 || a.planes > 1024) throw Error("--planes: must be in 2..1024");
+
+  std::vector<InputItem> items;
+  bool demo = false;
+  if (!a.image.empty() || !a.depth.empty()) {
+    if (a.image.empty() || a.depth.empty()) throw Error("--image and --depth go together");
+    items.push_back({a.image, a.depth, std::filesystem::path(a.image).stem().string()});
+  } else if (!a.images.empty() || !a.depths.empty()) {
+    if (a.images.empty() || a.depths.empty()) throw Error("--images and --depths go together");
+    items = ListInputs(a.images, a.depths);
+  } else {
+    demo = true;
+    if (!a.quiet) std::cerr << "flowanything: no --image given: using the built-in RGB-D demo scene (640x480)\n";
+  }
+  // The first input is loaded and checked before anything is written.
+  LoadedInput current = demo ? LoadDemo(options) : Load(items[0], a, options, a.quiet);
+  SampleWriter writer(a.out, wo);
+  const size_t count = demo ? 1 : items.size();
+  const auto t0 = std::chrono::steady_clock::now();
+  int written = 0;
+  for (size_t i = 0; i < count; ++i) {
+    if (i > 0) current = Load(items[i], a, options, a.quiet);
+    const ImageScene& scene = *current.scene;
+    for (int p = 0; p < a.pairs_per_image; ++p) {
+      SampleInfo info;
+      char id[512];
+      std::snprintf(id, sizeof id, "%s_%03d", current.stem.c_str(), p);
+      info.id = id;
+      info.source = current.image_path;
+      info.depth_source = current.depth_path;
+      info.seed = SampleSeed(a.seed, current.stem, p);
+      info.pair_index = p;
+      info.intrinsics = scene.intrinsics();
+      info.planes = a.planes;
+      info.depth_kind = demo ? "depth" : a.depth_kind;
+      info.p_min = scene.depth().p_min;
+      info.p_max = scene.depth().p_max;
+      const Pair pair = scene.Render(scene.MotionFor(info.seed));
+      writer.Write(pair, info);
+      ++written;
+      if (!a.quiet)
+        std::cerr << "[" << i + 1 << "/" << count << "] " << info.id << "  mean |F| " << pair.stats.flow_mean
+                  << " px, occluded " << pair.stats.occluded_fraction * 100 << " %, holes "
+                  << pair.stats.hole_fraction * 100 << " %\n";
+    }
+  }
+  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (!a.quiet)
+    std::cerr << "flowanything: wrote " << written << " sample(s) to " << a.out << " (" << written / std::max(s, 1e-9)
+              << " pairs/s); manifest: " << SampleWriter::ManifestPath(a.out) << "\n";
+  return 0;
+}
+
+}  // namespace
+
+std::function<int()> AddGenerateCommand(CLI::App& app) {
+  auto args = std::make_shared<GenerateArgs>();
+  GenerateArgs& a = *args;
+  CLI::App* c = app.add_subcommand("generate", "Make training pairs (img1, img2, flow, valid, occ) from images with depth.\n"
+                                               "With no input flags, uses a built-in RGB-D demo scene.");
+  c->add_option("--image", a.image, "One input photo");
+  c->add_option("--depth", a.depth, "Its depth map (PNG 8/16-bit, PFM, float TIFF/EXR)");
+  c->add_option("--images", a.images, "A folder of photos");
+  c->add_option("--depths", a.depths, "A folder of depth maps, matched to the photos by file stem");
+  c->add_option("--depth-kind", a.depth_kind, "What the depth file holds: depth | disparity | inverse (relative inverse depth, as monocular networks output)")
+      ->capture_default_str();
+  c->add_option("--depth-scale", a.depth_scale, "File value times S = metric depth or disparity")->capture_default_str();
+  c->add_option("--intrinsics", a.intrinsics, "fx,fy,cx,cy in pixels (default: from --fov, centred)");
+  c->add_option("--fov", a.fov, "Horizontal field of view in degrees when no --intrinsics")->capture_default_str();
+  c->add_option("--motion", a.motion, "Explicit motion X_t = R X_s + t: tx,ty,tz,ax,ay,az (radians, R = Rz Ry Rx) or 12 numbers (R row-major, t)");
+  c->add_option("--preset", a.preset, "Motion preset: driving | general")->capture_default_str();
+  c->add_option("--range", a.ranges, "Override one preset range: NAME:LO,HI with NAME in tx ty tz ax ay az (repeatable)");
+  c->add_option("--planes", a.planes, "MPI planes")->capture_default_str();
+  c->add_option("--pairs-per-image", a.pairs_per_image, "Pairs made from each image")->capture_default_str();
+  c->add_option("--seed", a.seed, "Run seed; each pair's seed derives from it, the image stem and the pair index")->capture_default_str();
+  c->add_option("--format", a.format, "Flow file: flo | kitti | both")->capture_default_str();
+  c->add_option("--layout", a.layout, "samples (one folder per sample) | flat (image_1/ image_2/ flow/ ...)")->capture_default_str();
+  c->add_option("--inpaint", a.inpaint, "Hole filling: telea | ns")->capture_default_str();
+  c->add_flag("--save-depth", a.save_depth, "Also write depth1.pfm and depth2.pfm");
+  c->add_flag("--preview", a.preview, "Also write preview.png: img1 | img2 over flow colour | masks (occ red, hole blue)");
+  c->add_option("--threads", a.threads, "Worker threads (0 = all cores)")->capture_default_str();
+  c->add_flag("--quiet,-q", a.quiet, "No progress lines");
+  c->add_option("--out", a.out, "Output folder")->required();
+  return [args] { return RunGenerate(*args); };
+}
+
+}  // namespace fa

@@ -1,0 +1,21 @@
+#pragma once
+// Which images a run processes, and the depth file of each (matched by file stem).
+#include <string>
+#include <vector>
+
+namespace fa {
+
+struct InputItem {
+  std::string image;
+  std::string depth;  // empty: no depth file (the caller decides what that means)
+  std::string stem;
+};
+
+bool IsImageFile(const std::string& path);
+bool IsDepthFile(const std::string& path);
+
+// Images of `images_dir` (not recursive, sorted by name) with the depth file of the same stem in
+// `depths_dir`. Throws fa::Error for a missing folder, no images, a missing or ambiguous depth.
+std::vector<InputItem> ListInputs(const std::string& images_dir, const std::string& depths_dir);
+
+}  // namespace fa

@@ -1,0 +1,162 @@
+#include "flowanything/dataset/sample_writer.h"
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <opencv2/imgcodecs.hpp>
+
+#include "flowanything/flow/colour_wheel.h"
+#include "flowanything/io/file.h"
+#include "flowanything/io/flow_io.h"
+#include "flowanything/util/error.h"
+
+namespace fs = std::filesystem;
+
+namespace fa {
+
+FlowFormat ParseFlowFormat(const std::string& s) {
+  if (s == "flo") return FlowFormat::kFlo;
+  if (s == "kitti") return FlowFormat::kKitti;
+  if (s == "both") return FlowFormat::kBoth;
+  throw Error("--format: unknown format '" + s + "' (flo, kitti, both)");
+}
+
+Layout ParseLayout(const std::string& s) {
+  if (s == "samples") return Layout::kSamples;
+  if (s == "flat") return Layout::kFlat;
+  throw Error("--layout: unknown layout '" + s + "' (samples, flat)");
+}
+
+nlohmann::json MotionJson(const Rigid3& m) {
+  nlohmann::json r = nlohmann::json::array(), t = nlohmann::json::array();
+  for (int i = 0; i < 9; ++i) r.push_back(m.R.val[i]);
+  for (int i = 0; i < 3; ++i) t.push_back(m.t[i]);
+  return {{"R", r}, {"t", t}};
+}
+
+nlohmann::json IntrinsicsJson(const Intrinsics& k) {
+  return {{"fx", k.fx}, {"fy", k.fy}, {"cx", k.cx}, {"cy", k.cy}};
+}
+
+namespace {
+
+std::vector<unsigned char> EncodePngBytes(const cv::Mat& m) {
+  std::vector<unsigned char> buf;
+  if (!cv::imencode(".png", m, buf, {cv::IMWRITE_PNG_COMPRESSION, 1})) throw Error("PNG encoding failed");
+  return buf;
+}
+
+struct EncodedFile {
+  std::string role, rel_path;
+  std::vector<unsigned char> bytes;
+};
+
+}  // namespace
+
+SampleWriter::SampleWriter(std::string out_dir, WriterOptions options) : out_dir_(std::move(out_dir)), options_(options) {
+  std::error_code ec;
+  fs::create_directories(out_dir_, ec);
+  if (ec || !fs::is_directory(out_dir_)) throw FileError(out_dir_, "cannot create output folder (" + ec.message() + ")");
+  // Probe writability now rather than after the first expensive sample.
+  const std::string probe = out_dir_ + "/.write-probe";
+  {
+    std::ofstream f(probe);
+    if (!f) throw FileError(out_dir_, "output folder is not writable");
+  }
+  fs::remove(probe, ec);
+  std::ofstream manifest(ManifestPath(out_dir_), std::ios::trunc);
+  if (!manifest) throw FileError(ManifestPath(out_dir_), "cannot write manifest");
+}
+
+nlohmann::json SampleWriter::Write(const Pair& pair, const SampleInfo& info) {
+  const bool flat = options_.layout == Layout::kFlat;
+  auto rel = [&](const std::string& role, const std::string& flat_dir, const std::string& ext) {
+    return flat ? flat_dir + "/" + info.id + ext : info.id + "/" + role + ext;
+  };
+  std::vector<EncodedFile> files;
+  files.push_back({"img1", rel("img1", "image_1", ".png"), EncodePngBytes(pair.img1)});
+  files.push_back({"img2", rel("img2", "image_2", ".png"), EncodePngBytes(pair.img2)});
+  if (options_.format != FlowFormat::kKitti)
+    files.push_back({"flow", rel("flow", "flow", ".flo"), EncodeFlo(pair.flow, pair.valid)});
+  if (options_.format != FlowFormat::kFlo)
+    files.push_back({options_.format == FlowFormat::kBoth ? "flow_kitti" : "flow", rel("flow", "flow", ".png"),
+                     EncodeKittiFlow(pair.flow, pair.valid)});
+  files.push_back({"valid", rel("valid", "valid", ".png"), EncodePngBytes(pair.valid * 255)});
+  files.push_back({"occ", rel("occ", "occ", ".png"), EncodePngBytes(pair.occ * 255)});
+  files.push_back({"hole", rel("hole", "hole", ".png"), EncodePngBytes(pair.hole * 255)});
+  if (options_.save_depth) {
+    files.push_back({"depth1", rel("depth1", "depth_1", ".pfm"), EncodePfm(pair.depth1)});
+    files.push_back({"depth2", rel("depth2", "depth_2", ".pfm"), EncodePfm(pair.depth2)});
+  }
+
+  if (options_.preview)
+    files.push_back({"preview", rel("preview", "preview", ".png"),
+                     EncodePngBytes(SampleSheet(pair.img1, pair.img2, pair.flow, pair.valid, pair.occ, pair.hole))});
+
+  // Write under temporary names, then rename into place: a crash leaves only ".partial" debris.
+  const std::string partial = flat ? "" : out_dir_ + "/" + info.id + ".partial";
+  std::vector<std::pair<std::string, std::string>> renames;  // tmp -> final
+  std::error_code ec;
+  try {
+    if (!flat) {
+      fs::remove_all(partial, ec);
+      fs::create_directories(partial);
+    }
+    for (const EncodedFile& f : files) {
+      const std::string final_path = out_dir_ + "/" + f.rel_path;
+      if (flat) {
+        fs::create_directories(fs::path(final_path).parent_path());
+        const std::string tmp = final_path + ".partial";
+        WriteFileBytes(tmp, f.bytes);
+        renames.emplace_back(tmp, final_path);
+      } else {
+        WriteFileBytes(partial + "/" + fs::path(f.rel_path).filename().string(), f.bytes);
+      }
+    }
+    if (flat) {
+      for (const auto& [tmp, dst] : renames) fs::rename(tmp, dst);
+    } else {
+      const std::string dst = out_dir_ + "/" + info.id;
+      fs::remove_all(dst, ec);
+      fs::rename(partial, dst);
+    }
+  } catch (const std::exception& e) {
+    if (!flat) fs::remove_all(partial, ec);
+    for (const auto& [tmp, dst] : renames) {
+      fs::remove(tmp, ec);
+      fs::remove(dst, ec);
+    }
+    throw Error(std::string("writing sample ") + info.id + " failed: " + e.what());
+  }
+
+  nlohmann::json file_map = nlohmann::json::object();
+  for (const EncodedFile& f : files) file_map[f.role] = f.rel_path;
+  nlohmann::json line = {
+      {"id", info.id},
+      {"source", info.source},
+      {"depth", info.depth_source},
+      {"depth_kind", info.depth_kind},
+      {"seed", info.seed},
+      {"pair", info.pair_index},
+      {"width", pair.img1.cols},
+      {"height", pair.img1.rows},
+      {"intrinsics", IntrinsicsJson(info.intrinsics)},
+      {"R", MotionJson(pair.motion)["R"]},
+      {"t", MotionJson(pair.motion)["t"]},
+      {"planes", info.planes},
+      {"disparity_range", {info.p_min, info.p_max}},
+      {"files", file_map},
+      {"stats",
+       {{"flow_mean", pair.stats.flow_mean},
+        {"flow_max", pair.stats.flow_max},
+        {"occluded_fraction", pair.stats.occluded_fraction},
+        {"hole_fraction", pair.stats.hole_fraction}}},
+  };
+  std::ofstream manifest(ManifestPath(out_dir_), std::ios::app);
+  manifest << line.dump() << "\n";
+  manifest.flush();
+  if (!manifest) throw FileError(ManifestPath(out_dir_), "cannot append manifest line");
+  return line;
+}
+
+}  // namespace fa

@@ -1,0 +1,153 @@
+#include "flowanything/depth/scene_depth.h"
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <limits>
+#include <vector>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "flowanything/io/flow_io.h"
+#include "flowanything/io/image_io.h"
+#include "flowanything/util/error.h"
+
+namespace fa {
+
+DepthKind ParseDepthKind(const std::string& name) {
+  if (name == "depth") return DepthKind::kDepth;
+  if (name == "disparity") return DepthKind::kDisparity;
+  if (name == "inverse") return DepthKind::kInverse;
+  throw Error("--depth-kind: unknown kind '" + name + "' (depth, disparity, inverse)");
+}
+
+const char* DepthKindName(DepthKind kind) {
+  switch (kind) {
+    case DepthKind::kDepth: return "depth";
+    case DepthKind::kDisparity: return "disparity";
+    case DepthKind::kInverse: return "inverse";
+  }
+  return "?";
+}
+
+cv::Mat1f ReadDepthFile(const std::string& path) {
+  std::string ext = std::filesystem::path(path).extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), ::tolower);
+  cv::Mat m;
+  if (ext == ".pfm") {
+    m = ReadPfm(path);
+  } else {
+    m = DecodeImageFile(path, cv::IMREAD_UNCHANGED);
+  }
+  if (m.channels() == 3 || m.channels() == 4) {
+    std::vector<cv::Mat> ch;
+    cv::split(m, ch);
+    if (cv::norm(ch[0], ch[1], cv::NORM_INF) != 0 || cv::norm(ch[0], ch[2], cv::NORM_INF) != 0)
+      throw FileError(path, "depth map has colour channels; expected one channel (or grey stored as RGB)");
+    m = ch[0];
+  } else if (m.channels() != 1) {
+    throw FileError(path, "depth map must have one channel");
+  }
+  cv::Mat1f out;
+  m.convertTo(out, CV_32F);
+  return out;
+}
+
+void FillFromFarthestNeighbour(cv::Mat1f& p, cv::Mat1b& valid) {
+  const int w = p.cols, h = p.rows;
+  std::vector<int> ring, next;
+  auto is_frontier = [&](int x, int y) {
+    if (valid(y, x)) return false;
+    for (int dy = -1; dy <= 1; ++dy)
+      for (int dx = -1; dx <= 1; ++dx) {
+        const int xx = x + dx, yy = y + dy;
+        if (xx >= 0 && yy >= 0 && xx < w && yy < h && valid(yy, xx)) return true;
+      }
+    return false;
+  };
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      if (is_frontier(x, y)) ring.push_back(y * w + x);
+  std::vector<float> values;
+  cv::Mat1b queued = valid.clone();
+  for (int i : ring) queued(i / w, i % w) = 1;
+  while (!ring.empty()) {
+    // Values of a ring come only from pixels valid before it, so the result is order-free.
+    values.resize(ring.size());
+    for (size_t i = 0; i < ring.size(); ++i) {
+      const int x = ring[i] % w, y = ring[i] / w;
+      float best = std::numeric_limits<float>::infinity();
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int xx = x + dx, yy = y + dy;
+          if (xx >= 0 && yy >= 0 && xx < w && yy < h && valid(yy, xx)) best = std::min(best, p(yy, xx));
+        }
+      values[i] = best;
+    }
+    next.clear();
+    for (size_t i = 0; i < ring.size(); ++i) {
+      const int x = ring[i] % w, y = ring[i] / w;
+      p(y, x) = values[i];
+      valid(y, x) = 1;
+    }
+    for (int i : ring) {
+      const int x = i % w, y = i / w;
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int xx = x + dx, yy = y + dy;
+          if (xx >= 0 && yy >= 0 && xx < w && yy < h && !queued(yy, xx)) {
+            queued(yy, xx) = 1;
+            next.push_back(yy * w + xx);
+          }
+        }
+    }
+    ring.swap(next);
+  }
+}
+
+SceneDepth MakeSceneDepth(const cv::Mat1f& raw, DepthKind kind, double scale, const std::string& source) {
+  if (raw.empty()) throw FileError(source, "empty depth map");
+  if (!(scale > 0) || !std::isfinite(scale)) throw Error("--depth-scale: must be a positive number");
+  SceneDepth out;
+  out.metric = kind != DepthKind::kInverse;
+  cv::Mat1f p(raw.size());
+  cv::Mat1b valid(raw.size());
+  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+  int invalid = 0;
+  for (int y = 0; y < raw.rows; ++y)
+    for (int x = 0; x < raw.cols; ++x) {
+      const double v = static_cast<double>(raw(y, x)) * scale;
+      double q = kind == DepthKind::kDepth ? 1.0 / v : v;
+      const bool ok = std::isfinite(v) && v > 0 && std::isfinite(q) && q > 0;
+      valid(y, x) = ok;
+      p(y, x) = ok ? static_cast<float>(q) : 0.f;
+      if (ok) {
+        lo = std::min(lo, q);
+        hi = std::max(hi, q);
+      } else {
+        ++invalid;
+      }
+    }
+  if (invalid == static_cast<int>(raw.total()))
+    throw FileError(source, "depth map has no valid value (all zero, negative, NaN or inf)");
+  out.invalid_fraction = static_cast<double>(invalid) / raw.total();
+  if (invalid > 0) FillFromFarthestNeighbour(p, valid);
+
+  if (kind == DepthKind::kInverse) {
+    out.p_min = kRelativePMin;
+    out.p_max = kRelativePMax;
+    const double span = hi - lo;
+    for (float& v : p) {
+      v = span > 0 ? static_cast<float>(kRelativePMin + (v - lo) / span * (kRelativePMax - kRelativePMin))
+                   : static_cast<float>(kRelativePMax);
+    }
+  } else {
+    out.p_max = hi;
+    // A scene of one depth still needs a plane range; its content sits exactly on plane 0.
+    out.p_min = hi > lo * (1 + 1e-6) ? lo : hi * 0.5;
+  }
+  out.disparity = p;
+  return out;
+}
+
+}  // namespace fa

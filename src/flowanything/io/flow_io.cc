@@ -1,0 +1,198 @@
+#include "flowanything/io/flow_io.h"
+
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <sstream>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "flowanything/io/file.h"
+#include "flowanything/io/image_io.h"
+#include "flowanything/util/error.h"
+
+namespace fa {
+namespace {
+
+constexpr float kFloTag = 202021.25f;
+
+template <typename T>
+void Append(std::vector<unsigned char>& out, const T& v) {
+  const auto* p = reinterpret_cast<const unsigned char*>(&v);
+  out.insert(out.end(), p, p + sizeof(T));
+}
+
+void CheckFlowAndMask(const cv::Mat2f& flow, const cv::Mat1b& valid) {
+  if (flow.empty()) throw Error("flow writer: empty flow field");
+  if (!valid.empty() && valid.size() != flow.size()) throw Error("flow writer: mask size differs from flow size");
+}
+
+}  // namespace
+
+std::vector<unsigned char> EncodeFlo(const cv::Mat2f& flow, const cv::Mat1b& valid) {
+  CheckFlowAndMask(flow, valid);
+  std::vector<unsigned char> out;
+  out.reserve(12 + flow.total() * 8);
+  Append(out, kFloTag);
+  Append(out, static_cast<int32_t>(flow.cols));
+  Append(out, static_cast<int32_t>(flow.rows));
+  for (int y = 0; y < flow.rows; ++y) {
+    const cv::Vec2f* f = flow[y];
+    const uint8_t* v = valid.empty() ? nullptr : valid[y];
+    for (int x = 0; x < flow.cols; ++x) {
+      const bool ok = !v || v[x];
+      Append(out, ok ? f[x][0] : kUnknownFlow);
+      Append(out, ok ? f[x][1] : kUnknownFlow);
+    }
+  }
+  return out;
+}
+
+void WriteFlo(const std::string& path, const cv::Mat2f& flow, const cv::Mat1b& valid) {
+  WriteFileBytes(path, EncodeFlo(flow, valid));
+}
+
+cv::Mat2f ReadFlo(const std::string& path) {
+  const std::vector<unsigned char> b = ReadFileBytes(path);
+  if (b.size() < 12) throw FileError(path, "truncated .flo (shorter than its 12-byte header)");
+  float tag;
+  int32_t w, h;
+  std::memcpy(&tag, b.data(), 4);
+  std::memcpy(&w, b.data() + 4, 4);
+  std::memcpy(&h, b.data() + 8, 4);
+  if (tag != kFloTag) throw FileError(path, "not a .flo file (wrong tag, expected PIEH)");
+  if (w <= 0 || h <= 0 || w > 100000 || h > 100000 || static_cast<int64_t>(w) * h > (int64_t{1} << 28))
+    throw FileError(path, "absurd .flo dimensions " + std::to_string(w) + "x" + std::to_string(h));
+  const size_t need = 12 + static_cast<size_t>(w) * h * 8;
+  if (b.size() < need)
+    throw FileError(path, "truncated .flo (" + std::to_string(b.size()) + " bytes, header says " + std::to_string(need) + ")");
+  cv::Mat2f flow(h, w);
+  std::memcpy(flow.data, b.data() + 12, static_cast<size_t>(w) * h * 8);
+  return flow;
+}
+
+cv::Mat1b KnownFlowMask(const cv::Mat2f& flow) {
+  cv::Mat1b m(flow.size());
+  for (int y = 0; y < flow.rows; ++y)
+    for (int x = 0; x < flow.cols; ++x) {
+      const cv::Vec2f f = flow(y, x);
+      m(y, x) = std::isfinite(f[0]) && std::isfinite(f[1]) && std::abs(f[0]) <= 1e9f && std::abs(f[1]) <= 1e9f;
+    }
+  return m;
+}
+
+std::vector<unsigned char> EncodeKittiFlow(const cv::Mat2f& flow, const cv::Mat1b& valid) {
+  CheckFlowAndMask(flow, valid);
+  cv::Mat_<cv::Vec3w> png(flow.size());
+  auto q = [](float u) {
+    const double v = std::round(static_cast<double>(u) * 64.0 + 32768.0);
+    return static_cast<uint16_t>(std::clamp(v, 0.0, 65535.0));
+  };
+  for (int y = 0; y < flow.rows; ++y)
+    for (int x = 0; x < flow.cols; ++x) {
+      const bool ok = valid.empty() || valid(y, x);
+      const cv::Vec2f f = flow(y, x);
+      // OpenCV writes BGR: B slot = valid, G = v, R = u.
+      png(y, x) = ok ? cv::Vec3w(1, q(f[1]), q(f[0])) : cv::Vec3w(0, 32768, 32768);
+    }
+  std::vector<unsigned char> buf;
+  if (!cv::imencode(".png", png, buf, {cv::IMWRITE_PNG_COMPRESSION, 1})) throw Error("KITTI flow: PNG encoding failed");
+  return buf;
+}
+
+void WriteKittiFlow(const std::string& path, const cv::Mat2f& flow, const cv::Mat1b& valid) {
+  WriteFileBytes(path, EncodeKittiFlow(flow, valid));
+}
+
+void ReadKittiFlow(const std::string& path, cv::Mat2f* flow, cv::Mat1b* valid) {
+  cv::Mat png = DecodeImageFile(path, cv::IMREAD_UNCHANGED);
+  if (png.type() != CV_16UC3) throw FileError(path, "not a KITTI flow PNG (need 16-bit, 3 channels)");
+  flow->create(png.size());
+  valid->create(png.size());
+  for (int y = 0; y < png.rows; ++y)
+    for (int x = 0; x < png.cols; ++x) {
+      const cv::Vec3w p = png.at<cv::Vec3w>(y, x);
+      (*flow)(y, x) = cv::Vec2f((p[2] - 32768.0f) / 64.0f, (p[1] - 32768.0f) / 64.0f);
+      (*valid)(y, x) = p[0] > 0;
+    }
+}
+
+std::vector<unsigned char> EncodePfm(const cv::Mat& image) {
+  if (image.type() != CV_32FC1 && image.type() != CV_32FC3) throw Error("PFM writer: need float, 1 or 3 channels");
+  const int c = image.channels();
+  std::ostringstream header;
+  header << (c == 3 ? "PF" : "Pf") << "\n" << image.cols << " " << image.rows << "\n-1\n";
+  const std::string h = header.str();
+  std::vector<unsigned char> out(h.begin(), h.end());
+  const size_t row_bytes = static_cast<size_t>(image.cols) * c * 4;
+  out.reserve(out.size() + row_bytes * image.rows);
+  for (int y = image.rows - 1; y >= 0; --y) {
+    const unsigned char* p = image.ptr<unsigned char>(y);
+    if (c == 3) {
+      // PFM stores RGB; OpenCV holds BGR.
+      const float* f = image.ptr<float>(y);
+      for (int x = 0; x < image.cols; ++x)
+        for (int k = 2; k >= 0; --k) Append(out, f[x * 3 + k]);
+    } else {
+      out.insert(out.end(), p, p + row_bytes);
+    }
+  }
+  return out;
+}
+
+void WritePfm(const std::string& path, const cv::Mat& image) { WriteFileBytes(path, EncodePfm(image)); }
+
+cv::Mat ReadPfm(const std::string& path) {
+  const std::vector<unsigned char> b = ReadFileBytes(path);
+  // Header: three whitespace-separated tokens after the magic; one whitespace byte before data.
+  size_t pos = 0;
+  auto token = [&]() {
+    while (pos < b.size() && std::isspace(b[pos])) ++pos;
+    const size_t start = pos;
+    while (pos < b.size() && !std::isspace(b[pos])) ++pos;
+    if (pos >= b.size()) throw FileError(path, "truncated PFM header");
+    return std::string(b.begin() + start, b.begin() + pos);
+  };
+  const std::string magic = token();
+  if (magic != "PF" && magic != "Pf") throw FileError(path, "not a PFM file (magic '" + magic.substr(0, 8) + "')");
+  int w = 0, h = 0;
+  double scale = 0;
+  try {
+    w = std::stoi(token());
+    h = std::stoi(token());
+    scale = std::stod(token());
+  } catch (const std::logic_error&) {
+    throw FileError(path, "malformed PFM header");
+  }
+  ++pos;  // the single whitespace byte that ends the header
+  if (w <= 0 || h <= 0 || w > 100000 || h > 100000 || static_cast<int64_t>(w) * h > (int64_t{1} << 28))
+    throw FileError(path, "absurd PFM dimensions");
+  if (scale == 0) throw FileError(path, "PFM scale is zero");
+  const int c = magic == "PF" ? 3 : 1;
+  const size_t row_bytes = static_cast<size_t>(w) * c * 4;
+  if (b.size() < pos + row_bytes * h) throw FileError(path, "truncated PFM data");
+  const bool big_endian = scale > 0;
+  cv::Mat out(h, w, c == 3 ? CV_32FC3 : CV_32FC1);
+  for (int y = 0; y < h; ++y) {
+    const unsigned char* src = b.data() + pos + row_bytes * (h - 1 - y);
+    float* dst = out.ptr<float>(y);
+    for (int x = 0; x < w * c; ++x) {
+      unsigned char q[4];
+      std::memcpy(q, src + 4 * x, 4);
+      if (big_endian) std::swap(q[0], q[3]), std::swap(q[1], q[2]);
+      float v;
+      std::memcpy(&v, q, 4);
+      // RGB on disk, BGR in memory.
+      const int k = c == 3 ? (x / 3) * 3 + (2 - x % 3) : x;
+      dst[k] = v;
+    }
+  }
+  return out;
+}
+
+void WriteMaskPng(const std::string& path, const cv::Mat1b& mask) {
+  cv::Mat1b vis = mask * 255;
+  WritePng(path, vis);
+}
+
+}  // namespace fa

@@ -1,0 +1,81 @@
+#include "flowanything/io/image_io.h"
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "flowanything/io/file.h"
+#include "flowanything/util/error.h"
+
+namespace fa {
+namespace {
+
+bool StartsWith(const std::vector<unsigned char>& b, std::initializer_list<unsigned char> sig) {
+  if (b.size() < sig.size()) return false;
+  size_t i = 0;
+  for (unsigned char c : sig)
+    if (b[i++] != c) return false;
+  return true;
+}
+
+void CheckComplete(const std::string& path, const std::vector<unsigned char>& b) {
+  if (b.empty()) throw FileError(path, "empty file");
+  if (StartsWith(b, {0x89, 'P', 'N', 'G'})) {
+    // A complete PNG ends with the IEND chunk: 4 length bytes, "IEND", 4 CRC bytes.
+    if (b.size() < 20 || std::string(b.end() - 8, b.end() - 4) != "IEND")
+      throw FileError(path, "truncated PNG (no IEND chunk at the end)");
+  } else if (StartsWith(b, {0xFF, 0xD8})) {
+    // JPEG: the end-of-image marker must be present (some writers add a few trailing bytes).
+    bool eoi = false;
+    for (size_t i = b.size() >= 2 ? b.size() - 2 : 0, n = 0; n < 4096 && i > 0; --i, ++n)
+      if (b[i] == 0xFF && b[i + 1] == 0xD9) { eoi = true; break; }
+    if (!eoi) throw FileError(path, "truncated JPEG (no end-of-image marker)");
+  }
+}
+
+}  // namespace
+
+cv::Mat DecodeImageFile(const std::string& path, int flags) {
+  const std::vector<unsigned char> bytes = ReadFileBytes(path);
+  CheckComplete(path, bytes);
+  cv::Mat img;
+  try {
+    img = cv::imdecode(bytes, flags);
+  } catch (const cv::Exception& e) {
+    throw FileError(path, "cannot decode image (" + std::string(e.err) + ")");
+  }
+  if (img.empty()) throw FileError(path, "not a readable image (unknown format or corrupt data)");
+  if (img.cols > kMaxImageSide || img.rows > kMaxImageSide)
+    throw FileError(path, "image too large (" + std::to_string(img.cols) + "x" + std::to_string(img.rows) + ")");
+  if (img.cols < 2 || img.rows < 2) throw FileError(path, "image too small (" + std::to_string(img.cols) + "x" + std::to_string(img.rows) + ")");
+  return img;
+}
+
+cv::Mat3b ReadPhoto(const std::string& path, std::string* note) {
+  cv::Mat img = DecodeImageFile(path, cv::IMREAD_UNCHANGED);
+  std::string what;
+  if (img.depth() == CV_16U) {
+    img.convertTo(img, CV_8U, 1.0 / 257.0);
+    what += "16-bit reduced to 8-bit; ";
+  } else if (img.depth() != CV_8U) {
+    throw FileError(path, "unsupported pixel type (expected 8- or 16-bit integer channels)");
+  }
+  cv::Mat3b out;
+  switch (img.channels()) {
+    case 1: cv::cvtColor(img, out, cv::COLOR_GRAY2BGR); what += "grey replicated to 3 channels; "; break;
+    case 3: out = img; break;
+    case 4: cv::cvtColor(img, out, cv::COLOR_BGRA2BGR); what += "alpha channel dropped; "; break;
+    default: throw FileError(path, "unsupported channel count " + std::to_string(img.channels()));
+  }
+  if (note && !what.empty()) *note = path + ": " + what.substr(0, what.size() - 2);
+  return out;
+}
+
+void WritePng(const std::string& path, const cv::Mat& image) {
+  std::vector<unsigned char> buf;
+  // Level 1: PNG stays lossless; higher levels cost 3-5x the time for ~10% smaller files.
+  if (!cv::imencode(".png", image, buf, {cv::IMWRITE_PNG_COMPRESSION, 1}))
+    throw FileError(path, "PNG encoding failed");
+  WriteFileBytes(path, buf);
+}
+
+}  // namespace fa

@@ -1,0 +1,24 @@
+#pragma once
+// Reading photos and writing PNGs. Photos come back as 8-bit 3-channel BGR (OpenCV's order):
+// grey is replicated, an alpha channel dropped, 16 bits reduced to 8; each such conversion is
+// reported through `note` so the CLI can say it once.
+#include <string>
+
+#include <opencv2/core.hpp>
+
+namespace fa {
+
+// Decodes a PNG/JPEG/other OpenCV-readable file with checks: missing, empty, truncated (PNG without
+// IEND, JPEG without EOI), undecodable, or absurd dimensions all throw fa::Error naming the file.
+// flags are cv::IMREAD_* flags.
+cv::Mat DecodeImageFile(const std::string& path, int flags);
+
+cv::Mat3b ReadPhoto(const std::string& path, std::string* note = nullptr);
+
+// Encodes with OpenCV and writes; throws fa::Error naming the file on failure.
+void WritePng(const std::string& path, const cv::Mat& image);
+
+// Largest accepted image side, to refuse absurd headers before allocating.
+inline constexpr int kMaxImageSide = 16384;
+
+}  // namespace fa

@@ -1,0 +1,131 @@
+#include "flowanything/mpi/mpi.h"
+
+#include <algorithm>
+#include <climits>
+#include <cmath>
+
+#include "flowanything/util/error.h"
+
+namespace fa {
+
+bool MpiPlane::Touches(int x0, int y0, int x1, int y1) const {
+  const int r0 = std::max(y0, row_begin), r1 = std::min(y1, row_end - 1);
+  for (int y = r0; y <= r1; ++y) {
+    const int r = y - row_begin;
+    if (x_begin[r] <= x1 && x_end[r] > x0 && x_begin[r] < x_end[r]) return true;
+  }
+  return false;
+}
+
+size_t Mpi::StoredSamples() const {
+  size_t n = 0;
+  for (const auto& p : planes) n += p.StoredSamples();
+  return n;
+}
+
+MpiBuilder::MpiBuilder(int width, int height, const std::vector<float>& plane_depths)
+    : width_(width), height_(height) {
+  const size_t n = plane_depths.size() * static_cast<size_t>(height);
+  lo_.assign(n, INT_MAX);
+  hi_.assign(n, INT_MIN);
+  mpi_.width = width;
+  mpi_.height = height;
+  mpi_.planes.resize(plane_depths.size());
+  for (size_t i = 0; i < plane_depths.size(); ++i) mpi_.planes[i].depth = plane_depths[i];
+}
+
+void MpiBuilder::Allocate() {
+  for (size_t n = 0; n < mpi_.planes.size(); ++n) {
+    MpiPlane& p = mpi_.planes[n];
+    const int* lo = &lo_[n * height_];
+    const int* hi = &hi_[n * height_];
+    int first = height_, last = -1;
+    for (int y = 0; y < height_; ++y) {
+      if (hi[y] > lo[y]) {
+        first = std::min(first, y);
+        last = y;
+      }
+    }
+    if (last < 0) {
+      p.row_begin = p.row_end = 0;
+      continue;
+    }
+    p.row_begin = first;
+    p.row_end = last + 1;
+    const int rows = p.row_end - p.row_begin;
+    p.x_begin.resize(rows);
+    p.x_end.resize(rows);
+    p.offset.resize(rows);
+    int total = 0;
+    for (int r = 0; r < rows; ++r) {
+      const int y = first + r;
+      const bool any = hi[y] > lo[y];
+      p.x_begin[r] = any ? lo[y] : 0;
+      p.x_end[r] = any ? hi[y] : 0;
+      p.offset[r] = total;
+      total += p.x_end[r] - p.x_begin[r];
+    }
+    p.samples.assign(total, Rgba(0, 0, 0, 0));
+  }
+}
+
+std::vector<float> PlaneDepthsUniformInDisparity(int planes, double p_min, double p_max) {
+  if (planes < 2) throw Error("--planes: need at least 2 planes");
+  if (!(p_min > 0 && p_max > p_min)) throw Error("plane range: need 0 < p_min < p_max");
+  std::vector<float> d(planes);
+  for (int n = 0; n < planes; ++n) {
+    const double p = p_max - n * (p_max - p_min) / (planes - 1);
+    d[n] = static_cast<float>(1.0 / p);
+  }
+  return d;
+}
+
+namespace {
+
+void CheckPlanes(const std::vector<cv::Mat>& colour, const std::vector<cv::Mat>& second,
+                 const std::vector<float>& depths) {
+  if (colour.empty() || colour.size() != second.size() || colour.size() != depths.size())
+    throw Error("MPI: colour, opacity and depth need one entry per plane");
+  for (size_t n = 0; n < colour.size(); ++n) {
+    if (colour[n].type() != CV_32FC3 || second[n].type() != CV_32FC1 ||
+        colour[n].size() != colour[0].size() || second[n].size() != colour[0].size())
+      throw Error("MPI: plane " + std::to_string(n) + " has the wrong type or size");
+  }
+}
+
+}  // namespace
+
+Mpi MpiFromOpacity(const std::vector<cv::Mat>& colour, const std::vector<cv::Mat>& opacity,
+                   const std::vector<float>& plane_depths) {
+  CheckPlanes(colour, opacity, plane_depths);
+  const int w = colour[0].cols, h = colour[0].rows;
+  constexpr float kTransparent = 1e-6f;
+  MpiBuilder b(w, h, plane_depths);
+  for (size_t n = 0; n < colour.size(); ++n)
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x)
+        if (opacity[n].at<float>(y, x) > kTransparent) b.Mark(static_cast<int>(n), x, y);
+  b.Allocate();
+  for (size_t n = 0; n < colour.size(); ++n)
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x) {
+        const float a = std::clamp(opacity[n].at<float>(y, x), 0.f, 1.f);
+        if (a > kTransparent) b.Set(static_cast<int>(n), x, y, colour[n].at<cv::Vec3f>(y, x), a);
+      }
+  return b.Finish();
+}
+
+Mpi MpiFromDensity(const std::vector<cv::Mat>& colour, const std::vector<cv::Mat>& density,
+                   const std::vector<float>& plane_depths) {
+  CheckPlanes(colour, density, plane_depths);
+  std::vector<cv::Mat> opacity(density.size());
+  for (size_t n = 0; n < density.size(); ++n) {
+    const double delta = n + 1 < plane_depths.size() ? plane_depths[n + 1] - plane_depths[n] : 1e3;
+    cv::Mat e;
+    cv::exp(-delta * cv::max(density[n], 0.0), e);
+    opacity[n] = 1.0 - e;
+  }
+  return MpiFromOpacity(colour, opacity, plane_depths);
+}
+
+}  // namespace fa

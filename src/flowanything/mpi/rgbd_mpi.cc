@@ -1,0 +1,128 @@
+#include "flowanything/mpi/rgbd_mpi.h"
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include "flowanything/util/error.h"
+
+namespace fa {
+
+BackgroundLayer CompleteBackground(const cv::Mat3b& image, const cv::Mat1f& disparity, int band,
+                                   double min_gap) {
+  const int w = image.cols, h = image.rows;
+  BackgroundLayer bg{cv::Mat3f(h, w, cv::Vec3f(0, 0, 0)), cv::Mat1f(h, w, 0.f)};
+  if (band <= 0) return bg;
+  // Source value of a neighbour q: its extended background if it has one, else its own surface.
+  auto source_p = [&](int x, int y) { return bg.disparity(y, x) > 0 ? bg.disparity(y, x) : disparity(y, x); };
+  auto source_c = [&](int x, int y) {
+    return bg.disparity(y, x) > 0 ? bg.colour(y, x) : cv::Vec3f(image(y, x));
+  };
+  struct Fill {
+    int idx;
+    cv::Vec3f c;
+    float p;
+  };
+  std::vector<int> candidates;
+  std::vector<Fill> ring;
+  cv::Mat1i seen(h, w, 0);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) candidates.push_back(y * w + x);
+  for (int step = 0; step < band && !candidates.empty(); ++step) {
+    ring.clear();
+    for (int i : candidates) {
+      const int x = i % w, y = i / w;
+      if (bg.disparity(y, x) > 0) continue;
+      const float limit = static_cast<float>(disparity(y, x) - min_gap);
+      cv::Vec3f c(0, 0, 0);
+      float p = 0;
+      int n = 0;
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int xx = x + dx, yy = y + dy;
+          if ((dx | dy) == 0 || xx < 0 || yy < 0 || xx >= w || yy >= h) continue;
+          const float q = source_p(xx, yy);
+          if (q < limit) {
+            c += source_c(xx, yy);
+            p += q;
+            ++n;
+          }
+        }
+      if (n > 0) ring.push_back({i, c / n, p / n});
+    }
+    // Commit after the whole ring is computed, so each ring reads only earlier rings.
+    candidates.clear();
+    for (const Fill& f : ring) {
+      bg.colour(f.idx / w, f.idx % w) = f.c;
+      bg.disparity(f.idx / w, f.idx % w) = f.p;
+    }
+    for (const Fill& f : ring) {
+      const int x = f.idx % w, y = f.idx / w;
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int xx = x + dx, yy = y + dy;
+          if (xx < 0 || yy < 0 || xx >= w || yy >= h || bg.disparity(yy, xx) > 0 || seen(yy, xx) == step + 1) continue;
+          seen(yy, xx) = step + 1;
+          candidates.push_back(yy * w + xx);
+        }
+    }
+  }
+  return bg;
+}
+
+namespace {
+
+// Fractional plane position of disparity p: 0 at p_max, N-1 at p_min.
+struct Bracket {
+  int n0;
+  float frac;
+};
+inline Bracket PlaneBracket(float p, double p_min, double p_max, int planes) {
+  const double f = std::clamp((p_max - p) / (p_max - p_min), 0.0, 1.0) * (planes - 1);
+  const int n0 = std::min(static_cast<int>(f), planes - 2);
+  return {n0, static_cast<float>(f - n0)};
+}
+
+}  // namespace
+
+Mpi BuildRgbdMpi(const cv::Mat3b& image, const cv::Mat1f& disparity, double p_min, double p_max,
+                 const RgbdMpiOptions& options) {
+  if (image.size() != disparity.size()) throw Error("MPI: image and disparity sizes differ");
+  const int planes = options.planes;
+  const std::vector<float> depths = PlaneDepthsUniformInDisparity(planes, p_min, p_max);
+  const double step = (p_max - p_min) / (planes - 1);
+  // Two plane steps keep a background sample strictly behind its pixel's opaque back plane; the
+  // relative part ignores gentle slopes.
+  BackgroundLayer bg;
+  if (options.background_band > 0) bg = CompleteBackground(image, disparity, options.background_band, 2.01 * step);
+
+  const int w = image.cols, h = image.rows;
+  MpiBuilder b(w, h, depths);
+  auto for_each_entry = [&](auto&& emit) {
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x) {
+        const Bracket s = PlaneBracket(disparity(y, x), p_min, p_max, planes);
+        const cv::Vec3f c(image(y, x));
+        if (s.frac < 1.f) emit(s.n0, x, y, c, 1.f - s.frac);
+        emit(s.n0 + 1, x, y, c, 1.f);
+        if (!bg.disparity.empty() && bg.disparity(y, x) > 0) {
+          const Bracket g = PlaneBracket(bg.disparity(y, x), p_min, p_max, planes);
+          if (g.n0 <= s.n0 + 1) continue;  // would share a plane with the visible surface
+          if (g.frac < 1.f) emit(g.n0, x, y, bg.colour(y, x), 1.f - g.frac);
+          emit(g.n0 + 1, x, y, bg.colour(y, x), 1.f);
+        }
+      }
+  };
+  for_each_entry([&](int n, int x, int y, const cv::Vec3f&, float) { b.Mark(n, x, y); });
+  b.Allocate();
+  for_each_entry([&](int n, int x, int y, const cv::Vec3f& c, float a) { b.Set(n, x, y, c, a); });
+  return b.Finish();
+}
+
+int BackgroundBandFor(double focal, double max_translation, double p_min, double p_max, int width, int height) {
+  const double parallax = focal * max_translation * (p_max - p_min);
+  const int cap = std::max(width, height) / 2;
+  return std::clamp(static_cast<int>(std::ceil(parallax)) + 2, 0, cap);
+}
+
+}  // namespace fa

@@ -1,0 +1,40 @@
+#pragma once
+// The built-in MPI from one image and its disparity (DESIGN.md section 3), no network needed.
+#include <opencv2/core.hpp>
+
+#include "flowanything/mpi/mpi.h"
+
+namespace fa {
+
+struct RgbdMpiOptions {
+  int planes = 64;
+  // Width in pixels of the completed background band behind depth edges; 0 turns completion off.
+  // Size it to the largest parallax of the motion (BackgroundBandFor below).
+  int background_band = 0;
+};
+
+// A second surface behind the visible one: where the camera uncovers the far side of a depth
+// edge, this is what shows. disparity 0 = no background surface at that pixel.
+struct BackgroundLayer {
+  cv::Mat3f colour;
+  cv::Mat1f disparity;
+};
+
+// Extends the far side of each depth edge into the near side, ring by ring, up to `band` pixels:
+// a pixel x gets the mean colour and disparity of those 8-neighbours whose (surface or already
+// extended) disparity lies behind x's own by more than `min_gap`. Deterministic and O(band area).
+BackgroundLayer CompleteBackground(const cv::Mat3b& image, const cv::Mat1f& disparity, int band,
+                                   double min_gap);
+
+// Every pixel sits on the two planes bracketing its disparity with weights linear in disparity:
+// front plane opacity 1 - f, back plane opacity 1 (f = fractional plane position), so that the
+// source view renders I_s exactly and the expected disparity equals the pixel's. The background
+// layer goes on the planes bracketing its own disparity, behind the opaque back plane.
+Mpi BuildRgbdMpi(const cv::Mat3b& image, const cv::Mat1f& disparity, double p_min, double p_max,
+                 const RgbdMpiOptions& options);
+
+// Band width for motions with translation up to `max_translation` (scene units) seen with focal
+// length `focal`: the largest parallax between the nearest and the farthest plane, plus margin.
+int BackgroundBandFor(double focal, double max_translation, double p_min, double p_max, int width, int height);
+
+}  // namespace fa

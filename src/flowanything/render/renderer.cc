@@ -1,0 +1,235 @@
+#include "flowanything/render/renderer.h"
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include "flowanything/util/parallel.h"
+
+namespace fa {
+
+cv::Matx33d ViewPair::PlaneHomography(double depth) const {
+  const cv::Matx33d plane_term(0, 0, motion.t[0] / depth, 0, 0, motion.t[1] / depth, 0, 0, motion.t[2] / depth);
+  return target.K() * (motion.R + plane_term) * source.KInv();
+}
+
+namespace {
+
+constexpr int kTile = 16;
+constexpr float kOpaque = 1e-4f;  // transmittance below which nothing behind can show
+
+struct PlaneWarp {
+  float h[9];  // target pixel -> source pixel (homogeneous), row-major
+  bool usable;
+};
+
+// Adds weight * sample(x, y .. x+1) of one source row to acc; the row's span bounds the taps.
+inline void AccumulateRow(const MpiPlane& p, int x0, int y, float wx0, float wx1, float wy, cv::Vec4f& acc) {
+  if (y < p.row_begin || y >= p.row_end) return;
+  const int r = y - p.row_begin;
+  const int b = p.x_begin[r], e = p.x_end[r];
+  const Rgba* row = p.samples.data() + p.offset[r] - b;
+  if (x0 >= b && x0 < e) acc += row[x0] * (wx0 * wy);
+  if (x0 + 1 >= b && x0 + 1 < e) acc += row[x0 + 1] * (wx1 * wy);
+}
+
+}  // namespace
+
+TargetView RenderTarget(const Mpi& mpi, const ViewPair& views) {
+  const int tw = views.target_width, th = views.target_height;
+  TargetView out{cv::Mat3f(th, tw, cv::Vec3f(0, 0, 0)), cv::Mat1f(th, tw, 0.f), cv::Mat1f(th, tw, 0.f)};
+  const int planes = static_cast<int>(mpi.planes.size());
+  std::vector<PlaneWarp> warps(planes);
+  for (int n = 0; n < planes; ++n) {
+    const cv::Matx33d h = views.PlaneHomography(mpi.planes[n].depth);
+    const double det = cv::determinant(h);
+    warps[n].usable = std::isfinite(det) && std::abs(det) > 1e-12 && !mpi.planes[n].samples.empty();
+    if (!warps[n].usable) continue;
+    const cv::Matx33d inv = h.inv();
+    for (int i = 0; i < 9; ++i) warps[n].h[i] = static_cast<float>(inv.val[i]);
+  }
+  const int tiles_x = (tw + kTile - 1) / kTile, tiles_y = (th + kTile - 1) / kTile;
+  ParallelFor(tiles_x * tiles_y, 4, [&](int begin, int end) {
+    float T[kTile * kTile], cb[kTile * kTile], cg[kTile * kTile], cr[kTile * kTile], cov[kTile * kTile],
+        zs[kTile * kTile];
+    for (int tile = begin; tile < end; ++tile) {
+      const int x0 = (tile % tiles_x) * kTile, y0 = (tile / tiles_x) * kTile;
+      const int x1 = std::min(tw, x0 + kTile), y1 = std::min(th, y0 + kTile);
+      const int tcols = x1 - x0, count = tcols * (y1 - y0);
+      std::fill(T, T + count, 1.f);
+      std::fill(cb, cb + count, 0.f);
+      std::fill(cg, cg + count, 0.f);
+      std::fill(cr, cr + count, 0.f);
+      std::fill(cov, cov + count, 0.f);
+      std::fill(zs, zs + count, 0.f);
+      for (int n = 0; n < planes; ++n) {
+        if (!warps[n].usable) continue;
+        const float* h = warps[n].h;
+        const MpiPlane& plane = mpi.planes[n];
+        // Skip the plane where the tile's source footprint holds nothing.
+        float sx0 = 1e30f, sy0 = 1e30f, sx1 = -1e30f, sy1 = -1e30f;
+        bool in_front = true;
+        for (int c = 0; c < 4; ++c) {
+          const float x = (c & 1) ? x1 - 1 : x0, y = (c & 2) ? y1 - 1 : y0;
+          const float w = h[6] * x + h[7] * y + h[8];
+          if (!(w > 1e-12f)) {
+            in_front = false;
+            break;
+          }
+          const float sx = (h[0] * x + h[1] * y + h[2]) / w, sy = (h[3] * x + h[4] * y + h[5]) / w;
+          sx0 = std::min(sx0, sx), sx1 = std::max(sx1, sx), sy0 = std::min(sy0, sy), sy1 = std::max(sy1, sy);
+        }
+        if (in_front) {
+          if (sx1 < -1 || sy1 < -1 || sx0 > mpi.width || sy0 > mpi.height) continue;
+          if (!plane.Touches(static_cast<int>(std::floor(sx0)), static_cast<int>(std::floor(sy0)),
+                             static_cast<int>(std::floor(sx1)) + 1, static_cast<int>(std::floor(sy1)) + 1))
+            continue;
+        }
+        const float depth = plane.depth;
+        float max_t = 0;
+        for (int y = y0; y < y1; ++y) {
+          const int base = (y - y0) * tcols;
+          for (int x = x0; x < x1; ++x) {
+            const int i = base + (x - x0);
+            if (T[i] < kOpaque) continue;
+            const float w = h[6] * x + h[7] * y + h[8];
+            if (!(w > 1e-12f)) continue;
+            const float xs = (h[0] * x + h[1] * y + h[2]) / w, ys = (h[3] * x + h[4] * y + h[5]) / w;
+            if (!(xs > -1.f && ys > -1.f && xs < mpi.width && ys < mpi.height)) continue;
+            const int ix = static_cast<int>(std::floor(xs)), iy = static_cast<int>(std::floor(ys));
+            const float fx = xs - ix, fy = ys - iy;
+            cv::Vec4f s(0, 0, 0, 0);
+            AccumulateRow(plane, ix, iy, 1 - fx, fx, 1 - fy, s);
+            AccumulateRow(plane, ix, iy + 1, 1 - fx, fx, fy, s);
+            if (s[3] <= 0) continue;
+            const float t = T[i];
+            cb[i] += t * s[0];
+            cg[i] += t * s[1];
+            cr[i] += t * s[2];
+            cov[i] += t * s[3];
+            zs[i] += t * s[3] * depth / w;
+            T[i] = t * (1 - std::min(s[3], 1.f));
+          }
+        }
+        for (int i = 0; i < count; ++i) max_t = std::max(max_t, T[i]);
+        if (max_t < kOpaque) break;
+      }
+      for (int y = y0; y < y1; ++y) {
+        cv::Vec3f* c = out.colour[y];
+        float* a = out.coverage[y];
+        float* z = out.depth[y];
+        for (int x = x0; x < x1; ++x) {
+          const int i = (y - y0) * tcols + (x - x0);
+          c[x] = cv::Vec3f(cb[i], cg[i], cr[i]);
+          a[x] = cov[i];
+          z[x] = cov[i] > 0 ? zs[i] / cov[i] : 0.f;
+        }
+      }
+    }
+  });
+  return out;
+}
+
+SourceView RenderSource(const Mpi& mpi, const ViewPair& views) {
+  const int w = mpi.width, h = mpi.height;
+  SourceView out{cv::Mat2f(h, w), cv::Mat1f(h, w), cv::Mat1f(h, w), cv::Mat1b(h, w)};
+  const int planes = static_cast<int>(mpi.planes.size());
+  std::vector<cv::Matx33d> hs(planes);
+  for (int n = 0; n < planes; ++n) hs[n] = views.PlaneHomography(mpi.planes[n].depth);
+  ParallelFor(h, 16, [&](int begin, int end) {
+    std::vector<float> T(w), ws(w), fu(w), fv(w), zt(w);
+    std::vector<uint8_t> behind(w);
+    for (int y = begin; y < end; ++y) {
+      std::fill(T.begin(), T.end(), 1.f);
+      std::fill(ws.begin(), ws.end(), 0.f);
+      std::fill(fu.begin(), fu.end(), 0.f);
+      std::fill(fv.begin(), fv.end(), 0.f);
+      std::fill(zt.begin(), zt.end(), 0.f);
+      std::fill(behind.begin(), behind.end(), 0);
+      for (int n = 0; n < planes; ++n) {
+        const MpiPlane& p = mpi.planes[n];
+        if (p.RowEmpty(y)) continue;
+        const int r = y - p.row_begin;
+        const Rgba* row = p.samples.data() + p.offset[r] - p.x_begin[r];
+        const cv::Matx33d& H = hs[n];
+        const double d = p.depth;
+        // Row y of the homography, stepped along x.
+        for (int x = p.x_begin[r]; x < p.x_end[r]; ++x) {
+          const float a = row[x][3];
+          if (a <= 0 || T[x] <= 0) continue;
+          const float wgt = a * T[x];
+          T[x] *= 1 - a;
+          const double hx = H(0, 0) * x + H(0, 1) * y + H(0, 2);
+          const double hy = H(1, 0) * x + H(1, 1) * y + H(1, 2);
+          const double hz = H(2, 0) * x + H(2, 1) * y + H(2, 2);
+          if (!(hz > 1e-12)) {
+            behind[x] = 1;
+            continue;
+          }
+          ws[x] += wgt;
+          fu[x] += wgt * static_cast<float>(hx / hz - x);
+          fv[x] += wgt * static_cast<float>(hy / hz - y);
+          zt[x] += wgt * static_cast<float>(d * hz);
+        }
+      }
+      cv::Vec2f* f = out.flow[y];
+      float* z = out.target_depth[y];
+      float* c = out.coverage[y];
+      uint8_t* v = out.valid[y];
+      for (int x = 0; x < w; ++x) {
+        c[x] = ws[x];
+        const bool ok = ws[x] > 0.5f && !behind[x];
+        v[x] = ok;
+        f[x] = ws[x] > 0 ? cv::Vec2f(fu[x] / ws[x], fv[x] / ws[x]) : cv::Vec2f(0, 0);
+        z[x] = ws[x] > 0 ? zt[x] / ws[x] : 0.f;
+      }
+    }
+  });
+  return out;
+}
+
+cv::Mat3b TargetImage(const TargetView& view) {
+  cv::Mat3b img(view.colour.size());
+  for (int y = 0; y < img.rows; ++y)
+    for (int x = 0; x < img.cols; ++x) {
+      const float a = view.coverage(y, x);
+      const cv::Vec3f c = a > 1e-6f ? view.colour(y, x) / a : cv::Vec3f(0, 0, 0);
+      img(y, x) = cv::Vec3b(cv::saturate_cast<uchar>(c[0]), cv::saturate_cast<uchar>(c[1]), cv::saturate_cast<uchar>(c[2]));
+    }
+  return img;
+}
+
+cv::Mat1b OcclusionMask(const SourceView& source, const TargetView& target, double disparity_tolerance) {
+  const int w = source.flow.cols, h = source.flow.rows;
+  const int tw = target.depth.cols, th = target.depth.rows;
+  cv::Mat1b occ(h, w, uchar(0));
+  ParallelFor(h, 16, [&](int begin, int end) {
+    for (int y = begin; y < end; ++y)
+      for (int x = 0; x < w; ++x) {
+        if (!source.valid(y, x)) continue;
+        const float xt = x + source.flow(y, x)[0], yt = y + source.flow(y, x)[1];
+        if (!(xt >= 0 && yt >= 0 && xt <= tw - 1 && yt <= th - 1)) {
+          occ(y, x) = 1;
+          continue;
+        }
+        const int ix = std::min(static_cast<int>(xt), tw - 2), iy = std::min(static_cast<int>(yt), th - 2);
+        const float fx = xt - ix, fy = yt - iy;
+        double num = 0, den = 0;
+        const float wts[4] = {(1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy};
+        for (int k = 0; k < 4; ++k) {
+          const int xx = ix + (k & 1), yy = iy + (k >> 1);
+          const float a = target.coverage(yy, xx), z = target.depth(yy, xx);
+          if (a > 0 && z > 0) {
+            num += wts[k] * a / z;
+            den += wts[k] * a;
+          }
+        }
+        if (den < 0.5) continue;  // a hole: nothing there to hide the point
+        const double seen = num / den, own = 1.0 / source.target_depth(y, x);
+        if (seen > own + disparity_tolerance) occ(y, x) = 1;
+      }
+  });
+  return occ;
+}
+
+}  // namespace fa

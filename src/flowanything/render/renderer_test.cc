@@ -1,0 +1,162 @@
+// Exact geometry: flow and occlusion of planar scenes against closed-form homographies.
+#include "flowanything/render/renderer.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include <opencv2/imgproc.hpp>
+
+#include "flowanything/depth/scene_depth.h"
+#include "flowanything/flow/agreement.h"
+#include "flowanything/mpi/rgbd_mpi.h"
+#include "flowanything/scene/demo_scene.h"
+
+namespace fa {
+namespace {
+
+constexpr int kW = 320, kH = 240;
+
+// Where the point seen at source pixel (x, y) at depth z lands in the target, by projection.
+cv::Vec2d Project(const Intrinsics& k, const Rigid3& m, double x, double y, double z) {
+  const cv::Vec3d X = k.KInv() * cv::Vec3d(x, y, 1) * z;
+  const cv::Vec3d Xt = m.Apply(X);
+  return {k.fx * Xt[0] / Xt[2] + k.cx, k.fy * Xt[1] / Xt[2] + k.cy};
+}
+
+struct Rendered {
+  SourceView source;
+  TargetView target;
+  cv::Mat1b occ;
+};
+
+Rendered RenderScene(const cv::Mat3b& image, const cv::Mat1f& depth, const Intrinsics& k, const Rigid3& m) {
+  const SceneDepth sd = MakeSceneDepth(depth, DepthKind::kDepth, 1.0, "test");
+  RgbdMpiOptions o;
+  o.background_band = BackgroundBandFor(k.fx, cv::norm(m.t), sd.p_min, sd.p_max, kW, kH);
+  const Mpi mpi = BuildRgbdMpi(image, sd.disparity, sd.p_min, sd.p_max, o);
+  const ViewPair v = ViewPair::Same(k, kW, kH, m);
+  Rendered r{RenderSource(mpi, v), RenderTarget(mpi, v), {}};
+  r.occ = OcclusionMask(r.source, r.target, 1.5 * (sd.p_max - sd.p_min) / 63);
+  return r;
+}
+
+class PlaneFlow : public ::testing::TestWithParam<std::array<double, 6>> {};
+
+TEST_P(PlaneFlow, EqualsPlaneHomographyOnEveryValidPixel) {
+  const auto p = GetParam();
+  const Rigid3 m = Rigid3::FromEuler(p[0], p[1], p[2], p[3], p[4], p[5]);
+  const Intrinsics k = Intrinsics::FromHorizontalFov(kW, kH, 60);
+  const double z = 3.0;
+  const Rendered r = RenderScene(MakeTexture(kW, kH, 7), cv::Mat1f(kH, kW, static_cast<float>(z)), k, m);
+  double worst = 0;
+  int valid = 0;
+  for (int y = 0; y < kH; ++y)
+    for (int x = 0; x < kW; ++x) {
+      if (!r.source.valid(y, x)) continue;
+      ++valid;
+      const cv::Vec2d t = Project(k, m, x, y, z);
+      worst = std::max({worst, std::abs(x + r.source.flow(y, x)[0] - t[0]), std::abs(y + r.source.flow(y, x)[1] - t[1])});
+    }
+  EXPECT_EQ(valid, kW * kH);
+  EXPECT_LT(worst, 0.01) << "largest flow error in px";
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    TranslationsAndSingleAxisRotations, PlaneFlow,
+    ::testing::Values(std::array<double, 6>{0.3, 0, 0, 0, 0, 0}, std::array<double, 6>{0, -0.25, 0, 0, 0, 0},
+                      std::array<double, 6>{0, 0, 0.5, 0, 0, 0}, std::array<double, 6>{0, 0, -0.6, 0, 0, 0},
+                      std::array<double, 6>{0.1, 0.2, 0.3, 0, 0, 0}, std::array<double, 6>{0, 0, 0, 0.05, 0, 0},
+                      std::array<double, 6>{0, 0, 0, 0, -0.08, 0}, std::array<double, 6>{0, 0, 0, 0, 0, 0.1}));
+
+TEST(PlaneFlow, RelativeDepthMapsToTheSameGeometry) {
+  // A constant relative inverse depth sits on the nearest plane (z = 1): flow is that plane's.
+  const Intrinsics k = Intrinsics::FromHorizontalFov(kW, kH, 60);
+  const Rigid3 m = Rigid3::FromEuler(0.05, 0.02, 0.1, 0, 0.01, 0);
+  const SceneDepth sd = MakeSceneDepth(cv::Mat1f(kH, kW, 0.5f), DepthKind::kInverse, 1.0, "test");
+  const Mpi mpi = BuildRgbdMpi(MakeTexture(kW, kH, 3), sd.disparity, sd.p_min, sd.p_max, {});
+  const SourceView s = RenderSource(mpi, ViewPair::Same(k, kW, kH, m));
+  const cv::Vec2d t = Project(k, m, 100, 50, 1.0);
+  EXPECT_NEAR(100 + s.flow(50, 100)[0], t[0], 1e-3);
+  EXPECT_NEAR(50 + s.flow(50, 100)[1], t[1], 1e-3);
+}
+
+TEST(TwoPlanes, OcclusionMaskEqualsTheAnalyticOne) {
+  const Intrinsics k = Intrinsics::FromHorizontalFov(kW, kH, 60);
+  const double z_near = 2.0, z_far = 8.0;
+  const cv::Rect box(110, 70, 90, 80);
+  cv::Mat1f depth(kH, kW, static_cast<float>(z_far));
+  depth(box).setTo(z_near);
+  cv::Mat3b image = MakeTexture(kW, kH, 11);
+  MakeTexture(kW, kH, 12)(box).copyTo(image(box));
+  for (const Rigid3& m : {Rigid3::FromEuler(0.35, 0, 0, 0, 0, 0), Rigid3::FromEuler(-0.2, 0.15, 0.1, 0, 0, 0),
+                          Rigid3::FromEuler(0.1, -0.3, -0.2, 0.01, 0.02, -0.03)}) {
+    const Rendered r = RenderScene(image, depth, k, m);
+    // The near box's footprint in the target: project its corners (a plane maps quads to quads).
+    std::vector<cv::Point2f> quad;
+    for (const cv::Point2d c : {cv::Point2d(box.x - 0.5, box.y - 0.5), cv::Point2d(box.br().x - 0.5, box.y - 0.5),
+                                cv::Point2d(box.br().x - 0.5, box.br().y - 0.5), cv::Point2d(box.x - 0.5, box.br().y - 0.5)}) {
+      const cv::Vec2d t = Project(k, m, c.x, c.y, z_near);
+      quad.emplace_back(static_cast<float>(t[0]), static_cast<float>(t[1]));
+    }
+    int checked = 0, wrong = 0, occluded = 0;
+    for (int y = 0; y < kH; ++y)
+      for (int x = 0; x < kW; ++x) {
+        const bool near = box.contains({x, y});
+        const cv::Vec2d t = Project(k, m, x, y, near ? z_near : z_far);
+        const bool out = t[0] < 0 || t[1] < 0 || t[0] > kW - 1 || t[1] > kH - 1;
+        const double inside = cv::pointPolygonTest(quad, cv::Point2f(static_cast<float>(t[0]), static_cast<float>(t[1])), true);
+        // Within 2 px of the footprint's edge the answer depends on sub-pixel blending (1 px of
+        // bilinear edge in the rendered target, 1 px of bilinear lookup); everywhere else it is decided.
+        const double to_frame = std::min({t[0], t[1], kW - 1 - t[0], kH - 1 - t[1]});
+        if (std::abs(inside) < 2.0 || std::abs(to_frame) < 1e-3) continue;
+        const bool expect = out || (!near && inside > 0);
+        ++checked;
+        occluded += expect;
+        if ((r.occ(y, x) != 0) != expect && wrong < 8)
+          ADD_FAILURE() << x << "," << y << " near=" << near << " expect=" << expect << " inside=" << inside << " t=" << t[0] << "," << t[1];
+        wrong += (r.occ(y, x) != 0) != expect;
+      }
+    EXPECT_GT(occluded, 500);
+    EXPECT_EQ(wrong, 0) << "of " << checked << " decided pixels";
+  }
+}
+
+TEST(TwoPlanes, TargetDepthAndFlowPerSurface) {
+  const Intrinsics k = Intrinsics::FromHorizontalFov(kW, kH, 60);
+  const cv::Rect box(110, 70, 90, 80);
+  cv::Mat1f depth(kH, kW, 8.f);
+  depth(box).setTo(2.f);
+  const Rigid3 m = Rigid3::FromEuler(0.3, 0.1, 0.2, 0, 0, 0);
+  const Rendered r = RenderScene(MakeTexture(kW, kH, 5), depth, k, m);
+  // Interior pixels of each surface: flow of its own plane, target depth z + tz.
+  for (const cv::Point p : {cv::Point(150, 100), cv::Point(30, 200), cv::Point(290, 30)}) {
+    const double z = box.contains(p) ? 2.0 : 8.0;
+    const cv::Vec2d t = Project(k, m, p.x, p.y, z);
+    EXPECT_NEAR(p.x + r.source.flow(p)[0], t[0], 0.01);
+    EXPECT_NEAR(p.y + r.source.flow(p)[1], t[1], 0.01);
+    EXPECT_NEAR(r.source.target_depth(p), z + 0.2, 1e-4);
+  }
+}
+
+TEST(SourceView, RendersTheSourceImageBack) {
+  // The identity motion reproduces I_s exactly: the built-in MPI is exact in the source view.
+  const Intrinsics k = Intrinsics::FromHorizontalFov(kW, kH, 60);
+  const DemoScene demo = MakeDemoScene(kW, kH);
+  const SceneDepth sd = MakeSceneDepth(demo.depth, DepthKind::kDepth, 1.0, "demo");
+  RgbdMpiOptions o;
+  o.background_band = 20;
+  const Mpi mpi = BuildRgbdMpi(demo.image, sd.disparity, sd.p_min, sd.p_max, o);
+  const TargetView t = RenderTarget(mpi, ViewPair::Same(k, kW, kH, Rigid3::Identity()));
+  const cv::Mat3b img = TargetImage(t);
+  EXPECT_EQ(cv::norm(img, demo.image, cv::NORM_INF), 0);
+  double cov_min, cov_max;
+  cv::minMaxLoc(t.coverage, &cov_min, &cov_max);
+  EXPECT_NEAR(cov_min, 1.0, 1e-5);
+  // Expected disparity equals the pixel's own (weights linear in disparity).
+  for (const cv::Point p : {cv::Point(10, 230), cv::Point(160, 120), cv::Point(300, 20)})
+    EXPECT_NEAR(1.0 / t.depth(p), sd.disparity(p), 2e-3 * sd.disparity(p));
+}
+
+}  // namespace
+}  // namespace fa

@@ -1,0 +1,18 @@
+#pragma once
+// Helpers for tests: where the shared real data lives, and temporary folders.
+#include <string>
+
+namespace fa::testing {
+
+// ../shared/data relative to the project root, or "" if absent (tests then skip, saying why).
+std::string SharedDataDir();
+// A fresh empty folder under the system temp dir, unique per call.
+std::string MakeTempDir(const std::string& tag);
+// Runs the flowanything CLI binary with `args`; returns its exit status; stderr goes to *err.
+int RunCliBinary(const std::string& args, std::string* err = nullptr);
+
+}  // namespace fa::testing
+
+#define FA_REQUIRE_SHARED_DATA(dir)                                                \
+  const std::string dir = ::fa::testing::SharedDataDir();                          \
+  if (dir.empty()) GTEST_SKIP() << "../shared/data is absent: real-data test skipped"

@@ -1,0 +1,58 @@
+#include "flowanything/util/parallel.h"
+
+#include <algorithm>
+#include <atomic>
+#include <exception>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+namespace fa {
+namespace {
+int g_num_threads = 0;
+}
+
+void SetNumThreads(int n) {
+  g_num_threads = std::max(0, n);
+  // OpenCV's own pool would otherwise run beside ours and oversubscribe the cores.
+  cv::setNumThreads(1);
+}
+
+int NumThreads() {
+  if (g_num_threads > 0) return g_num_threads;
+  return std::max(1u, std::thread::hardware_concurrency());
+}
+
+void ParallelFor(int count, int chunk, const std::function<void(int, int)>& body) {
+  if (count <= 0) return;
+  chunk = std::max(1, chunk);
+  const int chunks = (count + chunk - 1) / chunk;
+  const int threads = std::min(NumThreads(), chunks);
+  if (threads <= 1) {
+    body(0, count);
+    return;
+  }
+  std::atomic<int> next{0};
+  std::exception_ptr error;
+  std::mutex error_mutex;
+  auto worker = [&] {
+    try {
+      for (int c = next++; c < chunks; c = next++) {
+        body(c * chunk, std::min(count, (c + 1) * chunk));
+      }
+    } catch (...) {
+      std::lock_guard<std::mutex> lock(error_mutex);
+      if (!error) error = std::current_exception();
+    }
+  };
+  std::vector<std::thread> pool;
+  pool.reserve(threads - 1);
+  for (int i = 1; i < threads; ++i) pool.emplace_back(worker);
+  worker();
+  for (auto& t : pool) t.join();
+  if (error) std::rethrow_exception(error);
+}
+
+}  // namespace fa
