@@ -219,13 +219,13 @@ cv::Mat1b OcclusionMask(const SourceView& source, const TargetView& target, doub
         for (int k = 0; k < 4; ++k) {
           const int xx = ix + (k & 1), yy = iy + (k >> 1);
           const float a = target.coverage(yy, xx), z = target.depth(yy, xx);
-          if (a > 0 && z > 0) {
-            num += wts[k] * a / z;
+          if (a > 0 && z > 0 && wts[k] > 0) {
+            num = std::max(num, 1.0 / z);  // the nearest content any tap sees
             den += wts[k] * a;
           }
         }
         if (den < 0.5) continue;  // a hole: nothing there to hide the point
-        const double seen = num / den, own = 1.0 / source.target_depth(y, x);
+        const double seen = num, own = 1.0 / source.target_depth(y, x);
         if (seen > own + disparity_tolerance) occ(y, x) = 1;
       }
   });

@@ -1,0 +1,139 @@
+// Realism on a real stereo pair: render the Middlebury motorcycle right view from the left image,
+// its true depth and the true baseline, and compare with the real right image.
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <map>
+
+#include <opencv2/imgproc.hpp>
+
+#include "flowanything/dataset/pair_generator.h"
+#include "flowanything/depth/scene_depth.h"
+#include "flowanything/flow/agreement.h"
+#include "flowanything/io/flow_io.h"
+#include "flowanything/io/image_io.h"
+#include "flowanything/mpi/rgbd_mpi.h"
+#include "flowanything/render/forward_splat.h"
+#include "flowanything/render/renderer.h"
+#include "flowanything/testing/test_data.h"
+
+namespace fa {
+namespace {
+
+struct Motorcycle {
+  cv::Mat3b left, right;
+  cv::Mat1f disparity;  // pixels, inf unknown
+  std::map<std::string, double> calib;
+};
+
+Motorcycle LoadMotorcycle(const std::string& data) {
+  const std::string dir = data + "/stereo/middlebury_motorcycle/";
+  Motorcycle m;
+  m.left = ReadPhoto(dir + "motorcycle_left.png");
+  m.right = ReadPhoto(dir + "motorcycle_right.png");
+  m.disparity = ReadPfm(dir + "disp_left.pfm");
+  std::ifstream f(dir + "calib.txt");
+  std::string line;
+  while (std::getline(f, line)) {
+    const size_t eq = line.find('=');
+    if (line.empty() || line[0] == '#' || eq == std::string::npos) continue;
+    m.calib[line.substr(0, eq)] = std::stod(line.substr(eq + 1));
+  }
+  return m;
+}
+
+// Metric depth in metres: z = baseline * f / (d + doffs); unknown disparity stays 0 (invalid).
+cv::Mat1f DepthMetres(const Motorcycle& m) {
+  cv::Mat1f z(m.disparity.size(), 0.f);
+  const double bf = m.calib.at("baseline_mm") / 1000.0 * m.calib.at("f");
+  for (int y = 0; y < z.rows; ++y)
+    for (int x = 0; x < z.cols; ++x) {
+      const float d = m.disparity(y, x);
+      if (std::isfinite(d) && d > 0) z(y, x) = static_cast<float>(bf / (d + m.calib.at("doffs")));
+    }
+  return z;
+}
+
+ViewPair StereoViews(const Motorcycle& m) {
+  const double f = m.calib.at("f"), cx = m.calib.at("cx"), cy = m.calib.at("cy");
+  ViewPair v;
+  v.source = {f, f, cx, cy};
+  v.target = {f, f, cx + m.calib.at("doffs"), cy};  // the right camera's principal point
+  v.target_width = m.left.cols;
+  v.target_height = m.left.rows;
+  v.motion = Rigid3::FromEuler(-m.calib.at("baseline_mm") / 1000.0, 0, 0, 0, 0, 0);
+  return v;
+}
+
+TEST(Realism, MotorcycleRightViewBeatsForwardSplatting) {
+  FA_REQUIRE_SHARED_DATA(data);
+  const Motorcycle m = LoadMotorcycle(data);
+  const cv::Mat1f z = DepthMetres(m);
+  const ViewPair views = StereoViews(m);
+
+  // "Pixels the left view sees": right pixels that a left pixel with known disparity lands on.
+  const SplatResult splat = ForwardSplat(m.left, z, views);
+  cv::Mat1b seen;
+  cv::morphologyEx(splat.hit, seen, cv::MORPH_CLOSE, cv::getStructuringElement(cv::MORPH_RECT, {3, 3}));
+
+  const SceneDepth sd = MakeSceneDepth(z, DepthKind::kDepth, 1.0, "motorcycle");
+  RgbdMpiOptions o;
+  o.background_band = BackgroundBandFor(views.source.fx, cv::norm(views.motion.t), sd.p_min, sd.p_max, m.left.cols, m.left.rows);
+  const Mpi mpi = BuildRgbdMpi(m.left, sd.disparity, sd.p_min, sd.p_max, o);
+  const cv::Mat3b ours = TargetImage(RenderTarget(mpi, views));
+
+  const double psnr_ours = MaskedPsnr(ours, m.right, seen);
+  const double psnr_splat = MaskedPsnr(splat.image, m.right, seen);
+  std::cout << "[ realism ] motorcycle right view PSNR over " << cv::countNonZero(seen)
+            << " seen pixels: MPI " << psnr_ours << " dB, forward splat + Telea " << psnr_splat << " dB\n";
+  EXPECT_GT(psnr_ours, psnr_splat);
+  EXPECT_GT(psnr_ours, 25.98);  // the published figure for forward splatting on this pair
+}
+
+TEST(Agreement, MotorcycleWithMetricDepth) {
+  FA_REQUIRE_SHARED_DATA(data);
+  const Motorcycle m = LoadMotorcycle(data);
+  const double f = m.calib.at("f"), b = m.calib.at("baseline_mm") / 1000.0;
+  GeneratorOptions o;
+  o.ranges = MotionRanges::Preset("general");
+  o.ranges = o.ranges.Scaled(0.3);  // the nearest point is 1.7 m away at f = 995 px: keep flows realistic
+  const ImageScene scene(m.left, MakeSceneDepth(DepthMetres(m), DepthKind::kDepth, 1.0, "motorcycle"),
+                         Intrinsics{f, f, m.calib.at("cx"), m.calib.at("cy")}, o);
+  // Metric motions (metres, radians): the true baseline, one axis at a time, a mix, and samples.
+  std::vector<Rigid3> motions = {Rigid3::FromEuler(-b, 0, 0, 0, 0, 0), Rigid3::FromEuler(0, 0.1, 0, 0, 0, 0),
+                                 Rigid3::FromEuler(0, 0, 0.2, 0, 0, 0), Rigid3::FromEuler(0, 0, -0.2, 0, 0, 0),
+                                 Rigid3::FromEuler(0, 0, 0, 0, 0.03, 0), Rigid3::FromEuler(0.1, 0.05, 0.1, 0.01, 0.01, 0.01)};
+  for (uint64_t seed : {1, 2, 3}) motions.push_back(scene.MotionFor(seed));
+  for (const Rigid3& motion : motions) {
+    const Pair p = scene.Render(motion);
+    const double psnr = AgreementPsnr(p.img1, p.img2, p.flow, p.valid, p.occ);
+    std::cout << "[ agreement ] motorcycle t = " << motion.t << ": " << psnr << " dB, mean |F| " << p.stats.flow_mean
+              << " px, occluded " << p.stats.occluded_fraction << "\n";
+    EXPECT_GE(psnr, 30.0);
+  }
+}
+
+TEST(Agreement, RealPhotoWithSyntheticDepth) {
+  FA_REQUIRE_SHARED_DATA(data);
+  const cv::Mat3b photo = ReadPhoto(data + "/photos/astronaut.png");
+  // Synthetic relative inverse depth: a floor rising towards the bottom and a nearer disc (the person).
+  cv::Mat1f inv(photo.size());
+  for (int y = 0; y < inv.rows; ++y)
+    for (int x = 0; x < inv.cols; ++x) {
+      const double dx = (x - 0.5 * inv.cols) / (0.25 * inv.cols), dy = (y - 0.45 * inv.rows) / (0.35 * inv.rows);
+      inv(y, x) = static_cast<float>(0.2 + 0.3 * y / inv.rows + (dx * dx + dy * dy < 1 ? 0.5 : 0.0));
+    }
+  GeneratorOptions o;
+  const ImageScene scene(photo, MakeSceneDepth(inv, DepthKind::kInverse, 1.0, "synthetic"),
+                         Intrinsics::FromHorizontalFov(photo.cols, photo.rows, 60), o);
+  for (uint64_t seed : {1, 2, 3}) {
+    const Pair p = scene.Render(scene.MotionFor(seed));
+    const double psnr = AgreementPsnr(p.img1, p.img2, p.flow, p.valid, p.occ);
+    std::cout << "[ agreement ] astronaut seed " << seed << ": " << psnr << " dB, mean |F| " << p.stats.flow_mean
+              << " px, occluded " << p.stats.occluded_fraction << ", holes " << p.stats.hole_fraction << "\n";
+    EXPECT_GE(psnr, 30.0);
+  }
+}
+
+}  // namespace
+}  // namespace fa
