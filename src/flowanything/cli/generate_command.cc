@@ -31,7 +31,7 @@ struct GenerateArgs {
   int planes = 64;
   int pairs_per_image = 1;
   uint64_t seed = 0;
-  std::string format = "flo", layout = "samples", inpaint = "telea";
+  std::string format = "flo", layout = "samples", inpaint = "pullpush";
   bool save_depth = false, preview = false, quiet = false;
   int threads = 0;
 };
@@ -198,7 +198,7 @@ std::function<int()> AddGenerateCommand(CLI::App& app) {
   c->add_option("--seed", a.seed, "Run seed; each pair's seed derives from it, the image stem and the pair index")->capture_default_str();
   c->add_option("--format", a.format, "Flow file: flo | kitti | both")->capture_default_str();
   c->add_option("--layout", a.layout, "samples (one folder per sample) | flat (image_1/ image_2/ flow/ ...)")->capture_default_str();
-  c->add_option("--inpaint", a.inpaint, "Hole filling: telea | ns")->capture_default_str();
+  c->add_option("--inpaint", a.inpaint, "Hole filling: pullpush (fast pyramid fill) | telea | ns")->capture_default_str();
   c->add_flag("--save-depth", a.save_depth, "Also write depth1.pfm and depth2.pfm");
   c->add_flag("--preview", a.preview, "Also write preview.png: img1 | img2 over flow colour | masks (occ red, hole blue)");
   c->add_option("--threads", a.threads, "Worker threads (0 = all cores)")->capture_default_str();

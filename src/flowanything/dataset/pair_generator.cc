@@ -29,9 +29,10 @@ ImageScene::ImageScene(cv::Mat3b image, SceneDepth depth, const Intrinsics& intr
   const auto t0 = std::chrono::steady_clock::now();
   RgbdMpiOptions mo;
   mo.planes = options.planes;
-  mo.background_band = BackgroundBandFor(std::max(intrinsics.fx, intrinsics.fy),
-                                         MaxTranslation(options, depth_.NearestDepth()), depth_.p_min,
-                                         depth_.p_max, image_.cols, image_.rows);
+  const double focal = std::max(intrinsics.fx, intrinsics.fy);
+  const double max_t = MaxTranslation(options, depth_.NearestDepth());
+  mo.background_band = BackgroundBandFor(focal, max_t, depth_.p_min, depth_.p_max, image_.cols, image_.rows);
+  mo.parallax_per_disparity = focal * max_t;
   mpi_ = BuildRgbdMpi(image_, depth_.disparity, depth_.p_min, depth_.p_max, mo);
   mpi_ms_ = MsSince(t0);
 }

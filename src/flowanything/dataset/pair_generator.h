@@ -20,7 +20,7 @@ struct GeneratorOptions {
   int planes = 64;
   MotionRanges ranges = MotionRanges::Preset("driving");
   std::optional<Rigid3> motion;  // explicit motion instead of sampling
-  std::string inpainter = "telea";
+  std::string inpainter = "pullpush";
   float hole_coverage = 0.5f;  // target pixels covered less than this are holes
 };
 

@@ -1,6 +1,7 @@
 #include "flowanything/dataset/sample_writer.h"
 
 #include <cstdio>
+#include <functional>
 #include <filesystem>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
@@ -8,6 +9,8 @@
 #include "flowanything/flow/colour_wheel.h"
 #include "flowanything/io/file.h"
 #include "flowanything/io/flow_io.h"
+#include "flowanything/io/image_io.h"
+#include "flowanything/util/parallel.h"
 #include "flowanything/util/error.h"
 
 namespace fs = std::filesystem;
@@ -40,14 +43,9 @@ nlohmann::json IntrinsicsJson(const Intrinsics& k) {
 
 namespace {
 
-std::vector<unsigned char> EncodePngBytes(const cv::Mat& m) {
-  std::vector<unsigned char> buf;
-  if (!cv::imencode(".png", m, buf, {cv::IMWRITE_PNG_COMPRESSION, 1})) throw Error("PNG encoding failed");
-  return buf;
-}
-
 struct EncodedFile {
   std::string role, rel_path;
+  std::function<std::vector<unsigned char>()> encode;
   std::vector<unsigned char> bytes;
 };
 
@@ -74,24 +72,36 @@ nlohmann::json SampleWriter::Write(const Pair& pair, const SampleInfo& info) {
     return flat ? flat_dir + "/" + info.id + ext : info.id + "/" + role + ext;
   };
   std::vector<EncodedFile> files;
-  files.push_back({"img1", rel("img1", "image_1", ".png"), EncodePngBytes(pair.img1)});
-  files.push_back({"img2", rel("img2", "image_2", ".png"), EncodePngBytes(pair.img2)});
+  auto add = [&](std::string role, std::string path, std::function<std::vector<unsigned char>()> encode) {
+    files.push_back({std::move(role), std::move(path), std::move(encode), {}});
+  };
+  // img1 is the same for every pair of an image: encode it once.
+  const bool img1_cached = cached_img1_.data == pair.img1.data && cached_img1_.size() == pair.img1.size();
+  add("img1", rel("img1", "image_1", ".png"), [&] { return img1_cached ? cached_img1_png_ : EncodePng(pair.img1); });
+  add("img2", rel("img2", "image_2", ".png"), [&] { return EncodePng(pair.img2); });
   if (options_.format != FlowFormat::kKitti)
-    files.push_back({"flow", rel("flow", "flow", ".flo"), EncodeFlo(pair.flow, pair.valid)});
+    add("flow", rel("flow", "flow", ".flo"), [&] { return EncodeFlo(pair.flow, pair.valid); });
   if (options_.format != FlowFormat::kFlo)
-    files.push_back({options_.format == FlowFormat::kBoth ? "flow_kitti" : "flow", rel("flow", "flow", ".png"),
-                     EncodeKittiFlow(pair.flow, pair.valid)});
-  files.push_back({"valid", rel("valid", "valid", ".png"), EncodePngBytes(pair.valid * 255)});
-  files.push_back({"occ", rel("occ", "occ", ".png"), EncodePngBytes(pair.occ * 255)});
-  files.push_back({"hole", rel("hole", "hole", ".png"), EncodePngBytes(pair.hole * 255)});
+    add(options_.format == FlowFormat::kBoth ? "flow_kitti" : "flow", rel("flow", "flow", ".png"),
+        [&] { return EncodeKittiFlow(pair.flow, pair.valid); });
+  add("valid", rel("valid", "valid", ".png"), [&] { return EncodePng(pair.valid * 255); });
+  add("occ", rel("occ", "occ", ".png"), [&] { return EncodePng(pair.occ * 255); });
+  add("hole", rel("hole", "hole", ".png"), [&] { return EncodePng(pair.hole * 255); });
   if (options_.save_depth) {
-    files.push_back({"depth1", rel("depth1", "depth_1", ".pfm"), EncodePfm(pair.depth1)});
-    files.push_back({"depth2", rel("depth2", "depth_2", ".pfm"), EncodePfm(pair.depth2)});
+    add("depth1", rel("depth1", "depth_1", ".pfm"), [&] { return EncodePfm(pair.depth1); });
+    add("depth2", rel("depth2", "depth_2", ".pfm"), [&] { return EncodePfm(pair.depth2); });
   }
-
   if (options_.preview)
-    files.push_back({"preview", rel("preview", "preview", ".png"),
-                     EncodePngBytes(SampleSheet(pair.img1, pair.img2, pair.flow, pair.valid, pair.occ, pair.hole))});
+    add("preview", rel("preview", "preview", ".png"),
+        [&] { return EncodePng(SampleSheet(pair.img1, pair.img2, pair.flow, pair.valid, pair.occ, pair.hole)); });
+  // Encoding is independent per file and is most of the writer's time.
+  ParallelFor(static_cast<int>(files.size()), 1, [&](int b, int e) {
+    for (int i = b; i < e; ++i) files[i].bytes = files[i].encode();
+  });
+  if (!img1_cached) {
+    cached_img1_ = pair.img1;
+    cached_img1_png_ = files[0].bytes;
+  }
 
   // Write under temporary names, then rename into place: a crash leaves only ".partial" debris.
   const std::string partial = flat ? "" : out_dir_ + "/" + info.id + ".partial";

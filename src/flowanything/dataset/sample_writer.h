@@ -49,6 +49,8 @@ class SampleWriter {
  private:
   std::string out_dir_;
   WriterOptions options_;
+  cv::Mat cached_img1_;  // the last img1 and its PNG bytes
+  std::vector<unsigned char> cached_img1_png_;
 };
 
 nlohmann::json MotionJson(const Rigid3& m);

@@ -16,7 +16,7 @@ class Inpainter {
   virtual std::string Name() const = 0;
 };
 
-// "telea" | "ns" (OpenCV's Telea and Navier-Stokes methods).
+// "pullpush" (fast pyramid fill, the default) | "telea" | "ns" (OpenCV's Telea and Navier-Stokes).
 std::unique_ptr<Inpainter> MakeInpainter(const std::string& name);
 
 }  // namespace fa

@@ -95,9 +95,7 @@ std::vector<unsigned char> EncodeKittiFlow(const cv::Mat2f& flow, const cv::Mat1
       // OpenCV writes BGR: B slot = valid, G = v, R = u.
       png(y, x) = ok ? cv::Vec3w(1, q(f[1]), q(f[0])) : cv::Vec3w(0, 32768, 32768);
     }
-  std::vector<unsigned char> buf;
-  if (!cv::imencode(".png", png, buf, {cv::IMWRITE_PNG_COMPRESSION, 1})) throw Error("KITTI flow: PNG encoding failed");
-  return buf;
+  return EncodePng(png);
 }
 
 void WriteKittiFlow(const std::string& path, const cv::Mat2f& flow, const cv::Mat1b& valid) {

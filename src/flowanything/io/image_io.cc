@@ -70,11 +70,21 @@ cv::Mat3b ReadPhoto(const std::string& path, std::string* note) {
   return out;
 }
 
+std::vector<unsigned char> EncodePng(const cv::Mat& image) {
+  std::vector<unsigned char> buf;
+  if (!cv::imencode(".png", image, buf,
+                    {cv::IMWRITE_PNG_COMPRESSION, 1, cv::IMWRITE_PNG_STRATEGY, cv::IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY}))
+    throw Error("PNG encoding failed");
+  return buf;
+}
+
 void WritePng(const std::string& path, const cv::Mat& image) {
   std::vector<unsigned char> buf;
-  // Level 1: PNG stays lossless; higher levels cost 3-5x the time for ~10% smaller files.
-  if (!cv::imencode(".png", image, buf, {cv::IMWRITE_PNG_COMPRESSION, 1}))
+  try {
+    buf = EncodePng(image);
+  } catch (const Error&) {
     throw FileError(path, "PNG encoding failed");
+  }
   WriteFileBytes(path, buf);
 }
 

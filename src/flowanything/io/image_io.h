@@ -17,6 +17,9 @@ cv::Mat3b ReadPhoto(const std::string& path, std::string* note = nullptr);
 
 // Encodes with OpenCV and writes; throws fa::Error naming the file on failure.
 void WritePng(const std::string& path, const cv::Mat& image);
+// The PNG bytes of an image (lossless; zlib level 1 with Huffman-only coding, which on photos is
+// both faster and smaller than the default LZ77 strategy at level 1).
+std::vector<unsigned char> EncodePng(const cv::Mat& image);
 
 // Largest accepted image side, to refuse absurd headers before allocating.
 inline constexpr int kMaxImageSide = 16384;

@@ -5,11 +5,12 @@
 #include <vector>
 
 #include "flowanything/util/error.h"
+#include "flowanything/util/parallel.h"
 
 namespace fa {
 
 BackgroundLayer CompleteBackground(const cv::Mat3b& image, const cv::Mat1f& disparity, int band,
-                                   double min_gap) {
+                                   double min_gap, double parallax_per_disparity) {
   const int w = image.cols, h = image.rows;
   BackgroundLayer bg{cv::Mat3f(h, w, cv::Vec3f(0, 0, 0)), cv::Mat1f(h, w, 0.f)};
   if (band <= 0) return bg;
@@ -26,8 +27,27 @@ BackgroundLayer CompleteBackground(const cv::Mat3b& image, const cv::Mat1f& disp
   std::vector<int> candidates;
   std::vector<Fill> ring;
   cv::Mat1i seen(h, w, 0);
-  for (int y = 0; y < h; ++y)
-    for (int x = 0; x < w; ++x) candidates.push_back(y * w + x);
+  {  // The first ring: pixels with an 8-neighbour behind them by more than min_gap.
+    std::vector<std::vector<int>> per_chunk((h + 31) / 32);
+    ParallelFor(h, 32, [&](int y0, int y1) {
+      std::vector<int>& out = per_chunk[y0 / 32];
+      for (int y = y0; y < y1; ++y)
+        for (int x = 0; x < w; ++x) {
+          const float limit = static_cast<float>(disparity(y, x) - min_gap);
+          bool edge = false;
+          for (int dy = -1; dy <= 1 && !edge; ++dy)
+            for (int dx = -1; dx <= 1; ++dx) {
+              const int xx = x + dx, yy = y + dy;
+              if (xx >= 0 && yy >= 0 && xx < w && yy < h && disparity(yy, xx) < limit) {
+                edge = true;
+                break;
+              }
+            }
+          if (edge) out.push_back(y * w + x);
+        }
+    });
+    for (const auto& c : per_chunk) candidates.insert(candidates.end(), c.begin(), c.end());
+  }
   for (int step = 0; step < band && !candidates.empty(); ++step) {
     ring.clear();
     for (int i : candidates) {
@@ -48,7 +68,10 @@ BackgroundLayer CompleteBackground(const cv::Mat3b& image, const cv::Mat1f& disp
             ++n;
           }
         }
-      if (n > 0) ring.push_back({i, c / n, p / n});
+      // Ring `step` lies step + 1 pixels inside the edge; a gap of g in disparity opens at most
+      // parallax_per_disparity * g pixels, so stop there (plus a pixel of margin).
+      if (n > 0 && (parallax_per_disparity <= 0 || step < parallax_per_disparity * (disparity(y, x) - p / n) + 2))
+        ring.push_back({i, c / n, p / n});
     }
     // Commit after the whole ring is computed, so each ring reads only earlier rings.
     candidates.clear();
@@ -91,31 +114,59 @@ Mpi BuildRgbdMpi(const cv::Mat3b& image, const cv::Mat1f& disparity, double p_mi
   const int planes = options.planes;
   const std::vector<float> depths = PlaneDepthsUniformInDisparity(planes, p_min, p_max);
   const double step = (p_max - p_min) / (planes - 1);
-  // Two plane steps keep a background sample strictly behind its pixel's opaque back plane; the
-  // relative part ignores gentle slopes.
+  // Two plane steps keep a background sample strictly behind its pixel's opaque back plane.
   BackgroundLayer bg;
-  if (options.background_band > 0) bg = CompleteBackground(image, disparity, options.background_band, 2.01 * step);
+  if (options.background_band > 0)
+    bg = CompleteBackground(image, disparity, options.background_band, 2.01 * step, options.parallax_per_disparity);
 
   const int w = image.cols, h = image.rows;
-  MpiBuilder b(w, h, depths);
-  auto for_each_entry = [&](auto&& emit) {
-    for (int y = 0; y < h; ++y)
+  // Each pixel's planes, computed once for both passes. g0 < 0: no background sample.
+  struct PixelPlanes {
+    int n0, g0;
+    float frac, gfrac;
+  };
+  std::vector<PixelPlanes> px(static_cast<size_t>(w) * h);
+  ParallelFor(h, 16, [&](int y0, int y1) {
+    for (int y = y0; y < y1; ++y)
       for (int x = 0; x < w; ++x) {
         const Bracket s = PlaneBracket(disparity(y, x), p_min, p_max, planes);
-        const cv::Vec3f c(image(y, x));
-        if (s.frac < 1.f) emit(s.n0, x, y, c, 1.f - s.frac);
-        emit(s.n0 + 1, x, y, c, 1.f);
+        PixelPlanes& p = px[static_cast<size_t>(y) * w + x];
+        p = {s.n0, -1, s.frac, 0.f};
         if (!bg.disparity.empty() && bg.disparity(y, x) > 0) {
           const Bracket g = PlaneBracket(bg.disparity(y, x), p_min, p_max, planes);
-          if (g.n0 <= s.n0 + 1) continue;  // would share a plane with the visible surface
-          if (g.frac < 1.f) emit(g.n0, x, y, bg.colour(y, x), 1.f - g.frac);
-          emit(g.n0 + 1, x, y, bg.colour(y, x), 1.f);
+          if (g.n0 > s.n0 + 1) p.g0 = g.n0, p.gfrac = g.frac;  // else it would share a plane
         }
       }
-  };
-  for_each_entry([&](int n, int x, int y, const cv::Vec3f&, float) { b.Mark(n, x, y); });
+  });
+  MpiBuilder b(w, h, depths);
+  // Rows are independent in both passes (each touches only its own row of every plane).
+  ParallelFor(h, 16, [&](int y0, int y1) {
+    for (int y = y0; y < y1; ++y)
+      for (int x = 0; x < w; ++x) {
+        const PixelPlanes& p = px[static_cast<size_t>(y) * w + x];
+        if (p.frac < 1.f) b.Mark(p.n0, x, y);
+        b.Mark(p.n0 + 1, x, y);
+        if (p.g0 >= 0) {
+          if (p.gfrac < 1.f) b.Mark(p.g0, x, y);
+          b.Mark(p.g0 + 1, x, y);
+        }
+      }
+  });
   b.Allocate();
-  for_each_entry([&](int n, int x, int y, const cv::Vec3f& c, float a) { b.Set(n, x, y, c, a); });
+  ParallelFor(h, 16, [&](int y0, int y1) {
+    for (int y = y0; y < y1; ++y)
+      for (int x = 0; x < w; ++x) {
+        const PixelPlanes& p = px[static_cast<size_t>(y) * w + x];
+        const cv::Vec3f c(image(y, x));
+        if (p.frac < 1.f) b.Set(p.n0, x, y, c, 1.f - p.frac);
+        b.Set(p.n0 + 1, x, y, c, 1.f);
+        if (p.g0 >= 0) {
+          const cv::Vec3f g = bg.colour(y, x);
+          if (p.gfrac < 1.f) b.Set(p.g0, x, y, g, 1.f - p.gfrac);
+          b.Set(p.g0 + 1, x, y, g, 1.f);
+        }
+      }
+  });
   return b.Finish();
 }
 

@@ -11,6 +11,9 @@ struct RgbdMpiOptions {
   // Width in pixels of the completed background band behind depth edges; 0 turns completion off.
   // Size it to the largest parallax of the motion (BackgroundBandFor below).
   int background_band = 0;
+  // Pixels of parallax per unit of disparity difference for the motion (focal * |t|); bounds the
+  // band at each edge by what that edge can actually reveal. 0: the full band everywhere.
+  double parallax_per_disparity = 0;
 };
 
 // A second surface behind the visible one: where the camera uncovers the far side of a depth
@@ -23,8 +26,10 @@ struct BackgroundLayer {
 // Extends the far side of each depth edge into the near side, ring by ring, up to `band` pixels:
 // a pixel x gets the mean colour and disparity of those 8-neighbours whose (surface or already
 // extended) disparity lies behind x's own by more than `min_gap`. Deterministic and O(band area).
+// With parallax_per_disparity > 0 a pixel is filled only as far inside the edge as the motion can
+// uncover: (its disparity - the background's) * parallax_per_disparity pixels, plus margin.
 BackgroundLayer CompleteBackground(const cv::Mat3b& image, const cv::Mat1f& disparity, int band,
-                                   double min_gap);
+                                   double min_gap, double parallax_per_disparity = 0);
 
 // Every pixel sits on the two planes bracketing its disparity with weights linear in disparity:
 // front plane opacity 1 - f, back plane opacity 1 (f = fractional plane position), so that the

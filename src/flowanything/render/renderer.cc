@@ -15,7 +15,7 @@ cv::Matx33d ViewPair::PlaneHomography(double depth) const {
 
 namespace {
 
-constexpr int kTile = 16;
+constexpr int kTile = 32;
 constexpr float kOpaque = 1e-4f;  // transmittance below which nothing behind can show
 
 struct PlaneWarp {

@@ -1,8 +1,11 @@
 #include "flowanything/util/parallel.h"
 
+#include <malloc.h>
+
 #include <algorithm>
 #include <atomic>
 #include <exception>
+#include <limits>
 #include <mutex>
 #include <thread>
 #include <vector>
@@ -23,6 +26,11 @@ void SetNumThreads(int n) {
 int NumThreads() {
   if (g_num_threads > 0) return g_num_threads;
   return std::max(1u, std::thread::hardware_concurrency());
+}
+
+void ConfigureAllocatorForThroughput() {
+  mallopt(M_MMAP_THRESHOLD, 1 << 30);
+  mallopt(M_TRIM_THRESHOLD, std::numeric_limits<int>::max());
 }
 
 void ParallelFor(int count, int chunk, const std::function<void(int, int)>& body) {

@@ -10,6 +10,11 @@ namespace fa {
 void SetNumThreads(int n);
 int NumThreads();
 
+// Keeps freed memory in the process for reuse instead of handing large blocks back to the kernel:
+// a pair allocates tens of MB of planes and images, and re-faulting those pages costs more than
+// the rendering itself (40% of a 640x480 pair on a 2-core VM). Call once at program start.
+void ConfigureAllocatorForThroughput();
+
 // Calls body(begin, end) for consecutive chunks of [0, count), on up to NumThreads() threads.
 void ParallelFor(int count, int chunk, const std::function<void(int, int)>& body);
 
