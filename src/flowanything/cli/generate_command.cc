@@ -1,5 +1,6 @@
 // `flowanything generate`: images with depth -> training pairs on disk.
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
@@ -20,7 +21,11 @@ namespace fa {
 namespace {
 
 struct GenerateArgs {
-  std::string image, depth, images, depths, out;
+  std::string image, depth, images, depths, mask, masks, out;
+  int objects = 0;
+  double min_object_area = 0.005, object_scale = 0.5;
+  std::string object_order = "largest";
+  std::vector<std::string> object_motions;
   std::string depth_kind = "inverse";
   double depth_scale = 1.0;
   std::string intrinsics;
@@ -54,6 +59,8 @@ std::vector<double> ParseNumbers(const std::string& text, const std::string& fla
 
 Rigid3 ParseMotion(const std::string& text) {
   const std::vector<double> v = ParseNumbers(text, "--motion");
+  for (double x : v)
+    if (!std::isfinite(x)) throw Error("--motion: numbers must be finite");
   if (v.size() == 6) return Rigid3::FromEuler(v[0], v[1], v[2], v[3], v[4], v[5]);
   if (v.size() == 12) {
     Rigid3 m;
@@ -85,6 +92,24 @@ GeneratorOptions OptionsFor(const GenerateArgs& a) {
     o.ranges.Override(r.substr(0, colon), v[0], v[1]);
   }
   if (!a.motion.empty()) o.motion = ParseMotion(a.motion);
+  if (a.objects < 0 || a.objects > 254) throw Error("--objects: must be in 0..254");
+  o.objects.pick.max_objects = a.objects;
+  o.objects.pick.min_area_fraction = a.min_object_area;
+  if (a.object_order != "largest" && a.object_order != "random")
+    throw Error("--object-order: '" + a.object_order + "' (largest, random)");
+  o.objects.pick.random_order = a.object_order == "random";
+  o.objects.motion_scale = a.object_scale;
+  for (const std::string& m : a.object_motions) {
+    const size_t colon = m.find(':');
+    int k = 0;
+    try {
+      k = std::stoi(m.substr(0, colon));
+    } catch (const std::logic_error&) {
+    }
+    if (colon == std::string::npos || k < 1) throw Error("--object-motion: expected K:tx,ty,tz,ax,ay,az (K from 1), got '" + m + "'");
+    o.objects.explicit_own[k] = ParseMotion(m.substr(colon + 1));
+  }
+  if (!o.objects.explicit_own.empty() && a.objects == 0) throw Error("--object-motion needs --objects K");
   o.inpainter = a.inpaint;
   return o;
 }
@@ -106,14 +131,17 @@ LoadedInput Load(const InputItem& item, const GenerateArgs& a, const GeneratorOp
                                     std::to_string(image.rows));
   SceneDepth depth = MakeSceneDepth(raw, ParseDepthKind(a.depth_kind), a.depth_scale, item.depth);
   const Intrinsics k = IntrinsicsFor(a, image.cols, image.rows);
-  return {item.image, item.depth, item.stem, std::make_unique<ImageScene>(std::move(image), std::move(depth), k, o)};
+  cv::Mat1i instances;
+  if (o.objects.pick.max_objects > 0 && !item.mask.empty()) instances = ReadInstanceMask(item.mask, image.size());
+  return {item.image, item.depth, item.stem,
+          std::make_unique<ImageScene>(std::move(image), std::move(depth), k, o, instances)};
 }
 
 LoadedInput LoadDemo(const GeneratorOptions& o) {
   DemoScene demo = MakeDemoScene();
   SceneDepth depth = MakeSceneDepth(demo.depth, DepthKind::kDepth, 1.0, "built-in demo scene");
   return {"builtin:demo", "builtin:demo", "demo",
-          std::make_unique<ImageScene>(demo.image, std::move(depth), demo.intrinsics, o)};
+          std::make_unique<ImageScene>(demo.image, std::move(depth), demo.intrinsics, o, demo.instances)};
 }
 
 int RunGenerate(const GenerateArgs& a) {
@@ -127,10 +155,10 @@ int RunGenerate(const GenerateArgs& a) {
   bool demo = false;
   if (!a.image.empty() || !a.depth.empty()) {
     if (a.image.empty() || a.depth.empty()) throw Error("--image and --depth go together");
-    items.push_back({a.image, a.depth, std::filesystem::path(a.image).stem().string()});
+    items.push_back({a.image, a.depth, a.mask, std::filesystem::path(a.image).stem().string()});
   } else if (!a.images.empty() || !a.depths.empty()) {
     if (a.images.empty() || a.depths.empty()) throw Error("--images and --depths go together");
-    items = ListInputs(a.images, a.depths);
+    items = ListInputs(a.images, a.depths, a.masks);
   } else {
     demo = true;
     if (!a.quiet) std::cerr << "flowanything: no --image given: using the built-in RGB-D demo scene (640x480)\n";
@@ -193,12 +221,21 @@ std::function<int()> AddGenerateCommand(CLI::App& app) {
   c->add_option("--motion", a.motion, "Explicit motion X_t = R X_s + t: tx,ty,tz,ax,ay,az (radians, R = Rz Ry Rx) or 12 numbers (R row-major, t)");
   c->add_option("--preset", a.preset, "Motion preset: driving | general")->capture_default_str();
   c->add_option("--range", a.ranges, "Override one preset range: NAME:LO,HI with NAME in tx ty tz ax ay az (repeatable)");
+  c->add_option("--mask", a.mask, "Instance mask for --image (PNG: 0 = background, k = instance k; binary = one object)");
+  c->add_option("--masks", a.masks, "A folder of instance masks, matched to the photos by file stem");
+  c->add_option("--objects", a.objects, "Moving objects per pair (0 = camera motion only); without masks they are proposed from depth")
+      ->capture_default_str();
+  c->add_option("--min-object-area", a.min_object_area, "Smallest object as a share of the image")->capture_default_str();
+  c->add_option("--object-order", a.object_order, "Which objects: largest | random (by the pair seed)")->capture_default_str();
+  c->add_option("--object-scale", a.object_scale, "Object motion ranges = camera preset ranges times this")->capture_default_str();
+  c->add_option("--object-motion", a.object_motions,
+                "Own motion of chosen object K (from 1): K:tx,ty,tz,ax,ay,az or K: and 12 numbers; rotation about the object's centroid (repeatable)");
   c->add_option("--planes", a.planes, "MPI planes")->capture_default_str();
   c->add_option("--pairs-per-image", a.pairs_per_image, "Pairs made from each image")->capture_default_str();
   c->add_option("--seed", a.seed, "Run seed; each pair's seed derives from it, the image stem and the pair index")->capture_default_str();
   c->add_option("--format", a.format, "Flow file: flo | kitti | both")->capture_default_str();
   c->add_option("--layout", a.layout, "samples (one folder per sample) | flat (image_1/ image_2/ flow/ ...)")->capture_default_str();
-  c->add_option("--inpaint", a.inpaint, "Hole filling: pullpush (fast pyramid fill) | telea | ns")->capture_default_str();
+  c->add_option("--inpaint", a.inpaint, "Hole filling: pullpush (fast pyramid fill) | telea | ns | depth (from the far side of each hole only)")->capture_default_str();
   c->add_flag("--save-depth", a.save_depth, "Also write depth1.pfm and depth2.pfm");
   c->add_flag("--preview", a.preview, "Also write preview.png: img1 | img2 over flow colour | masks (occ red, hole blue)");
   c->add_option("--threads", a.threads, "Worker threads (0 = all cores)")->capture_default_str();

@@ -42,11 +42,27 @@ bool IsDepthFile(const std::string& path) {
   return std::any_of(std::begin(exts), std::end(exts), [&](const char* x) { return e == x; });
 }
 
-std::vector<InputItem> ListInputs(const std::string& images_dir, const std::string& depths_dir) {
+std::vector<InputItem> ListInputs(const std::string& images_dir, const std::string& depths_dir,
+                                  const std::string& masks_dir) {
   std::vector<InputItem> items;
   for (const std::string& p : SortedFiles(images_dir, IsImageFile))
-    items.push_back({p, "", fs::path(p).stem().string()});
+    items.push_back({p, "", "", fs::path(p).stem().string()});
   if (items.empty()) throw FileError(images_dir, "no images (png, jpg, jpeg, bmp, tif, tiff, webp, ppm)");
+  {
+    std::map<std::string, std::string> seen;
+    for (const InputItem& it : items) {
+      const auto [pos, fresh] = seen.emplace(it.stem, it.image);
+      if (!fresh) throw FileError(it.image, "has the same stem as " + pos->second + " (sample ids would collide)");
+    }
+  }
+  if (!masks_dir.empty()) {
+    std::map<std::string, std::string> masks;
+    for (const std::string& p : SortedFiles(masks_dir, IsImageFile)) masks.emplace(fs::path(p).stem().string(), p);
+    for (InputItem& it : items) {
+      const auto f = masks.find(it.stem);
+      if (f != masks.end()) it.mask = f->second;
+    }
+  }
   if (depths_dir.empty()) return items;
   std::map<std::string, std::vector<std::string>> by_stem;
   for (const std::string& p : SortedFiles(depths_dir, IsDepthFile)) by_stem[fs::path(p).stem().string()].push_back(p);

@@ -8,6 +8,7 @@ namespace fa {
 struct InputItem {
   std::string image;
   std::string depth;  // empty: no depth file (the caller decides what that means)
+  std::string mask;   // instance mask; empty: none
   std::string stem;
 };
 
@@ -16,6 +17,8 @@ bool IsDepthFile(const std::string& path);
 
 // Images of `images_dir` (not recursive, sorted by name) with the depth file of the same stem in
 // `depths_dir`. Throws fa::Error for a missing folder, no images, a missing or ambiguous depth.
-std::vector<InputItem> ListInputs(const std::string& images_dir, const std::string& depths_dir);
+// With `masks_dir`, each image also gets the instance mask of the same stem if there is one.
+std::vector<InputItem> ListInputs(const std::string& images_dir, const std::string& depths_dir,
+                                  const std::string& masks_dir = "");
 
 }  // namespace fa

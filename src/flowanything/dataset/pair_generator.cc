@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "flowanything/mpi/rgbd_mpi.h"
+#include "flowanything/render/composite.h"
 #include "flowanything/render/renderer.h"
 #include "flowanything/util/error.h"
 
@@ -14,43 +15,151 @@ double MsSince(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 
-// Largest translation a motion of these options can have, in scene units.
+// The largest translation any segment's motion can have relative to the camera, in scene units.
 double MaxTranslation(const GeneratorOptions& o, double scale) {
-  if (o.motion) return cv::norm(o.motion->t);
-  return o.ranges.MaxTranslation() * scale;
+  double t = o.motion ? cv::norm(o.motion->t) : o.ranges.MaxTranslation() * scale;
+  if (o.objects.pick.max_objects > 0) {
+    double own = o.ranges.Scaled(o.objects.motion_scale).MaxTranslation() * scale;
+    for (const auto& [k, m] : o.objects.explicit_own) own = std::max(own, cv::norm(m.t));
+    t += own;
+  }
+  return t;
+}
+
+// An object's own motion about its centroid c, followed by the camera's: X_t = Rc (Ro (X - c) + c + to) + tc.
+Rigid3 SegmentMotion(const Rigid3& camera, const Rigid3& own, const cv::Vec3d& c) {
+  return camera * Rigid3{own.R, c - own.R * c + own.t};
 }
 
 }  // namespace
 
-ImageScene::ImageScene(cv::Mat3b image, SceneDepth depth, const Intrinsics& intrinsics, const GeneratorOptions& options)
+ImageScene::ImageScene(cv::Mat3b image, SceneDepth depth, const Intrinsics& intrinsics, const GeneratorOptions& options,
+                       cv::Mat1i instances)
     : image_(std::move(image)), depth_(std::move(depth)), intrinsics_(intrinsics), options_(options),
       inpainter_(MakeInpainter(options.inpainter)) {
   if (image_.size() != depth_.disparity.size()) throw Error("image and depth sizes differ");
+  if (options_.objects.pick.max_objects > 0) {
+    instances_ = instances.empty() ? ProposeObjectsFromDepth(depth_.disparity, depth_.p_min, depth_.p_max) : instances;
+    if (instances_.size() != image_.size()) throw Error("instance mask and image sizes differ");
+  }
+  if (!options_.objects.pick.random_order) {
+    const Segmentation s = Pick(0);
+    for (const auto& [k, m] : options_.objects.explicit_own)
+      if (k < 1 || k > s.count())
+        throw Error("--object-motion " + std::to_string(k) + ": there are " + std::to_string(s.count()) +
+                    " chosen objects (numbered from 1)");
+    segmented_ = std::make_shared<const Segmented>(Build(s));
+  }
+}
+
+Segmentation ImageScene::Pick(uint64_t seed) const {
+  if (options_.objects.pick.max_objects <= 0) {
+    Segmentation s;
+    s.labels = cv::Mat1b(image_.size(), uchar(0));
+    return s;
+  }
+  return PickObjects(instances_, options_.objects.pick, seed);
+}
+
+ImageScene::Segmented ImageScene::Build(const Segmentation& s) const {
   const auto t0 = std::chrono::steady_clock::now();
+  Segmented out;
+  out.segmentation = s;
   RgbdMpiOptions mo;
-  mo.planes = options.planes;
-  const double focal = std::max(intrinsics.fx, intrinsics.fy);
-  const double max_t = MaxTranslation(options, depth_.NearestDepth());
+  mo.planes = options_.planes;
+  const double focal = std::max(intrinsics_.fx, intrinsics_.fy);
+  const double max_t = MaxTranslation(options_, depth_.NearestDepth());
   mo.background_band = BackgroundBandFor(focal, max_t, depth_.p_min, depth_.p_max, image_.cols, image_.rows);
   mo.parallax_per_disparity = focal * max_t;
-  mpi_ = BuildRgbdMpi(image_, depth_.disparity, depth_.p_min, depth_.p_max, mo);
+  if (s.count() == 0) {
+    out.mpis.push_back(BuildRgbdMpi(image_, depth_.disparity, depth_.p_min, depth_.p_max, mo));
+  } else {
+    // The background also completes what the objects cover, so that moving them uncovers it.
+    RgbdMpiOptions bg = mo;
+    bg.fill_outside_segment = true;
+    out.mpis.push_back(BuildRgbdMpi(image_, depth_.disparity, depth_.p_min, depth_.p_max, bg, s.labels == 0));
+    for (int k = 1; k <= s.count(); ++k)
+      out.mpis.push_back(BuildRgbdMpi(image_, depth_.disparity, depth_.p_min, depth_.p_max, mo, s.labels == k));
+  }
+  out.centroids.assign(s.count() + 1, cv::Vec3d(0, 0, 0));
+  std::vector<double> n(s.count() + 1, 0);
+  const cv::Matx33d kinv = intrinsics_.KInv();
+  for (int y = 0; y < image_.rows; ++y)
+    for (int x = 0; x < image_.cols; ++x) {
+      const int k = s.labels(y, x);
+      if (k == 0) continue;
+      out.centroids[k] += kinv * cv::Vec3d(x, y, 1) * (1.0 / depth_.disparity(y, x));
+      ++n[k];
+    }
+  for (int k = 1; k <= s.count(); ++k) out.centroids[k] /= n[k];
   mpi_ms_ = MsSince(t0);
+  return out;
 }
 
-Rigid3 ImageScene::MotionFor(uint64_t seed) const {
-  if (options_.motion) return *options_.motion;
+std::shared_ptr<const ImageScene::Segmented> ImageScene::SegmentsFor(uint64_t seed) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (segmented_ && (!options_.objects.pick.random_order || segmented_seed_ == seed)) return segmented_;
+  segmented_ = std::make_shared<const Segmented>(Build(Pick(seed)));
+  segmented_seed_ = seed;
+  return segmented_;
+}
+
+PairMotion ImageScene::MotionFor(uint64_t seed) const {
+  PairMotion m;
+  m.seed = seed;
   Rng rng(seed);
-  return SampleMotion(options_.ranges, depth_.NearestDepth(), rng);
+  const double scale = depth_.NearestDepth();
+  m.camera = options_.motion ? *options_.motion : fa::SampleMotion(options_.ranges, scale, rng);
+  const int count = options_.objects.pick.random_order ? Pick(seed).count() : segmented_->segmentation.count();
+  const MotionRanges object_ranges = options_.ranges.Scaled(options_.objects.motion_scale);
+  for (const auto& [k, own] : options_.objects.explicit_own)
+    if (k > count) throw Error("--object-motion " + std::to_string(k) + ": only " + std::to_string(count) + " objects were chosen");
+  for (int k = 1; k <= count; ++k) {
+    const auto e = options_.objects.explicit_own.find(k);
+    m.object_own.push_back(e != options_.objects.explicit_own.end() ? e->second : fa::SampleMotion(object_ranges, scale, rng));
+  }
+  return m;
 }
 
-Pair ImageScene::Render(const Rigid3& motion, StageTimes* times) const {
+Pair ImageScene::Render(const Rigid3& camera, StageTimes* times) const {
+  PairMotion m;
+  m.camera = camera;
+  m.object_own.assign(SegmentsFor(0)->segmentation.count(), Rigid3::Identity());
+  return Render(m, times);
+}
+
+Pair ImageScene::Render(const PairMotion& motion, StageTimes* times) const {
   const auto t0 = std::chrono::steady_clock::now();
-  const ViewPair views = ViewPair::Same(intrinsics_, image_.cols, image_.rows, motion);
-  const TargetView target = RenderTarget(mpi_, views);
-  const SourceView source = RenderSource(mpi_, views);
-  const double step = (depth_.p_max - depth_.p_min) / (options_.planes - 1);
+  const std::shared_ptr<const Segmented> seg = SegmentsFor(motion.seed);
+  const Segmentation& s = seg->segmentation;
+  if (static_cast<int>(motion.object_own.size()) != s.count())
+    throw Error("sample motion: " + std::to_string(motion.object_own.size()) + " object motions for " +
+                std::to_string(s.count()) + " objects");
   Pair pair;
-  pair.motion = motion;
+  pair.motion = motion.camera;
+  pair.labels = s.labels;
+  std::vector<TargetView> targets;
+  std::vector<SourceView> sources;
+  for (int k = 0; k <= s.count(); ++k) {
+    SegmentRecord r;
+    r.label = k;
+    if (k == 0) {
+      r.motion = motion.camera;
+      r.area = static_cast<int>(s.labels.total()) - [&] { int a = 0; for (const auto& o : s.objects) a += o.area; return a; }();
+    } else {
+      r.instance = s.objects[k - 1].instance;
+      r.area = s.objects[k - 1].area;
+      r.own = motion.object_own[k - 1];
+      r.motion = SegmentMotion(motion.camera, r.own, seg->centroids[k]);
+    }
+    const ViewPair views = ViewPair::Same(intrinsics_, image_.cols, image_.rows, r.motion);
+    targets.push_back(RenderTarget(seg->mpis[k], views));
+    sources.push_back(RenderSource(seg->mpis[k], views));
+    pair.segments.push_back(r);
+  }
+  const TargetView target = CompositeByDepth(targets);
+  const SourceView source = SelectByLabel(sources, s.labels);
+  const double step = (depth_.p_max - depth_.p_min) / (options_.planes - 1);
   pair.img1 = image_;
   pair.flow = source.flow;
   pair.valid = source.valid;

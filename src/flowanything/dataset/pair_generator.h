@@ -1,7 +1,10 @@
 #pragma once
-// One image with its depth -> training pairs: MPI (once per image) -> motion -> rendering ->
-// occlusion and holes -> inpainting. Pure computation; writing is sample_writer's job.
+// One image with its depth -> training pairs: segments -> one MPI per segment (once per image)
+// -> motions -> rendering -> depth-ordered compositing -> occlusion and holes -> inpainting.
+// Pure computation; writing is sample_writer's job.
+#include <map>
 #include <memory>
+#include <mutex>
 #include <optional>
 #include <string>
 
@@ -13,15 +16,40 @@
 #include "flowanything/inpaint/inpainter.h"
 #include "flowanything/mpi/mpi.h"
 #include "flowanything/scene/motion_sampler.h"
+#include "flowanything/scene/segments.h"
 
 namespace fa {
+
+struct ObjectOptions {
+  ObjectPick pick;                     // how many objects and which
+  double motion_scale = 0.5;           // object motion ranges = camera ranges * this (DESIGN.md 6)
+  std::map<int, Rigid3> explicit_own;  // own motion of chosen object k (1-based) instead of sampling
+};
 
 struct GeneratorOptions {
   int planes = 64;
   MotionRanges ranges = MotionRanges::Preset("driving");
-  std::optional<Rigid3> motion;  // explicit motion instead of sampling
+  std::optional<Rigid3> motion;  // explicit camera motion instead of sampling
+  ObjectOptions objects;
   std::string inpainter = "pullpush";
   float hole_coverage = 0.5f;  // target pixels covered less than this are holes
+};
+
+// What one sample moves: the camera and each chosen object's own motion (rotation about the
+// object's 3D centroid, then translation, in source-camera coordinates).
+struct PairMotion {
+  Rigid3 camera;
+  std::vector<Rigid3> object_own;  // [k - 1] for object k
+  uint64_t seed = 0;               // picks the objects when the pick is random
+};
+
+// One segment of a rendered pair: label 0 is the background, moving with the camera.
+struct SegmentRecord {
+  int label = 0;
+  int instance = 0;  // id in the instance image (0 for the background)
+  int area = 0;
+  Rigid3 own;        // the object's own motion
+  Rigid3 motion;     // the full motion X_t = R X_s + t of this segment's points
 };
 
 struct PairStats {
@@ -39,36 +67,52 @@ struct Pair {
   cv::Mat2f flow;
   cv::Mat1b valid, occ, hole;
   cv::Mat1f depth1, depth2;  // source depth z_s, rendered target depth D_t (0 in holes)
-  Rigid3 motion;
+  cv::Mat1b labels;          // segment of each source pixel
+  Rigid3 motion;             // the camera's
+  std::vector<SegmentRecord> segments;
   PairStats stats;
 };
 
 // Everything that stays the same for all pairs of one image.
 class ImageScene {
  public:
-  // Builds the MPI with a background band wide enough for every motion `options` can produce.
-  ImageScene(cv::Mat3b image, SceneDepth depth, const Intrinsics& intrinsics, const GeneratorOptions& options);
+  // `instances`: an instance image (see ReadInstanceMask); empty with objects enabled: objects are
+  // proposed from depth. Builds the MPIs now unless objects are picked at random per sample.
+  ImageScene(cv::Mat3b image, SceneDepth depth, const Intrinsics& intrinsics, const GeneratorOptions& options,
+             cv::Mat1i instances = cv::Mat1i());
 
-  // The pair for one motion; seeds pick motions outside (see MotionFor).
-  Pair Render(const Rigid3& motion, StageTimes* times = nullptr) const;
-  // The explicit motion, or one sampled from the ranges with `seed`. Translations of presets are
+  // The explicit motions, or ones sampled from the ranges with `seed`. Translations of presets are
   // in units of the nearest scene depth (1 for relative depth), so presets give similar flow on
-  // metric and relative inputs.
-  Rigid3 MotionFor(uint64_t seed) const;
+  // metric and relative inputs. Throws fa::Error if an explicit object motion names a missing object.
+  PairMotion MotionFor(uint64_t seed) const;
+  Pair Render(const PairMotion& motion, StageTimes* times = nullptr) const;
+  // Camera motion only (objects, if any, get no own motion).
+  Pair Render(const Rigid3& camera, StageTimes* times = nullptr) const;
 
   const Intrinsics& intrinsics() const { return intrinsics_; }
   const SceneDepth& depth() const { return depth_; }
-  const Mpi& mpi() const { return mpi_; }
   double mpi_ms() const { return mpi_ms_; }
 
  private:
+  struct Segmented {
+    Segmentation segmentation;
+    std::vector<Mpi> mpis;             // [0] background, [k] object k
+    std::vector<cv::Vec3d> centroids;  // [k] of object k ([0] unused)
+  };
+  Segmented Build(const Segmentation& s) const;
+  std::shared_ptr<const Segmented> SegmentsFor(uint64_t seed) const;
+  Segmentation Pick(uint64_t seed) const;
+
   cv::Mat3b image_;
   SceneDepth depth_;
   Intrinsics intrinsics_;
   GeneratorOptions options_;
   std::unique_ptr<Inpainter> inpainter_;
-  Mpi mpi_;
-  double mpi_ms_ = 0;
+  cv::Mat1i instances_;
+  mutable std::mutex mutex_;
+  mutable std::shared_ptr<const Segmented> segmented_;  // the fixed pick, or the last random one
+  mutable uint64_t segmented_seed_ = 0;
+  mutable double mpi_ms_ = 0;
 };
 
 PairStats ComputeStats(const cv::Mat2f& flow, const cv::Mat1b& valid, const cv::Mat1b& occ, const cv::Mat1b& hole);

@@ -141,6 +141,15 @@ nlohmann::json SampleWriter::Write(const Pair& pair, const SampleInfo& info) {
 
   nlohmann::json file_map = nlohmann::json::object();
   for (const EncodedFile& f : files) file_map[f.role] = f.rel_path;
+  nlohmann::json segments = nlohmann::json::array();
+  for (const SegmentRecord& r : pair.segments) {
+    nlohmann::json j = MotionJson(r.motion);
+    j["label"] = r.label;
+    j["instance"] = r.instance;
+    j["area"] = r.area;
+    if (r.label > 0) j["own"] = MotionJson(r.own);
+    segments.push_back(j);
+  }
   nlohmann::json line = {
       {"id", info.id},
       {"source", info.source},
@@ -156,6 +165,8 @@ nlohmann::json SampleWriter::Write(const Pair& pair, const SampleInfo& info) {
       {"planes", info.planes},
       {"disparity_range", {info.p_min, info.p_max}},
       {"files", file_map},
+      {"objects", static_cast<int>(pair.segments.empty() ? 0 : pair.segments.size() - 1)},
+      {"segments", segments},
       {"stats",
        {{"flow_mean", pair.stats.flow_mean},
         {"flow_max", pair.stats.flow_max},

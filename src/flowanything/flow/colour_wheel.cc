@@ -9,16 +9,17 @@
 namespace fa {
 namespace {
 
-// The 55-colour wheel: RY 15, YG 6, GC 4, CB 11, BM 13, MR 6 (RGB).
+// The 55-colour wheel: RY 15, YG 6, GC 4, CB 11, BM 13, MR 6 (RGB), with the integer entries of
+// Middlebury's colorcode.cpp (255*i/N truncated, as MATLAB's floor(255*(0:N-1)/N)).
 std::vector<cv::Vec3f> MakeWheel() {
   std::vector<cv::Vec3f> w;
   const int ry = 15, yg = 6, gc = 4, cb = 11, bm = 13, mr = 6;
-  for (int i = 0; i < ry; ++i) w.emplace_back(255, 255.f * i / ry, 0);
-  for (int i = 0; i < yg; ++i) w.emplace_back(255 - 255.f * i / yg, 255, 0);
-  for (int i = 0; i < gc; ++i) w.emplace_back(0, 255, 255.f * i / gc);
-  for (int i = 0; i < cb; ++i) w.emplace_back(0, 255 - 255.f * i / cb, 255);
-  for (int i = 0; i < bm; ++i) w.emplace_back(255.f * i / bm, 0, 255);
-  for (int i = 0; i < mr; ++i) w.emplace_back(255, 0, 255 - 255.f * i / mr);
+  for (int i = 0; i < ry; ++i) w.emplace_back(255, 255 * i / ry, 0);
+  for (int i = 0; i < yg; ++i) w.emplace_back(255 - 255 * i / yg, 255, 0);
+  for (int i = 0; i < gc; ++i) w.emplace_back(0, 255, 255 * i / gc);
+  for (int i = 0; i < cb; ++i) w.emplace_back(0, 255 - 255 * i / cb, 255);
+  for (int i = 0; i < bm; ++i) w.emplace_back(255 * i / bm, 0, 255);
+  for (int i = 0; i < mr; ++i) w.emplace_back(255, 0, 255 - 255 * i / mr);
   return w;
 }
 
@@ -52,7 +53,9 @@ cv::Mat3b FlowToColour(const cv::Mat2f& flow, double max_flow, const cv::Mat1b& 
       for (int c = 0; c < 3; ++c) {
         double col = ((1 - f) * wheel[k0][c] + f * wheel[k1][c]) / 255.0;
         col = rad <= 1 ? 1 - rad * (1 - col) : col * 0.75;
-        px[2 - c] = static_cast<uchar>(std::floor(255 * col));  // RGB wheel -> BGR image
+        // Middlebury truncates 255 * col; the epsilon keeps values that are integers in exact
+        // arithmetic (f = 0.5 between two entries) from dropping one level to rounding.
+        px[2 - c] = static_cast<uchar>(std::floor(255 * col + 1e-9));  // RGB wheel -> BGR image
       }
       out(y, x) = px;
     }

@@ -29,68 +29,13 @@ class OpenCvInpainter : public Inpainter {
   std::string name_;
 };
 
-// Pull-push (Gortler et al. 1996): average the known pixels down an image pyramid, then fill each
-// level's holes from the coarser level. Linear time, smooth fills; the fast default.
 class PullPushInpainter : public Inpainter {
  public:
   cv::Mat3b Fill(const cv::Mat3b& image, const cv::Mat1b& hole, const cv::Mat1f&) const override {
     if (cv::countNonZero(hole) == 0) return image.clone();
-    // Level 0: premultiplied colour and weight (1 where known).
-    std::vector<cv::Mat3f> colour{cv::Mat3f(image.size())};
-    std::vector<cv::Mat1f> weight{cv::Mat1f(image.size())};
-    for (int y = 0; y < image.rows; ++y)
-      for (int x = 0; x < image.cols; ++x) {
-        const float w = hole(y, x) ? 0.f : 1.f;
-        weight[0](y, x) = w;
-        colour[0](y, x) = cv::Vec3f(image(y, x)) * w;
-      }
-    // Pull: 2x2 box sums, weights clamped to 1 so that well-known cells stay pixel-exact.
-    while (colour.back().cols > 1 || colour.back().rows > 1) {
-      const cv::Mat3f& c = colour.back();
-      const cv::Mat1f& w = weight.back();
-      const int cw = (c.cols + 1) / 2, ch = (c.rows + 1) / 2;
-      cv::Mat3f nc(ch, cw, cv::Vec3f(0, 0, 0));
-      cv::Mat1f nw(ch, cw, 0.f);
-      for (int y = 0; y < c.rows; ++y)
-        for (int x = 0; x < c.cols; ++x) {
-          nc(y / 2, x / 2) += c(y, x);
-          nw(y / 2, x / 2) += w(y, x);
-        }
-      for (int y = 0; y < ch; ++y)
-        for (int x = 0; x < cw; ++x)
-          if (nw(y, x) > 1.f) {
-            nc(y, x) /= nw(y, x);
-            nw(y, x) = 1.f;
-          }
-      colour.push_back(nc);
-      weight.push_back(nw);
-    }
-    {  // The coarsest level holds the mean of all known pixels.
-      cv::Mat3f& c = colour.back();
-      cv::Mat1f& w = weight.back();
-      if (w(0, 0) > 0) c(0, 0) /= w(0, 0);
-      w(0, 0) = 1.f;
-    }
-    // Push: each level's missing weight is taken from the (already filled) coarser level.
-    for (int l = static_cast<int>(colour.size()) - 2; l >= 0; --l) {
-      cv::Mat3f& c = colour[l];
-      cv::Mat1f& w = weight[l];
-      const cv::Mat3f& up = colour[l + 1];
-      for (int y = 0; y < c.rows; ++y)
-        for (int x = 0; x < c.cols; ++x) {
-          const float missing = 1.f - std::min(w(y, x), 1.f);
-          if (missing > 0) c(y, x) += up(y / 2, x / 2) * missing;
-          if (w(y, x) > 1.f) c(y, x) /= w(y, x);
-          w(y, x) = 1.f;
-        }
-    }
+    const cv::Mat3b filled = PullPushFill(image, hole == 0);
     cv::Mat3b out = image.clone();
-    for (int y = 0; y < image.rows; ++y)
-      for (int x = 0; x < image.cols; ++x)
-        if (hole(y, x)) {
-          const cv::Vec3f v = colour[0](y, x);
-          out(y, x) = cv::Vec3b(cv::saturate_cast<uchar>(v[0]), cv::saturate_cast<uchar>(v[1]), cv::saturate_cast<uchar>(v[2]));
-        }
+    filled.copyTo(out, hole);
     return out;
   }
   std::string Name() const override { return "pullpush"; }
@@ -98,11 +43,72 @@ class PullPushInpainter : public Inpainter {
 
 }  // namespace
 
+cv::Mat3b PullPushFill(const cv::Mat3b& image, const cv::Mat1b& known) {
+  // Level 0: premultiplied colour and weight (1 where known).
+  std::vector<cv::Mat3f> colour{cv::Mat3f(image.size())};
+  std::vector<cv::Mat1f> weight{cv::Mat1f(image.size())};
+  for (int y = 0; y < image.rows; ++y)
+    for (int x = 0; x < image.cols; ++x) {
+      const float w = known(y, x) ? 1.f : 0.f;
+      weight[0](y, x) = w;
+      colour[0](y, x) = cv::Vec3f(image(y, x)) * w;
+    }
+  // Pull: 2x2 box sums, weights clamped to 1 so that well-known cells stay pixel-exact.
+  while (colour.back().cols > 1 || colour.back().rows > 1) {
+    const cv::Mat3f& c = colour.back();
+    const cv::Mat1f& w = weight.back();
+    const int cw = (c.cols + 1) / 2, ch = (c.rows + 1) / 2;
+    cv::Mat3f nc(ch, cw, cv::Vec3f(0, 0, 0));
+    cv::Mat1f nw(ch, cw, 0.f);
+    for (int y = 0; y < c.rows; ++y)
+      for (int x = 0; x < c.cols; ++x) {
+        nc(y / 2, x / 2) += c(y, x);
+        nw(y / 2, x / 2) += w(y, x);
+      }
+    for (int y = 0; y < ch; ++y)
+      for (int x = 0; x < cw; ++x)
+        if (nw(y, x) > 1.f) {
+          nc(y, x) /= nw(y, x);
+          nw(y, x) = 1.f;
+        }
+    colour.push_back(nc);
+    weight.push_back(nw);
+  }
+  {  // The coarsest level holds the mean of all known pixels.
+    cv::Mat3f& c = colour.back();
+    cv::Mat1f& w = weight.back();
+    if (w(0, 0) > 0) c(0, 0) /= w(0, 0);
+    w(0, 0) = 1.f;
+  }
+  // Push: each level's missing weight is taken from the (already filled) coarser level.
+  for (int l = static_cast<int>(colour.size()) - 2; l >= 0; --l) {
+    cv::Mat3f& c = colour[l];
+    cv::Mat1f& w = weight[l];
+    const cv::Mat3f& up = colour[l + 1];
+    for (int y = 0; y < c.rows; ++y)
+      for (int x = 0; x < c.cols; ++x) {
+        const float missing = 1.f - std::min(w(y, x), 1.f);
+        if (missing > 0) c(y, x) += up(y / 2, x / 2) * missing;
+        if (w(y, x) > 1.f) c(y, x) /= w(y, x);
+        w(y, x) = 1.f;
+      }
+  }
+  cv::Mat3b out = image.clone();
+  for (int y = 0; y < image.rows; ++y)
+    for (int x = 0; x < image.cols; ++x)
+      if (!known(y, x)) {
+        const cv::Vec3f v = colour[0](y, x);
+        out(y, x) = cv::Vec3b(cv::saturate_cast<uchar>(v[0]), cv::saturate_cast<uchar>(v[1]), cv::saturate_cast<uchar>(v[2]));
+      }
+  return out;
+}
+
 std::unique_ptr<Inpainter> MakeInpainter(const std::string& name) {
   if (name == "telea") return std::make_unique<OpenCvInpainter>(cv::INPAINT_TELEA, name);
   if (name == "pullpush") return std::make_unique<PullPushInpainter>();
+  if (name == "depth") return MakeDepthAwareInpainter();
   if (name == "ns") return std::make_unique<OpenCvInpainter>(cv::INPAINT_NS, name);
-  throw Error("--inpaint: unknown inpainter '" + name + "' (pullpush, telea, ns)");
+  throw Error("--inpaint: unknown inpainter '" + name + "' (pullpush, telea, ns, depth)");
 }
 
 }  // namespace fa

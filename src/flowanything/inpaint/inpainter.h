@@ -16,7 +16,18 @@ class Inpainter {
   virtual std::string Name() const = 0;
 };
 
-// "pullpush" (fast pyramid fill, the default) | "telea" | "ns" (OpenCV's Telea and Navier-Stokes).
+// "pullpush" (fast pyramid fill, the default) | "telea" | "ns" (OpenCV's Telea and Navier-Stokes) |
+// "depth" (pull-push from the far side of each hole's border only).
 std::unique_ptr<Inpainter> MakeInpainter(const std::string& name);
+std::unique_ptr<Inpainter> MakeDepthAwareInpainter();
+
+// Pull-push (Gortler et al. 1996): every pixel where known == 0 gets a smooth fill from the
+// known pixels, coarse to fine. Known pixels come back unchanged.
+cv::Mat3b PullPushFill(const cv::Mat3b& image, const cv::Mat1b& known);
+
+// The pixels a depth-aware fill may take colour from: everything outside the holes except, for a
+// hole whose border spans a depth step (far/near > 1.1), the border's near side and the near
+// pixels within 2 px of it. target_depth: 0 = unknown.
+cv::Mat1b FarSideSources(const cv::Mat1b& hole, const cv::Mat1f& target_depth);
 
 }  // namespace fa

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <vector>
 
 #include "flowanything/util/error.h"
@@ -10,14 +11,25 @@
 namespace fa {
 
 BackgroundLayer CompleteBackground(const cv::Mat3b& image, const cv::Mat1f& disparity, int band,
-                                   double min_gap, double parallax_per_disparity) {
+                                   double min_gap, double parallax_per_disparity, const cv::Mat1b& member,
+                                   bool fill_outside) {
   const int w = image.cols, h = image.rows;
   BackgroundLayer bg{cv::Mat3f(h, w, cv::Vec3f(0, 0, 0)), cv::Mat1f(h, w, 0.f)};
   if (band <= 0) return bg;
-  // Source value of a neighbour q: its extended background if it has one, else its own surface.
-  auto source_p = [&](int x, int y) { return bg.disparity(y, x) > 0 ? bg.disparity(y, x) : disparity(y, x); };
-  auto source_c = [&](int x, int y) {
-    return bg.disparity(y, x) > 0 ? bg.colour(y, x) : cv::Vec3f(image(y, x));
+  const bool all_members = member.empty();
+  auto is_member = [&](int x, int y) { return all_members || member(y, x) != 0; };
+  // A neighbour q is a source if it has an extended background (that value) or is a member (its
+  // own surface); pixels outside the segment hold nothing.
+  auto source = [&](int x, int y, float* p, cv::Vec3f* c) {
+    if (bg.disparity(y, x) > 0) {
+      *p = bg.disparity(y, x);
+      *c = bg.colour(y, x);
+      return true;
+    }
+    if (!is_member(x, y)) return false;
+    *p = disparity(y, x);
+    *c = cv::Vec3f(image(y, x));
+    return true;
   };
   struct Fill {
     int idx;
@@ -27,23 +39,26 @@ BackgroundLayer CompleteBackground(const cv::Mat3b& image, const cv::Mat1f& disp
   std::vector<int> candidates;
   std::vector<Fill> ring;
   cv::Mat1i seen(h, w, 0);
-  {  // The first ring: pixels with an 8-neighbour behind them by more than min_gap.
+  {  // The first ring: members with a member 8-neighbour behind them by more than min_gap, and
+     // pixels outside the segment beside a member (the region a moving object vacates).
     std::vector<std::vector<int>> per_chunk((h + 31) / 32);
     ParallelFor(h, 32, [&](int y0, int y1) {
       std::vector<int>& out = per_chunk[y0 / 32];
       for (int y = y0; y < y1; ++y)
         for (int x = 0; x < w; ++x) {
+          const bool m = is_member(x, y);
           const float limit = static_cast<float>(disparity(y, x) - min_gap);
-          bool edge = false;
-          for (int dy = -1; dy <= 1 && !edge; ++dy)
+          bool start = false;
+          for (int dy = -1; dy <= 1 && !start; ++dy)
             for (int dx = -1; dx <= 1; ++dx) {
               const int xx = x + dx, yy = y + dy;
-              if (xx >= 0 && yy >= 0 && xx < w && yy < h && disparity(yy, xx) < limit) {
-                edge = true;
+              if (xx < 0 || yy < 0 || xx >= w || yy >= h || !is_member(xx, yy)) continue;
+              if (m ? disparity(yy, xx) < limit : fill_outside) {
+                start = true;
                 break;
               }
             }
-          if (edge) out.push_back(y * w + x);
+          if (start) out.push_back(y * w + x);
         }
     });
     for (const auto& c : per_chunk) candidates.insert(candidates.end(), c.begin(), c.end());
@@ -53,25 +68,27 @@ BackgroundLayer CompleteBackground(const cv::Mat3b& image, const cv::Mat1f& disp
     for (int i : candidates) {
       const int x = i % w, y = i / w;
       if (bg.disparity(y, x) > 0) continue;
-      const float limit = static_cast<float>(disparity(y, x) - min_gap);
-      cv::Vec3f c(0, 0, 0);
-      float p = 0;
+      const bool m = is_member(x, y);
+      if (!m && !fill_outside) continue;
+      const float limit = m ? static_cast<float>(disparity(y, x) - min_gap) : std::numeric_limits<float>::infinity();
+      cv::Vec3f c(0, 0, 0), qc;
+      float p = 0, q;
       int n = 0;
       for (int dy = -1; dy <= 1; ++dy)
         for (int dx = -1; dx <= 1; ++dx) {
           const int xx = x + dx, yy = y + dy;
           if ((dx | dy) == 0 || xx < 0 || yy < 0 || xx >= w || yy >= h) continue;
-          const float q = source_p(xx, yy);
-          if (q < limit) {
-            c += source_c(xx, yy);
+          if (source(xx, yy, &q, &qc) && q < limit) {
+            c += qc;
             p += q;
             ++n;
           }
         }
       // Ring `step` lies step + 1 pixels inside the edge; a gap of g in disparity opens at most
-      // parallax_per_disparity * g pixels, so stop there (plus a pixel of margin).
-      if (n > 0 && (parallax_per_disparity <= 0 || step < parallax_per_disparity * (disparity(y, x) - p / n) + 2))
-        ring.push_back({i, c / n, p / n});
+      // parallax_per_disparity * g pixels, so members stop there (plus a pixel of margin).
+      const bool deep_enough = !m || parallax_per_disparity <= 0 ||
+                               step < parallax_per_disparity * (disparity(y, x) - p / n) + 2;
+      if (n > 0 && deep_enough) ring.push_back({i, c / n, p / n});
     }
     // Commit after the whole ring is computed, so each ring reads only earlier rings.
     candidates.clear();
@@ -109,18 +126,21 @@ inline Bracket PlaneBracket(float p, double p_min, double p_max, int planes) {
 }  // namespace
 
 Mpi BuildRgbdMpi(const cv::Mat3b& image, const cv::Mat1f& disparity, double p_min, double p_max,
-                 const RgbdMpiOptions& options) {
+                 const RgbdMpiOptions& options, const cv::Mat1b& member) {
   if (image.size() != disparity.size()) throw Error("MPI: image and disparity sizes differ");
+  if (!member.empty() && member.size() != image.size()) throw Error("MPI: segment mask size differs from the image");
   const int planes = options.planes;
   const std::vector<float> depths = PlaneDepthsUniformInDisparity(planes, p_min, p_max);
   const double step = (p_max - p_min) / (planes - 1);
   // Two plane steps keep a background sample strictly behind its pixel's opaque back plane.
   BackgroundLayer bg;
   if (options.background_band > 0)
-    bg = CompleteBackground(image, disparity, options.background_band, 2.01 * step, options.parallax_per_disparity);
+    bg = CompleteBackground(image, disparity, options.background_band, 2.01 * step, options.parallax_per_disparity,
+                            member, options.fill_outside_segment);
 
   const int w = image.cols, h = image.rows;
-  // Each pixel's planes, computed once for both passes. g0 < 0: no background sample.
+  // Each pixel's planes, computed once for both passes: n0 < 0 no visible surface (outside the
+  // segment), g0 < 0 no background sample.
   struct PixelPlanes {
     int n0, g0;
     float frac, gfrac;
@@ -129,12 +149,17 @@ Mpi BuildRgbdMpi(const cv::Mat3b& image, const cv::Mat1f& disparity, double p_mi
   ParallelFor(h, 16, [&](int y0, int y1) {
     for (int y = y0; y < y1; ++y)
       for (int x = 0; x < w; ++x) {
-        const Bracket s = PlaneBracket(disparity(y, x), p_min, p_max, planes);
         PixelPlanes& p = px[static_cast<size_t>(y) * w + x];
-        p = {s.n0, -1, s.frac, 0.f};
-        if (!bg.disparity.empty() && bg.disparity(y, x) > 0) {
-          const Bracket g = PlaneBracket(bg.disparity(y, x), p_min, p_max, planes);
-          if (g.n0 > s.n0 + 1) p.g0 = g.n0, p.gfrac = g.frac;  // else it would share a plane
+        p = {-1, -1, 0.f, 0.f};
+        const bool has_bg = !bg.disparity.empty() && bg.disparity(y, x) > 0;
+        const Bracket g = has_bg ? PlaneBracket(bg.disparity(y, x), p_min, p_max, planes) : Bracket{-1, 0.f};
+        if (member.empty() || member(y, x)) {
+          const Bracket s = PlaneBracket(disparity(y, x), p_min, p_max, planes);
+          p.n0 = s.n0;
+          p.frac = s.frac;
+          if (has_bg && g.n0 > s.n0 + 1) p.g0 = g.n0, p.gfrac = g.frac;  // else it would share a plane
+        } else if (has_bg) {
+          p.g0 = g.n0, p.gfrac = g.frac;  // the vacated region: the background is all there is
         }
       }
   });
@@ -144,8 +169,10 @@ Mpi BuildRgbdMpi(const cv::Mat3b& image, const cv::Mat1f& disparity, double p_mi
     for (int y = y0; y < y1; ++y)
       for (int x = 0; x < w; ++x) {
         const PixelPlanes& p = px[static_cast<size_t>(y) * w + x];
-        if (p.frac < 1.f) b.Mark(p.n0, x, y);
-        b.Mark(p.n0 + 1, x, y);
+        if (p.n0 >= 0) {
+          if (p.frac < 1.f) b.Mark(p.n0, x, y);
+          b.Mark(p.n0 + 1, x, y);
+        }
         if (p.g0 >= 0) {
           if (p.gfrac < 1.f) b.Mark(p.g0, x, y);
           b.Mark(p.g0 + 1, x, y);
@@ -158,8 +185,10 @@ Mpi BuildRgbdMpi(const cv::Mat3b& image, const cv::Mat1f& disparity, double p_mi
       for (int x = 0; x < w; ++x) {
         const PixelPlanes& p = px[static_cast<size_t>(y) * w + x];
         const cv::Vec3f c(image(y, x));
-        if (p.frac < 1.f) b.Set(p.n0, x, y, c, 1.f - p.frac);
-        b.Set(p.n0 + 1, x, y, c, 1.f);
+        if (p.n0 >= 0) {
+          if (p.frac < 1.f) b.Set(p.n0, x, y, c, 1.f - p.frac);
+          b.Set(p.n0 + 1, x, y, c, 1.f);
+        }
         if (p.g0 >= 0) {
           const cv::Vec3f g = bg.colour(y, x);
           if (p.gfrac < 1.f) b.Set(p.g0, x, y, g, 1.f - p.gfrac);

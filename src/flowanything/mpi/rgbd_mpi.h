@@ -14,6 +14,9 @@ struct RgbdMpiOptions {
   // Pixels of parallax per unit of disparity difference for the motion (focal * |t|); bounds the
   // band at each edge by what that edge can actually reveal. 0: the full band everywhere.
   double parallax_per_disparity = 0;
+  // With a segment mask: also complete the background into the pixels outside the segment (for
+  // the background segment, whose objects move away and uncover what lay behind them).
+  bool fill_outside_segment = false;
 };
 
 // A second surface behind the visible one: where the camera uncovers the far side of a depth
@@ -28,15 +31,21 @@ struct BackgroundLayer {
 // extended) disparity lies behind x's own by more than `min_gap`. Deterministic and O(band area).
 // With parallax_per_disparity > 0 a pixel is filled only as far inside the edge as the motion can
 // uncover: (its disparity - the background's) * parallax_per_disparity pixels, plus margin.
+// With a `member` mask (one segment of the image), only members are surfaces; with fill_outside,
+// non-members next to members (where a moving object was) are filled from them up to `band` deep.
 BackgroundLayer CompleteBackground(const cv::Mat3b& image, const cv::Mat1f& disparity, int band,
-                                   double min_gap, double parallax_per_disparity = 0);
+                                   double min_gap, double parallax_per_disparity = 0,
+                                   const cv::Mat1b& member = cv::Mat1b(), bool fill_outside = false);
 
 // Every pixel sits on the two planes bracketing its disparity with weights linear in disparity:
 // front plane opacity 1 - f, back plane opacity 1 (f = fractional plane position), so that the
 // source view renders I_s exactly and the expected disparity equals the pixel's. The background
 // layer goes on the planes bracketing its own disparity, behind the opaque back plane.
+// With `member` (CV_8U, nonzero = in the segment) the MPI holds only that segment, DESIGN.md
+// section 5: A_n^k = A_n M_k; with background completion the pixels outside the segment that
+// border it get the completed background as their only surface.
 Mpi BuildRgbdMpi(const cv::Mat3b& image, const cv::Mat1f& disparity, double p_min, double p_max,
-                 const RgbdMpiOptions& options);
+                 const RgbdMpiOptions& options, const cv::Mat1b& member = cv::Mat1b());
 
 // Band width for motions with translation up to `max_translation` (scene units) seen with focal
 // length `focal`: the largest parallax between the nearest and the farthest plane, plus margin.

@@ -103,7 +103,7 @@ TEST(Agreement, MotorcycleWithMetricDepth) {
   std::vector<Rigid3> motions = {Rigid3::FromEuler(-b, 0, 0, 0, 0, 0), Rigid3::FromEuler(0, 0.1, 0, 0, 0, 0),
                                  Rigid3::FromEuler(0, 0, 0.2, 0, 0, 0), Rigid3::FromEuler(0, 0, -0.2, 0, 0, 0),
                                  Rigid3::FromEuler(0, 0, 0, 0, 0.03, 0), Rigid3::FromEuler(0.1, 0.05, 0.1, 0.01, 0.01, 0.01)};
-  for (uint64_t seed : {1, 2, 3}) motions.push_back(scene.MotionFor(seed));
+  for (uint64_t seed : {1, 2, 3}) motions.push_back(scene.MotionFor(seed).camera);
   for (const Rigid3& motion : motions) {
     const Pair p = scene.Render(motion);
     const double psnr = AgreementPsnr(p.img1, p.img2, p.flow, p.valid, p.occ);

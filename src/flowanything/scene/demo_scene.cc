@@ -37,6 +37,7 @@ DemoScene MakeDemoScene(int width, int height) {
   const double camera_height = 1.5, wall = 40.0;
   const cv::Mat3b ground = MakeTexture(width, height, 1), sky = MakeTexture(width, height, 2);
   s.image.create(height, width);
+  s.instances = cv::Mat1i(height, width, 0);
   s.depth.create(height, width);
   for (int y = 0; y < height; ++y)
     for (int x = 0; x < width; ++x) {
@@ -64,6 +65,7 @@ DemoScene MakeDemoScene(int width, int height) {
       for (int x = std::max(0, x0); x < std::min(width, x1); ++x) {
         s.depth(y, x) = static_cast<float>(b.z);
         s.image(y, x) = tex(y, x);
+        s.instances(y, x) = i + 1;
       }
   }
   return s;

@@ -10,6 +10,7 @@ namespace fa {
 struct DemoScene {
   cv::Mat3b image;
   cv::Mat1f depth;  // metres
+  cv::Mat1i instances;  // the three boxes as instances 1..3 (nearest first), 0 elsewhere
   Intrinsics intrinsics;
 };
 

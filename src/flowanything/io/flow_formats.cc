@@ -1,0 +1,339 @@
+#include "flowanything/io/flow_formats.h"
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <filesystem>
+#include <limits>
+#include <mutex>
+
+#include <opencv2/imgcodecs.hpp>
+
+#ifdef FA_HAVE_HDF5
+#include <hdf5.h>
+#endif
+
+#include "flowanything/io/file.h"
+#include "flowanything/io/flow_io.h"
+#include "flowanything/io/image_io.h"
+#include "flowanything/util/error.h"
+
+namespace fa {
+namespace {
+
+std::string LowerExtension(const std::string& path) {
+  std::string e = std::filesystem::path(path).extension().string();
+  std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) { return std::tolower(c); });
+  return e;
+}
+
+// The same bound as the .flo and PFM readers: refuse before allocating.
+bool AbsurdSize(int64_t w, int64_t h) {
+  return w <= 0 || h <= 0 || w > 100000 || h > 100000 || w * h > (int64_t{1} << 28);
+}
+
+void CheckMask(const cv::Mat2f& flow, const cv::Mat1b& valid, const char* who) {
+  if (flow.empty()) throw Error(std::string(who) + ": empty flow field");
+  if (!valid.empty() && valid.size() != flow.size()) throw Error(std::string(who) + ": mask size differs from flow size");
+}
+
+float Unknown(const cv::Mat1b& valid, int y, int x, float v) {
+  return valid.empty() || valid(y, x) ? v : std::numeric_limits<float>::quiet_NaN();
+}
+
+}  // namespace
+
+FlowFileFormat FlowFormatOf(const std::string& path) {
+  const std::string e = LowerExtension(path);
+  if (e == ".flo") return FlowFileFormat::kFlo;
+  if (e == ".png") return FlowFileFormat::kKittiPng;
+  if (e == ".pfm") return FlowFileFormat::kPfm;
+  if (e == ".npy") return FlowFileFormat::kNpy;
+  if (e == ".flo5") return FlowFileFormat::kFlo5;
+  throw FileError(path, "unknown flow file extension '" + e + "' (expected .flo, .png, .pfm, .npy or .flo5)");
+}
+
+bool IsFlowFileName(const std::string& path) {
+  const std::string e = LowerExtension(path);
+  return e == ".flo" || e == ".png" || e == ".pfm" || e == ".npy" || e == ".flo5";
+}
+
+FlowField ReadFlowFile(const std::string& path) {
+  FlowField f;
+  switch (FlowFormatOf(path)) {
+    case FlowFileFormat::kKittiPng:
+      ReadKittiFlow(path, &f.flow, &f.valid);
+      return f;
+    case FlowFileFormat::kFlo: f.flow = ReadFlo(path); break;
+    case FlowFileFormat::kPfm: f.flow = ReadPfmFlow(path); break;
+    case FlowFileFormat::kNpy: f.flow = ReadNpyFlow(path); break;
+    case FlowFileFormat::kFlo5: f.flow = ReadFlo5(path); break;
+  }
+  f.valid = KnownFlowMask(f.flow);
+  return f;
+}
+
+void WriteFlowFile(const std::string& path, const cv::Mat2f& flow, const cv::Mat1b& valid) {
+  switch (FlowFormatOf(path)) {
+    case FlowFileFormat::kFlo: WriteFileBytes(path, EncodeFlo(flow, valid)); return;
+    case FlowFileFormat::kKittiPng:
+      WriteFileBytes(path, EncodeKittiFlow(flow, valid.empty() ? cv::Mat1b(flow.size(), uchar(1)) : valid));
+      return;
+    case FlowFileFormat::kPfm: WriteFileBytes(path, EncodePfmFlow(flow, valid)); return;
+    case FlowFileFormat::kNpy: WriteFileBytes(path, EncodeNpyFlow(flow, valid)); return;
+    case FlowFileFormat::kFlo5: WriteFlo5(path, flow, valid); return;
+  }
+}
+
+cv::Mat1b ReadMaskFile(const std::string& path) {
+  const cv::Mat img = DecodeImageFile(path, cv::IMREAD_UNCHANGED);
+  std::vector<cv::Mat> channels;
+  cv::split(img, channels);
+  cv::Mat1b any(img.size(), uchar(0));
+  for (const cv::Mat& c : channels) any.setTo(1, c != 0);
+  return any;
+}
+
+// ---------------------------------------------------------------------------------------------
+// NumPy .npy: "\x93NUMPY", major, minor, header length (uint16 for 1.x, uint32 for 2.x / 3.x),
+// then a Python dict literal {'descr': '<f4', 'fortran_order': False, 'shape': (H, W, 2), }.
+
+std::vector<unsigned char> EncodeNpyFlow(const cv::Mat2f& flow, const cv::Mat1b& valid) {
+  CheckMask(flow, valid, ".npy writer");
+  std::string header = "{'descr': '<f4', 'fortran_order': False, 'shape': (" + std::to_string(flow.rows) + ", " +
+                       std::to_string(flow.cols) + ", 2), }";
+  // Pad with spaces so that magic + version + length + header (ending in '\n') is a multiple of 64.
+  const size_t total = 10 + header.size() + 1;
+  header.append((64 - total % 64) % 64, ' ');
+  header.push_back('\n');
+  std::vector<unsigned char> out = {0x93, 'N', 'U', 'M', 'P', 'Y', 1, 0};
+  const uint16_t len = static_cast<uint16_t>(header.size());
+  out.push_back(static_cast<unsigned char>(len & 0xff));
+  out.push_back(static_cast<unsigned char>(len >> 8));
+  out.insert(out.end(), header.begin(), header.end());
+  out.reserve(out.size() + flow.total() * 8);
+  for (int y = 0; y < flow.rows; ++y)
+    for (int x = 0; x < flow.cols; ++x)
+      for (int c = 0; c < 2; ++c) {
+        const float v = Unknown(valid, y, x, flow(y, x)[c]);
+        const auto* p = reinterpret_cast<const unsigned char*>(&v);
+        out.insert(out.end(), p, p + 4);
+      }
+  return out;
+}
+
+cv::Mat2f DecodeNpyFlow(const std::vector<unsigned char>& b, const std::string& path) {
+  static const unsigned char kMagic[6] = {0x93, 'N', 'U', 'M', 'P', 'Y'};
+  if (b.size() < 10 || std::memcmp(b.data(), kMagic, 6) != 0) throw FileError(path, "not a .npy file (no \\x93NUMPY magic)");
+  const int major = b[6];
+  size_t header_len = 0, start = 0;
+  if (major == 1) {
+    header_len = b[8] | (b[9] << 8);
+    start = 10;
+  } else if (major == 2 || major == 3) {
+    if (b.size() < 12) throw FileError(path, "truncated .npy header");
+    header_len = b[8] | (b[9] << 8) | (b[10] << 16) | (static_cast<size_t>(b[11]) << 24);
+    start = 12;
+  } else {
+    throw FileError(path, "unsupported .npy format version " + std::to_string(major));
+  }
+  if (header_len > 1 << 20 || b.size() < start + header_len) throw FileError(path, "truncated .npy header");
+  const std::string h(b.begin() + start, b.begin() + start + header_len);
+  auto value_after = [&](const std::string& key) {
+    const size_t k = h.find("'" + key + "'");
+    if (k == std::string::npos) throw FileError(path, "malformed .npy header (no '" + key + "')");
+    const size_t colon = h.find(':', k);
+    if (colon == std::string::npos) throw FileError(path, "malformed .npy header");
+    size_t p = colon + 1;
+    while (p < h.size() && std::isspace(static_cast<unsigned char>(h[p]))) ++p;
+    return p;
+  };
+  // descr: '<f4' and the like.
+  size_t p = value_after("descr");
+  if (p >= h.size() || (h[p] != '\'' && h[p] != '"')) throw FileError(path, "malformed .npy header (descr)");
+  const size_t q = h.find(h[p], p + 1);
+  if (q == std::string::npos) throw FileError(path, "malformed .npy header (descr)");
+  const std::string descr = h.substr(p + 1, q - p - 1);
+  const bool f4 = descr == "<f4" || descr == ">f4" || descr == "=f4";
+  const bool f8 = descr == "<f8" || descr == ">f8" || descr == "=f8";
+  if (!f4 && !f8) throw FileError(path, ".npy holds '" + descr.substr(0, 16) + "'; a flow must be float32 or float64");
+  const bool big_endian = descr[0] == '>';
+  p = value_after("fortran_order");
+  const bool fortran = h.compare(p, 4, "True") == 0;
+  if (!fortran && h.compare(p, 5, "False") != 0) throw FileError(path, "malformed .npy header (fortran_order)");
+  p = value_after("shape");
+  if (p >= h.size() || h[p] != '(') throw FileError(path, "malformed .npy header (shape)");
+  const size_t close = h.find(')', p);
+  if (close == std::string::npos) throw FileError(path, "malformed .npy header (shape)");
+  std::vector<int64_t> shape;
+  std::string num;
+  for (size_t i = p + 1; i <= close; ++i) {
+    const char c = h[i];
+    if (std::isdigit(static_cast<unsigned char>(c))) {
+      if (num.size() > 12) throw FileError(path, "absurd .npy shape");
+      num.push_back(c);
+    } else if (c == ',' || c == ')' || std::isspace(static_cast<unsigned char>(c))) {
+      if (!num.empty()) shape.push_back(std::stoll(num)), num.clear();
+    } else {
+      throw FileError(path, "malformed .npy header (shape)");
+    }
+  }
+  if (shape.size() != 3 || shape[2] != 2)
+    throw FileError(path, ".npy shape must be (H, W, 2) for a flow, got " + std::to_string(shape.size()) + " dimensions" +
+                              (shape.size() == 3 ? " with last " + std::to_string(shape[2]) : std::string()));
+  const int64_t hh = shape[0], ww = shape[1];
+  if (AbsurdSize(ww, hh)) throw FileError(path, "absurd .npy dimensions " + std::to_string(hh) + "x" + std::to_string(ww));
+  const size_t item = f4 ? 4 : 8;
+  const size_t need = static_cast<size_t>(hh * ww * 2) * item;
+  const size_t data = start + header_len;
+  if (b.size() < data + need)
+    throw FileError(path, "truncated .npy (" + std::to_string(b.size() - data) + " data bytes, shape needs " + std::to_string(need) + ")");
+  cv::Mat2f flow(static_cast<int>(hh), static_cast<int>(ww));
+  const unsigned char* d = b.data() + data;
+  for (int64_t y = 0; y < hh; ++y)
+    for (int64_t x = 0; x < ww; ++x)
+      for (int64_t c = 0; c < 2; ++c) {
+        const int64_t idx = fortran ? y + hh * (x + ww * c) : (y * ww + x) * 2 + c;
+        unsigned char raw[8];
+        std::memcpy(raw, d + idx * item, item);
+        if (big_endian) std::reverse(raw, raw + item);
+        float v;
+        if (f4) {
+          std::memcpy(&v, raw, 4);
+        } else {
+          double dv;
+          std::memcpy(&dv, raw, 8);
+          v = static_cast<float>(dv);
+        }
+        flow(static_cast<int>(y), static_cast<int>(x))[c] = v;
+      }
+  return flow;
+}
+
+cv::Mat2f ReadNpyFlow(const std::string& path) { return DecodeNpyFlow(ReadFileBytes(path), path); }
+
+// ---------------------------------------------------------------------------------------------
+// PFM flow. ReadPfm / EncodePfm hold 3-channel images in OpenCV's BGR order with RGB on disk, so
+// the file's (u, v, third) is (third, v, u) in memory.
+
+std::vector<unsigned char> EncodePfmFlow(const cv::Mat2f& flow, const cv::Mat1b& valid) {
+  CheckMask(flow, valid, "PFM flow writer");
+  cv::Mat3f bgr(flow.size());
+  for (int y = 0; y < flow.rows; ++y)
+    for (int x = 0; x < flow.cols; ++x)
+      bgr(y, x) = cv::Vec3f(0.f, Unknown(valid, y, x, flow(y, x)[1]), Unknown(valid, y, x, flow(y, x)[0]));
+  return EncodePfm(bgr);
+}
+
+cv::Mat2f ReadPfmFlow(const std::string& path) {
+  const cv::Mat img = ReadPfm(path);
+  if (img.channels() != 3)
+    throw FileError(path, "PFM has 1 channel (Pf); a flow PFM has 3 (PF: u, v and a third that is dropped)");
+  cv::Mat2f flow(img.size());
+  for (int y = 0; y < img.rows; ++y)
+    for (int x = 0; x < img.cols; ++x) {
+      const cv::Vec3f p = img.at<cv::Vec3f>(y, x);
+      flow(y, x) = cv::Vec2f(p[2], p[1]);
+    }
+  return flow;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Spring .flo5 (HDF5).
+
+#ifdef FA_HAVE_HDF5
+namespace {
+
+// The Debian HDF5 build is not thread-safe: one call at a time.
+std::mutex& Hdf5Mutex() {
+  static std::mutex m;
+  return m;
+}
+
+// Closes an HDF5 handle on scope exit.
+class H5Id {
+ public:
+  H5Id(hid_t id, herr_t (*close)(hid_t)) : id_(id), close_(close) {}
+  ~H5Id() {
+    if (id_ >= 0) close_(id_);
+  }
+  H5Id(const H5Id&) = delete;
+  H5Id& operator=(const H5Id&) = delete;
+  hid_t get() const { return id_; }
+  bool ok() const { return id_ >= 0; }
+
+ private:
+  hid_t id_;
+  herr_t (*close_)(hid_t);
+};
+
+void QuietHdf5() { H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr); }
+
+}  // namespace
+
+bool HaveFlo5() { return true; }
+
+cv::Mat2f ReadFlo5(const std::string& path) {
+  std::error_code ec;
+  if (!std::filesystem::exists(path, ec)) throw FileError(path, "no such file");
+  if (std::filesystem::is_directory(path, ec)) throw FileError(path, "is a directory, expected a file");
+  std::lock_guard<std::mutex> lock(Hdf5Mutex());
+  QuietHdf5();
+  if (H5Fis_hdf5(path.c_str()) <= 0) throw FileError(path, "not an HDF5 file (.flo5 is HDF5 with a dataset 'flow')");
+  H5Id file(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
+  if (!file.ok()) throw FileError(path, "cannot open HDF5 file (truncated or corrupt)");
+  if (H5Lexists(file.get(), "flow", H5P_DEFAULT) <= 0) throw FileError(path, "HDF5 file has no dataset 'flow'");
+  H5Id ds(H5Dopen2(file.get(), "flow", H5P_DEFAULT), H5Dclose);
+  if (!ds.ok()) throw FileError(path, "cannot open dataset 'flow'");
+  H5Id type(H5Dget_type(ds.get()), H5Tclose);
+  if (!type.ok() || H5Tget_class(type.get()) != H5T_FLOAT) throw FileError(path, "dataset 'flow' is not floating point");
+  H5Id space(H5Dget_space(ds.get()), H5Sclose);
+  if (!space.ok()) throw FileError(path, "cannot read the shape of dataset 'flow'");
+  const int rank = H5Sget_simple_extent_ndims(space.get());
+  hsize_t dims[3] = {0, 0, 0};
+  if (rank != 3 || H5Sget_simple_extent_dims(space.get(), dims, nullptr) != 3 || dims[2] != 2)
+    throw FileError(path, "dataset 'flow' must have shape H x W x 2 (rank " + std::to_string(rank) + ")");
+  if (dims[0] > 100000 || dims[1] > 100000 || AbsurdSize(static_cast<int64_t>(dims[1]), static_cast<int64_t>(dims[0])))
+    throw FileError(path, "absurd dataset 'flow' dimensions");
+  cv::Mat2f flow(static_cast<int>(dims[0]), static_cast<int>(dims[1]));
+  if (H5Dread(ds.get(), H5T_NATIVE_FLOAT, H5S_ALL, H5S_ALL, H5P_DEFAULT, flow.data) < 0)
+    throw FileError(path, "cannot read dataset 'flow' (truncated or corrupt data)");
+  return flow;
+}
+
+void WriteFlo5(const std::string& path, const cv::Mat2f& flow, const cv::Mat1b& valid) {
+  CheckMask(flow, valid, ".flo5 writer");
+  cv::Mat2f data = flow.clone();
+  for (int y = 0; y < data.rows; ++y)
+    for (int x = 0; x < data.cols; ++x)
+      for (int c = 0; c < 2; ++c) data(y, x)[c] = Unknown(valid, y, x, data(y, x)[c]);
+  std::lock_guard<std::mutex> lock(Hdf5Mutex());
+  QuietHdf5();
+  H5Id file(H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose);
+  if (!file.ok()) throw FileError(path, "cannot write HDF5 file");
+  const hsize_t dims[3] = {static_cast<hsize_t>(data.rows), static_cast<hsize_t>(data.cols), 2};
+  const hsize_t chunk[3] = {std::min<hsize_t>(dims[0], 256), std::min<hsize_t>(dims[1], 256), 2};
+  H5Id space(H5Screate_simple(3, dims, nullptr), H5Sclose);
+  H5Id props(H5Pcreate(H5P_DATASET_CREATE), H5Pclose);
+  if (!space.ok() || !props.ok() || H5Pset_chunk(props.get(), 3, chunk) < 0 || H5Pset_deflate(props.get(), 5) < 0)
+    throw FileError(path, "cannot set up the HDF5 dataset");
+  H5Id ds(H5Dcreate2(file.get(), "flow", H5T_IEEE_F32LE, space.get(), H5P_DEFAULT, props.get(), H5P_DEFAULT), H5Dclose);
+  if (!ds.ok() || H5Dwrite(ds.get(), H5T_NATIVE_FLOAT, H5S_ALL, H5S_ALL, H5P_DEFAULT, data.data) < 0)
+    throw FileError(path, "cannot write dataset 'flow' (disk full?)");
+}
+
+#else
+
+bool HaveFlo5() { return false; }
+cv::Mat2f ReadFlo5(const std::string& path) {
+  throw FileError(path, ".flo5 needs HDF5, and this build has none (install libhdf5-dev and rebuild)");
+}
+void WriteFlo5(const std::string& path, const cv::Mat2f&, const cv::Mat1b&) {
+  throw FileError(path, ".flo5 needs HDF5, and this build has none (install libhdf5-dev and rebuild)");
+}
+
+#endif
+
+}  // namespace fa
