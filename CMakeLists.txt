@@ -28,6 +28,14 @@ target_include_directories(flowanything_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/s
 target_compile_options(flowanything_lib PRIVATE -Wall -Wextra)
 target_link_libraries(flowanything_lib PUBLIC ${OpenCV_LIBS} CLI11::CLI11 nlohmann_json::nlohmann_json Threads::Threads)
 target_compile_definitions(flowanything_lib PUBLIC FLOWANYTHING_VERSION="${PROJECT_VERSION}")
+# Spring .flo5 flow files are HDF5 (libhdf5-dev); without it the .flo5 reader says so.
+enable_language(C)  # FindHDF5 test-compiles a C file
+find_package(HDF5 COMPONENTS C)
+if(HDF5_FOUND)
+  target_include_directories(flowanything_lib PRIVATE ${HDF5_INCLUDE_DIRS})
+  target_link_libraries(flowanything_lib PUBLIC ${HDF5_C_LIBRARIES})
+  target_compile_definitions(flowanything_lib PRIVATE FA_HAVE_HDF5=1)
+endif()
 
 add_executable(flowanything cmd/flowanything.cc)
 target_link_libraries(flowanything PRIVATE flowanything_lib)

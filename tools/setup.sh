@@ -9,6 +9,6 @@ $SUDO apt-get update -qq
 $SUDO apt-get install -y -qq --no-install-recommends \
   build-essential cmake pkg-config \
   libopencv-dev libcli11-dev nlohmann-json3-dev \
-  libgtest-dev libbenchmark-dev >/dev/null
+  libgtest-dev libbenchmark-dev libhdf5-dev chromium >/dev/null
 cmake -S . -B build -DCMAKE_BUILD_TYPE=Release >/dev/null
 cmake --build build -j "$(nproc)"
