@@ -13,6 +13,9 @@ int RunCli(int argc, char** argv) {
   app.require_subcommand(1);
   auto generate = AddGenerateCommand(app);
   auto bench = AddBenchCommand(app);
+  auto eval = AddEvalCommand(app);
+  auto viz = AddVizCommand(app);
+  auto inspect = AddInspectCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -21,6 +24,9 @@ int RunCli(int argc, char** argv) {
   try {
     if (app.got_subcommand("generate")) return generate();
     if (app.got_subcommand("bench")) return bench();
+    if (app.got_subcommand("eval")) return eval();
+    if (app.got_subcommand("viz")) return viz();
+    if (app.got_subcommand("inspect")) return inspect();
   } catch (const Error& e) {
     std::cerr << "flowanything: error: " << e.what() << "\n";
     return 1;

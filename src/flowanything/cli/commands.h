@@ -9,5 +9,8 @@ namespace fa {
 // Adds the subcommand to `app`; the returned function runs it after parsing (returns exit status).
 std::function<int()> AddGenerateCommand(CLI::App& app);
 std::function<int()> AddBenchCommand(CLI::App& app);
+std::function<int()> AddEvalCommand(CLI::App& app);
+std::function<int()> AddVizCommand(CLI::App& app);
+std::function<int()> AddInspectCommand(CLI::App& app);
 
 }  // namespace fa

@@ -13,7 +13,7 @@ namespace fa {
 
 struct ReportOptions {
   int worst = 6;           // samples shown with thumbnails, lowest agreement first
-  int thumb_width = 220;   // thumbnail width in pixels
+  int thumb_width = 200;   // thumbnail width in pixels
   int max_table_rows = 1000;  // the HTML's per-sample table (the JSON always lists all)
 };
 
