@@ -23,6 +23,8 @@ struct BenchArgs {
   int planes = 64;
   int repeat = 7;
   std::string preset = "driving";
+  int objects = 0;
+  std::string inpaint = "pullpush";
 };
 
 double Median(std::vector<double> v) {
@@ -33,8 +35,9 @@ double Median(std::vector<double> v) {
 int RunBench(const BenchArgs& a) {
   namespace fs = std::filesystem;
   const fs::path dir = fs::temp_directory_path() / ("flowanything-bench-" + std::to_string(::getpid()));
-  std::printf("%-9s %7s %6s %9s %9s %9s %9s %9s\n", "size", "threads", "planes", "mpi_ms", "render_ms", "inpaint_ms",
-              "write_ms", "total_ms");
+  std::printf("objects %d, inpaint %s, preset %s\n", a.objects, a.inpaint.c_str(), a.preset.c_str());
+  std::printf("%-9s %7s %6s %9s %9s %10s %9s %9s %7s\n", "size", "threads", "planes", "mpi_ms", "render_ms", "inpaint_ms",
+              "write_ms", "total_ms", "holes%");
   for (const std::string& s : a.sizes) {
     int w = 0, h = 0;
     if (std::sscanf(s.c_str(), "%dx%d", &w, &h) != 2 || w < 16 || h < 16) throw Error("--sizes: bad size '" + s + "'");
@@ -42,12 +45,15 @@ int RunBench(const BenchArgs& a) {
     GeneratorOptions o;
     o.planes = a.planes;
     o.ranges = MotionRanges::Preset(a.preset);
+    o.objects.pick.max_objects = a.objects;
+    o.inpainter = a.inpaint;
     for (int t : a.threads) {
       SetNumThreads(t);
-      std::vector<double> mpi, render, inpaint, write;
+      std::vector<double> mpi, render, inpaint, write, holes;
       for (int r = 0; r < a.repeat; ++r) {
         const auto t0 = std::chrono::steady_clock::now();
-        ImageScene scene(demo.image, MakeSceneDepth(demo.depth, DepthKind::kDepth, 1.0, "demo"), demo.intrinsics, o);
+        ImageScene scene(demo.image, MakeSceneDepth(demo.depth, DepthKind::kDepth, 1.0, "demo"), demo.intrinsics, o,
+                         demo.instances);
         const auto t1 = std::chrono::steady_clock::now();
         StageTimes st;
         const Pair pair = scene.Render(scene.MotionFor(1000 + r), &st);
@@ -61,9 +67,13 @@ int RunBench(const BenchArgs& a) {
         render.push_back(st.render_ms);
         inpaint.push_back(st.inpaint_ms);
         write.push_back(std::chrono::duration<double, std::milli>(t3 - t2).count());
+        holes.push_back(pair.stats.hole_fraction * 100);
       }
       const double m = Median(mpi), rn = Median(render), ip = Median(inpaint), wr = Median(write);
-      std::printf("%-9s %7d %6d %9.2f %9.2f %9.2f %9.2f %9.2f\n", s.c_str(), t, a.planes, m, rn, ip, wr, m + rn + ip + wr);
+      double mean_holes = 0;
+      for (double h : holes) mean_holes += h / holes.size();
+      std::printf("%-9s %7d %6d %9.2f %9.2f %10.2f %9.2f %9.2f %7.2f\n", s.c_str(), t, a.planes, m, rn, ip, wr,
+                  m + rn + ip + wr, mean_holes);
       std::fflush(stdout);
     }
   }
@@ -86,6 +96,8 @@ std::function<int()> AddBenchCommand(CLI::App& app) {
   c->add_option("--planes", args->planes, "MPI planes")->capture_default_str();
   c->add_option("--repeat", args->repeat, "Runs per row")->capture_default_str();
   c->add_option("--preset", args->preset, "Motion preset")->capture_default_str();
+  c->add_option("--objects", args->objects, "Moving objects (the demo scene has 3 boxes)")->capture_default_str();
+  c->add_option("--inpaint", args->inpaint, "Inpainter: pullpush | telea | ns | depth")->capture_default_str();
   return [args] { return RunBench(*args); };
 }
 

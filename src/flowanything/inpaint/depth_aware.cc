@@ -11,8 +11,9 @@ namespace fa {
 
 cv::Mat1b FarSideSources(const cv::Mat1b& hole, const cv::Mat1f& depth) {
   cv::Mat1b known = hole == 0;
-  cv::Mat1i cc;
-  const int n = cv::connectedComponents(hole, cc, 8, CV_32S);
+  cv::Mat1i cc, stats;
+  cv::Mat centroids;
+  const int n = cv::connectedComponentsWithStats(hole, cc, stats, centroids, 8, CV_32S);
   if (n <= 1) return known;
   const int w = hole.cols, h = hole.rows;
   // Each hole's border: the known pixels 8-adjacent to it.
@@ -33,20 +34,18 @@ cv::Mat1b FarSideSources(const cv::Mat1b& hole, const cv::Mat1f& depth) {
           }
         }
     }
-  // Where a hole's border spans a real depth step, its near side (depth below the midpoint) gives
-  // no colour, nor do near pixels within 2 px behind it.
+  // Where a hole's border spans a real depth step, no colour may come from the near side (depth
+  // below the midpoint of the border's range) anywhere within one hole size around the hole:
+  // otherwise the coarse levels of the fill would still blend it in.
   for (int c = 1; c < n; ++c) {
     if (border[c].empty() || hi[c] < 1.1f * lo[c]) continue;
     const float mid = 0.5f * (lo[c] + hi[c]);
-    for (int i : border[c]) {
-      const int x = i % w, y = i / w;
-      if (depth(y, x) >= mid) continue;
-      for (int dy = -2; dy <= 2; ++dy)
-        for (int dx = -2; dx <= 2; ++dx) {
-          const int xx = x + dx, yy = y + dy;
-          if (xx >= 0 && yy >= 0 && xx < w && yy < h && !hole(yy, xx) && depth(yy, xx) < mid) known(yy, xx) = 0;
-        }
-    }
+    const int bw = stats(c, cv::CC_STAT_WIDTH), bh = stats(c, cv::CC_STAT_HEIGHT), m = std::max(bw, bh);
+    const cv::Rect r = cv::Rect(stats(c, cv::CC_STAT_LEFT) - m, stats(c, cv::CC_STAT_TOP) - m, bw + 2 * m, bh + 2 * m) &
+                       cv::Rect(0, 0, w, h);
+    for (int y = r.y; y < r.br().y; ++y)
+      for (int x = r.x; x < r.br().x; ++x)
+        if (!hole(y, x) && depth(y, x) < mid) known(y, x) = 0;
   }
   return known;
 }

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <vector>
 
+#include <opencv2/core.hpp>
 #include <opencv2/photo.hpp>
 
 #include "flowanything/util/error.h"
@@ -15,11 +16,16 @@ class OpenCvInpainter : public Inpainter {
   OpenCvInpainter(int method, std::string name) : method_(method), name_(std::move(name)) {}
   cv::Mat3b Fill(const cv::Mat3b& image, const cv::Mat1b& hole, const cv::Mat1f&) const override {
     if (cv::countNonZero(hole) == 0) return image.clone();
-    cv::Mat3b filled;
-    cv::inpaint(image, hole, filled, 3.0, method_);
-    // cv::inpaint only writes hole pixels, but make the guarantee explicit.
+    // OpenCV's methods leave holes at the image corners partly unfilled; a 2-pixel margin marked
+    // as hole makes every real pixel interior.
+    constexpr int kPad = 2;
+    cv::Mat3b padded, filled;
+    cv::Mat1b mask;
+    cv::copyMakeBorder(image, padded, kPad, kPad, kPad, kPad, cv::BORDER_REPLICATE);
+    cv::copyMakeBorder(hole, mask, kPad, kPad, kPad, kPad, cv::BORDER_CONSTANT, cv::Scalar(1));
+    cv::inpaint(padded, mask, filled, 3.0, method_);
     cv::Mat3b out = image.clone();
-    filled.copyTo(out, hole);
+    filled(cv::Rect(kPad, kPad, image.cols, image.rows)).copyTo(out, hole);
     return out;
   }
   std::string Name() const override { return name_; }

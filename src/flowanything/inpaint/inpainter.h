@@ -26,8 +26,8 @@ std::unique_ptr<Inpainter> MakeDepthAwareInpainter();
 cv::Mat3b PullPushFill(const cv::Mat3b& image, const cv::Mat1b& known);
 
 // The pixels a depth-aware fill may take colour from: everything outside the holes except, for a
-// hole whose border spans a depth step (far/near > 1.1), the border's near side and the near
-// pixels within 2 px of it. target_depth: 0 = unknown.
+// hole whose border spans a depth step (far/near > 1.1), the pixels nearer than the midpoint of the
+// border's depth range within one hole size of the hole. target_depth: 0 = unknown.
 cv::Mat1b FarSideSources(const cv::Mat1b& hole, const cv::Mat1f& target_depth);
 
 }  // namespace fa

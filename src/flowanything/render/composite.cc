@@ -7,7 +7,7 @@
 
 namespace fa {
 
-TargetView CompositeByDepth(const std::vector<TargetView>& segments) {
+TargetView CompositeByDepth(const std::vector<TargetView>& segments, bool hard_objects) {
   if (segments.empty()) throw Error("composite: no segments");
   if (segments.size() == 1) return segments[0];
   const int w = segments[0].colour.cols, h = segments[0].colour.rows;
@@ -27,8 +27,16 @@ TargetView CompositeByDepth(const std::vector<TargetView>& segments) {
         cv::Vec3f c(0, 0, 0);
         for (int i = 0; i < n && t > 1e-6f; ++i) {
           const TargetView& s = segments[order[i]];
-          const float a = std::min(s.coverage(y, x), 1.f);
-          c += s.colour(y, x) * t;
+          float a = std::min(s.coverage(y, x), 1.f);
+          cv::Vec3f ci = s.colour(y, x);
+          // Object silhouettes are snapped at half coverage: the source mask is binary, so an
+          // object pixel stays pure object colour instead of blending with a background it never had.
+          if (order[i] > 0 && hard_objects) {
+            if (a < 0.5f) continue;
+            ci /= a;
+            a = 1.f;
+          }
+          c += ci * t;
           cov += t * a;
           z += t * a * s.depth(y, x);
           t *= 1 - a;

@@ -224,7 +224,10 @@ cv::Mat1b OcclusionMask(const SourceView& source, const TargetView& target, doub
             den += wts[k] * a;
           }
         }
-        if (den < 0.5) continue;  // a hole: nothing there to hide the point
+        if (den < 0.5) {  // a hole: the point itself is not seen there either
+          occ(y, x) = 1;
+          continue;
+        }
         const double seen = num, own = 1.0 / source.target_depth(y, x);
         if (seen > own + disparity_tolerance) occ(y, x) = 1;
       }
