@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "flowanything/cli/commands.h"
+#include "flowanything/cli/model_flags.h"
 #include "flowanything/dataset/input_list.h"
 #include "flowanything/dataset/pair_generator.h"
 #include "flowanything/dataset/sample_writer.h"
@@ -39,6 +40,7 @@ struct GenerateArgs {
   std::string format = "flo", layout = "samples", inpaint = "pullpush";
   bool save_depth = false, preview = false, quiet = false;
   int threads = 0;
+  ModelFlags models;
 };
 
 std::vector<double> ParseNumbers(const std::string& text, const std::string& flag) {
@@ -120,20 +122,36 @@ struct LoadedInput {
   std::unique_ptr<ImageScene> scene;
 };
 
-LoadedInput Load(const InputItem& item, const GenerateArgs& a, const GeneratorOptions& o, bool quiet) {
+LoadedInput Load(const InputItem& item, const GenerateArgs& a, const GeneratorOptions& o, const Models& models,
+                 bool quiet) {
   std::string note;
   cv::Mat3b image = ReadPhoto(item.image, &note);
   if (!note.empty() && !quiet) std::cerr << "flowanything: note: " << note << "\n";
-  const cv::Mat1f raw = ReadDepthFile(item.depth);
-  if (raw.size() != image.size())
-    throw FileError(item.depth, "depth is " + std::to_string(raw.cols) + "x" + std::to_string(raw.rows) +
-                                    " but the image " + item.image + " is " + std::to_string(image.cols) + "x" +
-                                    std::to_string(image.rows));
-  SceneDepth depth = MakeSceneDepth(raw, ParseDepthKind(a.depth_kind), a.depth_scale, item.depth);
+  SceneDepth depth;
+  std::string depth_source = item.depth;
+  if (!item.depth.empty()) {
+    const cv::Mat1f raw = ReadDepthFile(item.depth);
+    if (raw.size() != image.size())
+      throw FileError(item.depth, "depth is " + std::to_string(raw.cols) + "x" + std::to_string(raw.rows) +
+                                      " but the image " + item.image + " is " + std::to_string(image.cols) + "x" +
+                                      std::to_string(image.rows));
+    depth = MakeSceneDepth(raw, ParseDepthKind(a.depth_kind), a.depth_scale, item.depth);
+  } else if (models.depth) {
+    depth = models.depth->Estimate(image, item.image);
+    depth_source = "model:" + models.depth->Name();
+  } else {
+    throw FileError(item.image, "no depth file and no depth model");
+  }
   const Intrinsics k = IntrinsicsFor(a, image.cols, image.rows);
   cv::Mat1i instances;
-  if (o.objects.pick.max_objects > 0 && !item.mask.empty()) instances = ReadInstanceMask(item.mask, image.size());
-  return {item.image, item.depth, item.stem,
+  if (o.objects.pick.max_objects > 0) {
+    if (!item.mask.empty()) {
+      instances = ReadInstanceMask(item.mask, image.size());
+    } else if (models.segments) {
+      instances = models.segments->Segment(image, item.image);
+    }
+  }
+  return {item.image, depth_source, item.stem,
           std::make_unique<ImageScene>(std::move(image), std::move(depth), k, o, instances)};
 }
 
@@ -146,7 +164,11 @@ LoadedInput LoadDemo(const GeneratorOptions& o) {
 
 int RunGenerate(const GenerateArgs& a) {
   SetNumThreads(a.threads);
-  const GeneratorOptions options = OptionsFor(a);
+  // Models load (and are checked) before anything is written.
+  const Models models = LoadModels(a.models, NumThreads());
+  GeneratorOptions options = OptionsFor(a);
+  options.inpainter_model = models.inpainter;
+  options.mpi_model = models.mpi;
   const WriterOptions wo{ParseFlowFormat(a.format), ParseLayout(a.layout), a.save_depth, a.preview};
   if (a.pairs_per_image < 1) throw Error("--pairs-per-image: must be at least 1");
   if (a.planes < 2 || a.planes > 1024) throw Error("--planes: must be in 2..1024");
@@ -164,13 +186,13 @@ int RunGenerate(const GenerateArgs& a) {
     if (!a.quiet) std::cerr << "flowanything: no --image given: using the built-in RGB-D demo scene (640x480)\n";
   }
   // The first input is loaded and checked before anything is written.
-  LoadedInput current = demo ? LoadDemo(options) : Load(items[0], a, options, a.quiet);
+  LoadedInput current = demo ? LoadDemo(options) : Load(items[0], a, options, models, a.quiet);
   SampleWriter writer(a.out, wo);
   const size_t count = demo ? 1 : items.size();
   const auto t0 = std::chrono::steady_clock::now();
   int written = 0;
   for (size_t i = 0; i < count; ++i) {
-    if (i > 0) current = Load(items[i], a, options, a.quiet);
+    if (i > 0) current = Load(items[i], a, options, models, a.quiet);
     const ImageScene& scene = *current.scene;
     for (int p = 0; p < a.pairs_per_image; ++p) {
       SampleInfo info;
@@ -241,6 +263,7 @@ std::function<int()> AddGenerateCommand(CLI::App& app) {
   c->add_option("--threads", a.threads, "Worker threads (0 = all cores)")->capture_default_str();
   c->add_flag("--quiet,-q", a.quiet, "No progress lines");
   c->add_option("--out", a.out, "Output folder")->required();
+  AddModelFlags(c, &a.models);
   return [args] { return RunGenerate(*args); };
 }
 

@@ -36,7 +36,8 @@ Rigid3 SegmentMotion(const Rigid3& camera, const Rigid3& own, const cv::Vec3d& c
 ImageScene::ImageScene(cv::Mat3b image, SceneDepth depth, const Intrinsics& intrinsics, const GeneratorOptions& options,
                        cv::Mat1i instances)
     : image_(std::move(image)), depth_(std::move(depth)), intrinsics_(intrinsics), options_(options),
-      inpainter_(MakeInpainter(options.inpainter)) {
+      inpainter_(options.inpainter_model ? options.inpainter_model
+                                         : std::shared_ptr<const Inpainter>(MakeInpainter(options.inpainter))) {
   if (image_.size() != depth_.disparity.size()) throw Error("image and depth sizes differ");
   if (options_.objects.pick.max_objects > 0) {
     instances_ = instances.empty() ? ProposeObjectsFromDepth(depth_.disparity, depth_.p_min, depth_.p_max) : instances;
@@ -71,7 +72,17 @@ ImageScene::Segmented ImageScene::Build(const Segmentation& s) const {
   const double max_t = MaxTranslation(options_, depth_.NearestDepth());
   mo.background_band = BackgroundBandFor(focal, max_t, depth_.p_min, depth_.p_max, image_.cols, image_.rows);
   mo.parallax_per_disparity = focal * max_t;
-  if (s.count() == 0) {
+  if (options_.mpi_model) {
+    const Mpi full = options_.mpi_model->Build(
+        image_, depth_, PlaneDepthsUniformInDisparity(options_.planes, depth_.p_min, depth_.p_max));
+    if (full.width != image_.cols || full.height != image_.rows)
+      throw Error("MPI model " + options_.mpi_model->Name() + ": planes are not the image's size");
+    if (s.count() == 0) {
+      out.mpis.push_back(full);
+    } else {
+      for (int k = 0; k <= s.count(); ++k) out.mpis.push_back(RestrictToSegment(full, s.labels == k));
+    }
+  } else if (s.count() == 0) {
     out.mpis.push_back(BuildRgbdMpi(image_, depth_.disparity, depth_.p_min, depth_.p_max, mo));
   } else {
     // The background also completes what the objects cover, so that moving them uncovers it.

@@ -14,6 +14,7 @@
 #include "flowanything/geometry/intrinsics.h"
 #include "flowanything/geometry/rigid3.h"
 #include "flowanything/inpaint/inpainter.h"
+#include "flowanything/models/providers.h"
 #include "flowanything/mpi/mpi.h"
 #include "flowanything/scene/motion_sampler.h"
 #include "flowanything/scene/segments.h"
@@ -32,6 +33,8 @@ struct GeneratorOptions {
   std::optional<Rigid3> motion;  // explicit camera motion instead of sampling
   ObjectOptions objects;
   std::string inpainter = "pullpush";
+  std::shared_ptr<const Inpainter> inpainter_model;  // a network inpainter; replaces `inpainter`
+  std::shared_ptr<const MpiProvider> mpi_model;      // a network MPI; replaces the built-in one
   float hole_coverage = 0.5f;  // target pixels covered less than this are holes
 };
 
@@ -107,7 +110,7 @@ class ImageScene {
   SceneDepth depth_;
   Intrinsics intrinsics_;
   GeneratorOptions options_;
-  std::unique_ptr<Inpainter> inpainter_;
+  std::shared_ptr<const Inpainter> inpainter_;
   cv::Mat1i instances_;
   mutable std::mutex mutex_;
   mutable std::shared_ptr<const Segmented> segmented_;  // the fixed pick, or the last random one

@@ -69,6 +69,18 @@ void MpiBuilder::Allocate() {
   }
 }
 
+Mpi RestrictToSegment(const Mpi& mpi, const cv::Mat1b& member) {
+  if (member.size() != cv::Size(mpi.width, mpi.height)) throw Error("MPI: segment mask size differs from the MPI");
+  Mpi out = mpi;
+  for (MpiPlane& p : out.planes)
+    for (int y = p.row_begin; y < p.row_end; ++y) {
+      const int r = y - p.row_begin;
+      for (int x = p.x_begin[r]; x < p.x_end[r]; ++x)
+        if (!member(y, x)) p.samples[p.offset[r] + x - p.x_begin[r]] = Rgba(0, 0, 0, 0);
+    }
+  return out;
+}
+
 std::vector<float> PlaneDepthsUniformInDisparity(int planes, double p_min, double p_max) {
   if (planes < 2) throw Error("--planes: need at least 2 planes");
   if (!(p_min > 0 && p_max > p_min)) throw Error("plane range: need 0 < p_min < p_max");

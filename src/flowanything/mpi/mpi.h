@@ -69,6 +69,9 @@ class MpiBuilder {
 // Plane depths uniform in disparity from p_max (plane 0) to p_min (plane N-1), DESIGN.md section 3.
 std::vector<float> PlaneDepthsUniformInDisparity(int planes, double p_min, double p_max);
 
+// One segment of an MPI (DESIGN.md section 5): A_n^k = A_n M_k, member nonzero = M_k = 1.
+Mpi RestrictToSegment(const Mpi& mpi, const cv::Mat1b& member);
+
 // A network MPI: straight colour (CV_32FC3, 0..255 BGR) and density (CV_32FC1) per plane.
 // Opacity A_n = 1 - exp(-delta_n sigma_n), delta_n = d_{n+1} - d_n, the last delta 1e3.
 Mpi MpiFromDensity(const std::vector<cv::Mat>& colour, const std::vector<cv::Mat>& density,
