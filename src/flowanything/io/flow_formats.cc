@@ -13,6 +13,10 @@
 
 #ifdef FA_HAVE_HDF5
 #include <hdf5.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cerrno>
 #endif
 
 #include "flowanything/io/file.h"
@@ -275,11 +279,10 @@ void QuietHdf5() { H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr); }
 
 bool HaveFlo5() { return true; }
 
-cv::Mat2f ReadFlo5(const std::string& path) {
-  std::error_code ec;
-  if (!std::filesystem::exists(path, ec)) throw FileError(path, "no such file");
-  if (std::filesystem::is_directory(path, ec)) throw FileError(path, "is a directory, expected a file");
-  std::lock_guard<std::mutex> lock(Hdf5Mutex());
+namespace {
+
+// The HDF5 read itself (caller holds the mutex in this process, or is the reader child).
+cv::Mat2f ReadFlo5InProcess(const std::string& path) {
   QuietHdf5();
   if (H5Fis_hdf5(path.c_str()) <= 0) throw FileError(path, "not an HDF5 file (.flo5 is HDF5 with a dataset 'flow')");
   H5Id file(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
@@ -300,6 +303,90 @@ cv::Mat2f ReadFlo5(const std::string& path) {
   cv::Mat2f flow(static_cast<int>(dims[0]), static_cast<int>(dims[1]));
   if (H5Dread(ds.get(), H5T_NATIVE_FLOAT, H5S_ALL, H5S_ALL, H5P_DEFAULT, flow.data) < 0)
     throw FileError(path, "cannot read dataset 'flow' (truncated or corrupt data)");
+  return flow;
+}
+
+bool WriteAll(int fd, const void* data, size_t n) {
+  const char* p = static_cast<const char*>(data);
+  while (n > 0) {
+    const ssize_t w = ::write(fd, p, n);
+    if (w < 0 && errno == EINTR) continue;
+    if (w <= 0) return false;
+    p += w;
+    n -= static_cast<size_t>(w);
+  }
+  return true;
+}
+
+bool ReadAll(int fd, void* data, size_t n) {
+  char* p = static_cast<char*>(data);
+  while (n > 0) {
+    const ssize_t r = ::read(fd, p, n);
+    if (r < 0 && errno == EINTR) continue;
+    if (r <= 0) return false;
+    p += r;
+    n -= static_cast<size_t>(r);
+  }
+  return true;
+}
+
+}  // namespace
+
+// HDF5 1.10 trusts its metadata: a .flo5 with a corrupted B-tree or chunk index can crash it. So
+// the file is parsed in a forked child that sends back either the flow or its error message; a
+// child that dies means a corrupt file, reported as an error like any other.
+cv::Mat2f ReadFlo5(const std::string& path) {
+  std::error_code ec;
+  if (!std::filesystem::exists(path, ec)) throw FileError(path, "no such file");
+  if (std::filesystem::is_directory(path, ec)) throw FileError(path, "is a directory, expected a file");
+  std::lock_guard<std::mutex> lock(Hdf5Mutex());
+  H5open();  // initialise the library once here rather than in every child
+  int fds[2];
+  if (::pipe(fds) != 0) return ReadFlo5InProcess(path);
+  const pid_t pid = ::fork();
+  if (pid < 0) {
+    ::close(fds[0]);
+    ::close(fds[1]);
+    return ReadFlo5InProcess(path);
+  }
+  if (pid == 0) {  // the child: read, send, _exit (no destructors or atexit handlers of the parent)
+    ::close(fds[0]);
+    int32_t header[3] = {0, 0, 0};  // {rows, cols, 0} or {-1, message length, 0}
+    try {
+      const cv::Mat2f flow = ReadFlo5InProcess(path);
+      header[0] = flow.rows;
+      header[1] = flow.cols;
+      const bool ok = WriteAll(fds[1], header, sizeof header) && WriteAll(fds[1], flow.data, flow.total() * 8);
+      ::_exit(ok ? 0 : 2);
+    } catch (const std::exception& e) {
+      const std::string m = e.what();
+      header[0] = -1;
+      header[1] = static_cast<int32_t>(m.size());
+      const bool ok = WriteAll(fds[1], header, sizeof header) && WriteAll(fds[1], m.data(), m.size());
+      ::_exit(ok ? 0 : 2);
+    }
+  }
+  ::close(fds[1]);
+  int32_t header[3] = {0, 0, 0};
+  cv::Mat2f flow;
+  std::string message;
+  bool ok = ReadAll(fds[0], header, sizeof header);
+  if (ok && header[0] == -1 && header[1] >= 0 && header[1] < 4096) {
+    message.resize(static_cast<size_t>(header[1]));
+    ok = ReadAll(fds[0], message.data(), message.size());
+  } else if (ok && header[0] > 0 && header[1] > 0 && !AbsurdSize(header[1], header[0])) {
+    flow.create(header[0], header[1]);
+    ok = ReadAll(fds[0], flow.data, flow.total() * 8);
+  } else {
+    ok = false;
+  }
+  ::close(fds[0]);
+  int status = 0;
+  while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+  }
+  if (!ok || !WIFEXITED(status) || WEXITSTATUS(status) != 0)
+    throw FileError(path, "corrupt HDF5 file (the HDF5 library failed on its metadata)");
+  if (header[0] == -1) throw message.empty() ? FileError(path, "cannot read .flo5") : Error(message);
   return flow;
 }
 

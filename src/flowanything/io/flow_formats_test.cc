@@ -180,7 +180,7 @@ TEST(FlowFormats, RandomBytesNeverCrashAReader) {
   for (const std::string& e : exts) {
     WriteFlowFile(dir + "/seed" + e, f);
     const auto good = ReadFileBytes(dir + "/seed" + e);
-    const int rounds = e == ".flo5" ? 40 : 150;
+    const int rounds = e == ".flo5" ? 90 : 150;
     for (int i = 0; i < rounds; ++i) {
       std::vector<unsigned char> b;
       switch (i % 3) {
@@ -192,9 +192,12 @@ TEST(FlowFormats, RandomBytesNeverCrashAReader) {
         case 1:  // truncated
           b.assign(good.begin(), good.begin() + rng.NextU64() % good.size());
           break;
-        default:  // a few bytes flipped, mostly in the header
+        default:  // a few bits flipped, in the header or anywhere (HDF5 metadata lies all over)
           b = good;
-          for (int k = 0; k < 4; ++k) b[rng.NextU64() % std::min<size_t>(b.size(), 128)] ^= 1 << (rng.NextU64() % 8);
+          for (int k = 0; k < 4; ++k) {
+            const size_t range = i % 2 ? b.size() : std::min<size_t>(b.size(), 128);
+            b[rng.NextU64() % range] ^= 1 << (rng.NextU64() % 8);
+          }
       }
       const std::string path = dir + "/fuzz" + e;
       WriteFileBytes(path, b);
