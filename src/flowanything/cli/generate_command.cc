@@ -5,12 +5,15 @@
 #include <filesystem>
 #include <iostream>
 #include <memory>
+#include <mutex>
+#include <optional>
 #include <sstream>
 
 #include "flowanything/cli/commands.h"
 #include "flowanything/cli/model_flags.h"
 #include "flowanything/dataset/input_list.h"
 #include "flowanything/dataset/pair_generator.h"
+#include "flowanything/dataset/runner.h"
 #include "flowanything/dataset/sample_writer.h"
 #include "flowanything/io/image_io.h"
 #include "flowanything/scene/demo_scene.h"
@@ -39,7 +42,11 @@ struct GenerateArgs {
   uint64_t seed = 0;
   std::string format = "flo", layout = "samples", inpaint = "pullpush";
   bool save_depth = false, preview = false, quiet = false;
-  int threads = 0;
+  int threads = 0, workers = 0;
+  std::string list, shard;
+  int shard_count = 0, shard_size = 1000;
+  bool resume = false, overwrite = false;
+  long max_failures = -1;
   ModelFlags models;
 };
 
@@ -116,19 +123,14 @@ GeneratorOptions OptionsFor(const GenerateArgs& a) {
   return o;
 }
 
-// One image's scene: its photo and depth loaded and checked, its MPI built.
-struct LoadedInput {
-  std::string image_path, depth_path, stem;
-  std::unique_ptr<ImageScene> scene;
-};
-
-LoadedInput Load(const InputItem& item, const GenerateArgs& a, const GeneratorOptions& o, const Models& models,
+LoadedScene Load(const InputItem& item, const GenerateArgs& a, const GeneratorOptions& o, const Models& models,
                  bool quiet) {
   std::string note;
   cv::Mat3b image = ReadPhoto(item.image, &note);
   if (!note.empty() && !quiet) std::cerr << "flowanything: note: " << note << "\n";
   SceneDepth depth;
   std::string depth_source = item.depth;
+  if (item.depth_missing) throw FileError(item.image, "no depth file with its stem in the --depths folder");
   if (!item.depth.empty()) {
     const cv::Mat1f raw = ReadDepthFile(item.depth);
     if (raw.size() != image.size())
@@ -151,14 +153,14 @@ LoadedInput Load(const InputItem& item, const GenerateArgs& a, const GeneratorOp
       instances = models.segments->Segment(image, item.image);
     }
   }
-  return {item.image, depth_source, item.stem,
+  return {item.image, depth_source, item.stem, item.depth.empty() ? "inverse" : a.depth_kind, a.planes,
           std::make_unique<ImageScene>(std::move(image), std::move(depth), k, o, instances)};
 }
 
-LoadedInput LoadDemo(const GeneratorOptions& o) {
+LoadedScene LoadDemo(const GeneratorOptions& o, int planes) {
   DemoScene demo = MakeDemoScene();
   SceneDepth depth = MakeSceneDepth(demo.depth, DepthKind::kDepth, 1.0, "built-in demo scene");
-  return {"builtin:demo", "builtin:demo", "demo",
+  return {"builtin:demo", "builtin:demo", "demo", "depth", planes,
           std::make_unique<ImageScene>(demo.image, std::move(depth), demo.intrinsics, o, demo.instances)};
 }
 
@@ -169,59 +171,68 @@ int RunGenerate(const GenerateArgs& a) {
   GeneratorOptions options = OptionsFor(a);
   options.inpainter_model = models.inpainter;
   options.mpi_model = models.mpi;
-  const WriterOptions wo{ParseFlowFormat(a.format), ParseLayout(a.layout), a.save_depth, a.preview};
+  RunOptions ro;
+  ro.writer = {ParseFlowFormat(a.format), ParseLayout(a.layout), a.save_depth, a.preview};
   if (a.pairs_per_image < 1) throw Error("--pairs-per-image: must be at least 1");
   if (a.planes < 2 || a.planes > 1024) throw Error("--planes: must be in 2..1024");
+  ro.workers = a.workers;
+  ro.pairs_per_image = a.pairs_per_image;
+  ro.seed = a.seed;
+  ro.resume = a.resume;
+  ro.overwrite = a.overwrite;
+  ro.max_failures = a.max_failures;
+  ro.tar_shard_size = a.shard_size;
+  ro.quiet = a.quiet;
+  ro.shard = a.shard.empty() ? Shard::FromEnvironment(a.shard_count) : Shard::Parse(a.shard);
+  if (a.shard_size < 1) throw Error("--shard-size: must be at least 1");
 
   std::vector<InputItem> items;
-  bool demo = false;
+  // One photo (or the demo scene) is loaded and checked before anything is written: its errors
+  // are the command's. Folder and list runs record failing inputs and go on.
+  std::optional<LoadedScene> first;
   if (!a.image.empty() || !a.depth.empty()) {
     if (a.image.empty() || a.depth.empty()) throw Error("--image and --depth go together");
     items.push_back({a.image, a.depth, a.mask, std::filesystem::path(a.image).stem().string()});
-  } else if (!a.images.empty() || !a.depths.empty()) {
-    if (a.images.empty() || a.depths.empty()) throw Error("--images and --depths go together");
-    items = ListInputs(a.images, a.depths, a.masks);
+    first = Load(items[0], a, options, models, a.quiet);
+  } else if (!a.images.empty() || !a.list.empty()) {
+    if (!a.images.empty() && !a.list.empty()) throw Error("--images and --list: give one of them");
+    items = a.list.empty() ? ListInputs(a.images, a.depths, a.masks) : ListInputsFromFile(a.list, a.depths, a.masks);
   } else {
-    demo = true;
     if (!a.quiet) std::cerr << "flowanything: no --image given: using the built-in RGB-D demo scene (640x480)\n";
+    items.push_back({"builtin:demo", "builtin:demo", "", "demo"});
+    first = LoadDemo(options, a.planes);
   }
-  // The first input is loaded and checked before anything is written.
-  LoadedInput current = demo ? LoadDemo(options) : Load(items[0], a, options, models, a.quiet);
-  SampleWriter writer(a.out, wo);
-  const size_t count = demo ? 1 : items.size();
-  const auto t0 = std::chrono::steady_clock::now();
-  int written = 0;
-  for (size_t i = 0; i < count; ++i) {
-    if (i > 0) current = Load(items[i], a, options, models, a.quiet);
-    const ImageScene& scene = *current.scene;
-    for (int p = 0; p < a.pairs_per_image; ++p) {
-      SampleInfo info;
-      char id[512];
-      std::snprintf(id, sizeof id, "%s_%03d", current.stem.c_str(), p);
-      info.id = id;
-      info.source = current.image_path;
-      info.depth_source = current.depth_path;
-      info.seed = SampleSeed(a.seed, current.stem, p);
-      info.pair_index = p;
-      info.intrinsics = scene.intrinsics();
-      info.planes = a.planes;
-      info.depth_kind = demo ? "depth" : a.depth_kind;
-      info.p_min = scene.depth().p_min;
-      info.p_max = scene.depth().p_max;
-      const Pair pair = scene.Render(scene.MotionFor(info.seed));
-      writer.Write(pair, info);
-      ++written;
-      if (!a.quiet)
-        std::cerr << "[" << i + 1 << "/" << count << "] " << info.id << "  mean |F| " << pair.stats.flow_mean
-                  << " px, occluded " << pair.stats.occluded_fraction * 100 << " %, holes "
-                  << pair.stats.hole_fraction * 100 << " %\n";
+  std::mutex model_mutex;  // the model providers serve one call at a time
+  const SceneLoader loader = [&](const InputItem& item) -> LoadedScene {
+    if (first && item.image == first->image_path) {
+      LoadedScene s = std::move(*first);
+      first.reset();
+      return s;
     }
+    std::lock_guard<std::mutex> lock(model_mutex);
+    return Load(item, a, options, models, a.quiet);
+  };
+  InstallStopHandlers();
+  const RunSummary r = RunDataset(items, loader, ro, a.out);
+  if (!a.quiet) {
+    const double busy = r.load_ms + r.render_ms + r.write_ms;
+    std::fprintf(stderr, "flowanything: %ld written, %ld skipped (already done), %ld failed; %.2f pairs/s in %.1f s",
+                 r.written, r.skipped, r.failed, r.PairsPerSecond(), r.seconds);
+    if (busy > 0)
+      std::fprintf(stderr, " (load %.0f%%, render %.0f%%, write %.0f%%)", 100 * r.load_ms / busy,
+                   100 * r.render_ms / busy, 100 * r.write_ms / busy);
+    std::fprintf(stderr, "\nflowanything: manifest: %s/%s\n", a.out.c_str(), ManifestName(ro.shard).c_str());
+    if (r.failed) std::fprintf(stderr, "flowanything: failures: %s/%s\n", a.out.c_str(), FailuresName(ro.shard).c_str());
   }
-  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  if (!a.quiet)
-    std::cerr << "flowanything: wrote " << written << " sample(s) to " << a.out << " (" << written / std::max(s, 1e-9)
-              << " pairs/s); manifest: " << SampleWriter::ManifestPath(a.out) << "\n";
-  return 0;
+  if (r.interrupted) {
+    std::fprintf(stderr, "flowanything: interrupted; the dataset is consistent: rerun with --resume to finish it\n");
+    return 130;
+  }
+  if (r.aborted) {
+    std::fprintf(stderr, "flowanything: stopped: more than %ld inputs failed (--max-failures)\n", a.max_failures);
+    return 1;
+  }
+  return r.failed > 0 ? 1 : 0;
 }
 
 }  // namespace
@@ -256,11 +267,21 @@ std::function<int()> AddGenerateCommand(CLI::App& app) {
   c->add_option("--pairs-per-image", a.pairs_per_image, "Pairs made from each image")->capture_default_str();
   c->add_option("--seed", a.seed, "Run seed; each pair's seed derives from it, the image stem and the pair index")->capture_default_str();
   c->add_option("--format", a.format, "Flow file: flo | kitti | both")->capture_default_str();
-  c->add_option("--layout", a.layout, "samples (one folder per sample) | flat (image_1/ image_2/ flow/ ...)")->capture_default_str();
+  c->add_option("--layout", a.layout, "samples (one folder per sample) | flat (image_1/ image_2/ flow/ ...) | webdataset (.tar shards)")->capture_default_str();
   c->add_option("--inpaint", a.inpaint, "Hole filling: pullpush (fast pyramid fill) | telea | ns | depth (from the far side of each hole only)")->capture_default_str();
   c->add_flag("--save-depth", a.save_depth, "Also write depth1.pfm and depth2.pfm");
   c->add_flag("--preview", a.preview, "Also write preview.png: img1 | img2 over flow colour | masks (occ red, hole blue)");
-  c->add_option("--threads", a.threads, "Worker threads (0 = all cores)")->capture_default_str();
+  c->add_option("--threads", a.threads, "Threads in all (0 = all cores)")->capture_default_str();
+  c->add_option("--workers", a.workers, "Images processed at once (0 = one per thread); the threads are shared among them")
+      ->capture_default_str();
+  c->add_option("--list", a.list, "A text file of photo paths, one per line (instead of --images)");
+  c->add_flag("--resume", a.resume, "Continue an interrupted run in --out: remove unfinished samples, skip finished ones");
+  c->add_flag("--overwrite", a.overwrite, "Start again over an existing dataset in --out");
+  c->add_option("--max-failures", a.max_failures, "Stop once more inputs than this have failed (-1 = never)")
+      ->capture_default_str();
+  c->add_option("--shard", a.shard, "Process shard i of n (i/n); default from SLURM_ARRAY_TASK_ID/COUNT or JOB_COMPLETION_INDEX");
+  c->add_option("--shard-count", a.shard_count, "Number of shards when taken from JOB_COMPLETION_INDEX (Kubernetes)");
+  c->add_option("--shard-size", a.shard_size, "Samples per .tar with --layout webdataset")->capture_default_str();
   c->add_flag("--quiet,-q", a.quiet, "No progress lines");
   c->add_option("--out", a.out, "Output folder")->required();
   AddModelFlags(c, &a.models);

@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <map>
 
+#include "flowanything/io/file.h"
 #include "flowanything/util/error.h"
 
 namespace fs = std::filesystem;
@@ -42,12 +43,45 @@ bool IsDepthFile(const std::string& path) {
   return std::any_of(std::begin(exts), std::end(exts), [&](const char* x) { return e == x; });
 }
 
+namespace {
+
+std::vector<InputItem> MatchInputs(std::vector<InputItem> items, const std::string& depths_dir,
+                                   const std::string& masks_dir);
+
+}  // namespace
+
 std::vector<InputItem> ListInputs(const std::string& images_dir, const std::string& depths_dir,
                                   const std::string& masks_dir) {
   std::vector<InputItem> items;
   for (const std::string& p : SortedFiles(images_dir, IsImageFile))
     items.push_back({p, "", "", fs::path(p).stem().string()});
   if (items.empty()) throw FileError(images_dir, "no images (png, jpg, jpeg, bmp, tif, tiff, webp, ppm)");
+  return MatchInputs(std::move(items), depths_dir, masks_dir);
+}
+
+std::vector<InputItem> ListInputsFromFile(const std::string& list_path, const std::string& depths_dir,
+                                          const std::string& masks_dir) {
+  const std::vector<unsigned char> bytes = ReadFileBytes(list_path);
+  std::vector<InputItem> items;
+  std::string line;
+  auto flush = [&] {
+    while (!line.empty() && (line.back() == '\r' || line.back() == ' ' || line.back() == '\t')) line.pop_back();
+    if (!line.empty() && line[0] != '#') items.push_back({line, "", "", fs::path(line).stem().string()});
+    line.clear();
+  };
+  for (unsigned char c : bytes) {
+    if (c == '\n') flush();
+    else line.push_back(static_cast<char>(c));
+  }
+  flush();
+  if (items.empty()) throw FileError(list_path, "lists no images");
+  return MatchInputs(std::move(items), depths_dir, masks_dir);
+}
+
+namespace {
+
+std::vector<InputItem> MatchInputs(std::vector<InputItem> items, const std::string& depths_dir,
+                                   const std::string& masks_dir) {
   {
     std::map<std::string, std::string> seen;
     for (const InputItem& it : items) {
@@ -68,11 +102,16 @@ std::vector<InputItem> ListInputs(const std::string& images_dir, const std::stri
   for (const std::string& p : SortedFiles(depths_dir, IsDepthFile)) by_stem[fs::path(p).stem().string()].push_back(p);
   for (InputItem& it : items) {
     const auto f = by_stem.find(it.stem);
-    if (f == by_stem.end()) throw FileError(it.image, "no depth file with stem '" + it.stem + "' in " + depths_dir);
+    if (f == by_stem.end()) {
+      it.depth_missing = true;
+      continue;
+    }
     if (f->second.size() > 1) throw FileError(it.image, "several depth files with stem '" + it.stem + "' in " + depths_dir);
     it.depth = f->second.front();
   }
   return items;
 }
+
+}  // namespace
 
 }  // namespace fa

@@ -1,5 +1,7 @@
 #include "flowanything/dataset/sample_writer.h"
 
+#include "flowanything/dataset/manifest.h"
+
 #include <cstdio>
 #include <functional>
 #include <filesystem>
@@ -27,7 +29,8 @@ FlowFormat ParseFlowFormat(const std::string& s) {
 Layout ParseLayout(const std::string& s) {
   if (s == "samples") return Layout::kSamples;
   if (s == "flat") return Layout::kFlat;
-  throw Error("--layout: unknown layout '" + s + "' (samples, flat)");
+  if (s == "webdataset") return Layout::kWebDataset;
+  throw Error("--layout: unknown layout '" + s + "' (samples, flat, webdataset)");
 }
 
 nlohmann::json MotionJson(const Rigid3& m) {
@@ -43,102 +46,16 @@ nlohmann::json IntrinsicsJson(const Intrinsics& k) {
 
 namespace {
 
-struct EncodedFile {
+struct PendingFile {
   std::string role, rel_path;
   std::function<std::vector<unsigned char>()> encode;
-  std::vector<unsigned char> bytes;
 };
 
 }  // namespace
 
-SampleWriter::SampleWriter(std::string out_dir, WriterOptions options) : out_dir_(std::move(out_dir)), options_(options) {
-  std::error_code ec;
-  fs::create_directories(out_dir_, ec);
-  if (ec || !fs::is_directory(out_dir_)) throw FileError(out_dir_, "cannot create output folder (" + ec.message() + ")");
-  // Probe writability now rather than after the first expensive sample.
-  const std::string probe = out_dir_ + "/.write-probe";
-  {
-    std::ofstream f(probe);
-    if (!f) throw FileError(out_dir_, "output folder is not writable");
-  }
-  fs::remove(probe, ec);
-  std::ofstream manifest(ManifestPath(out_dir_), std::ios::trunc);
-  if (!manifest) throw FileError(ManifestPath(out_dir_), "cannot write manifest");
-}
+namespace {
 
-nlohmann::json SampleWriter::Write(const Pair& pair, const SampleInfo& info) {
-  const bool flat = options_.layout == Layout::kFlat;
-  auto rel = [&](const std::string& role, const std::string& flat_dir, const std::string& ext) {
-    return flat ? flat_dir + "/" + info.id + ext : info.id + "/" + role + ext;
-  };
-  std::vector<EncodedFile> files;
-  auto add = [&](std::string role, std::string path, std::function<std::vector<unsigned char>()> encode) {
-    files.push_back({std::move(role), std::move(path), std::move(encode), {}});
-  };
-  // img1 is the same for every pair of an image: encode it once.
-  const bool img1_cached = cached_img1_.data == pair.img1.data && cached_img1_.size() == pair.img1.size();
-  add("img1", rel("img1", "image_1", ".png"), [&] { return img1_cached ? cached_img1_png_ : EncodePng(pair.img1); });
-  add("img2", rel("img2", "image_2", ".png"), [&] { return EncodePng(pair.img2); });
-  if (options_.format != FlowFormat::kKitti)
-    add("flow", rel("flow", "flow", ".flo"), [&] { return EncodeFlo(pair.flow, pair.valid); });
-  if (options_.format != FlowFormat::kFlo)
-    add(options_.format == FlowFormat::kBoth ? "flow_kitti" : "flow", rel("flow", "flow", ".png"),
-        [&] { return EncodeKittiFlow(pair.flow, pair.valid); });
-  add("valid", rel("valid", "valid", ".png"), [&] { return EncodePng(pair.valid * 255); });
-  add("occ", rel("occ", "occ", ".png"), [&] { return EncodePng(pair.occ * 255); });
-  add("hole", rel("hole", "hole", ".png"), [&] { return EncodePng(pair.hole * 255); });
-  if (options_.save_depth) {
-    add("depth1", rel("depth1", "depth_1", ".pfm"), [&] { return EncodePfm(pair.depth1); });
-    add("depth2", rel("depth2", "depth_2", ".pfm"), [&] { return EncodePfm(pair.depth2); });
-  }
-  if (options_.preview)
-    add("preview", rel("preview", "preview", ".png"),
-        [&] { return EncodePng(SampleSheet(pair.img1, pair.img2, pair.flow, pair.valid, pair.occ, pair.hole)); });
-  // Encoding is independent per file and is most of the writer's time.
-  ParallelFor(static_cast<int>(files.size()), 1, [&](int b, int e) {
-    for (int i = b; i < e; ++i) files[i].bytes = files[i].encode();
-  });
-  if (!img1_cached) {
-    cached_img1_ = pair.img1;
-    cached_img1_png_ = files[0].bytes;
-  }
-
-  // Write under temporary names, then rename into place: a crash leaves only ".partial" debris.
-  const std::string partial = flat ? "" : out_dir_ + "/" + info.id + ".partial";
-  std::vector<std::pair<std::string, std::string>> renames;  // tmp -> final
-  std::error_code ec;
-  try {
-    if (!flat) {
-      fs::remove_all(partial, ec);
-      fs::create_directories(partial);
-    }
-    for (const EncodedFile& f : files) {
-      const std::string final_path = out_dir_ + "/" + f.rel_path;
-      if (flat) {
-        fs::create_directories(fs::path(final_path).parent_path());
-        const std::string tmp = final_path + ".partial";
-        WriteFileBytes(tmp, f.bytes);
-        renames.emplace_back(tmp, final_path);
-      } else {
-        WriteFileBytes(partial + "/" + fs::path(f.rel_path).filename().string(), f.bytes);
-      }
-    }
-    if (flat) {
-      for (const auto& [tmp, dst] : renames) fs::rename(tmp, dst);
-    } else {
-      const std::string dst = out_dir_ + "/" + info.id;
-      fs::remove_all(dst, ec);
-      fs::rename(partial, dst);
-    }
-  } catch (const std::exception& e) {
-    if (!flat) fs::remove_all(partial, ec);
-    for (const auto& [tmp, dst] : renames) {
-      fs::remove(tmp, ec);
-      fs::remove(dst, ec);
-    }
-    throw Error(std::string("writing sample ") + info.id + " failed: " + e.what());
-  }
-
+nlohmann::json MakeManifestLine(const Pair& pair, const SampleInfo& info, const std::vector<EncodedFile>& files) {
   nlohmann::json file_map = nlohmann::json::object();
   for (const EncodedFile& f : files) file_map[f.role] = f.rel_path;
   nlohmann::json segments = nlohmann::json::array();
@@ -173,11 +90,118 @@ nlohmann::json SampleWriter::Write(const Pair& pair, const SampleInfo& info) {
         {"occluded_fraction", pair.stats.occluded_fraction},
         {"hole_fraction", pair.stats.hole_fraction}}},
   };
-  std::ofstream manifest(ManifestPath(out_dir_), std::ios::app);
-  manifest << line.dump() << "\n";
-  manifest.flush();
-  if (!manifest) throw FileError(ManifestPath(out_dir_), "cannot append manifest line");
   return line;
 }
+
+}  // namespace
+
+SampleWriter::SampleWriter(std::string out_dir, WriterOptions options) : out_dir_(std::move(out_dir)), options_(options) {
+  std::error_code ec;
+  fs::create_directories(out_dir_, ec);
+  if (ec || !fs::is_directory(out_dir_)) throw FileError(out_dir_, "cannot create output folder (" + ec.message() + ")");
+  // Probe writability now rather than after the first expensive sample.
+  const std::string probe = out_dir_ + "/.write-probe";
+  {
+    std::ofstream f(probe);
+    if (!f) throw FileError(out_dir_, "output folder is not writable");
+  }
+  fs::remove(probe, ec);
+}
+
+EncodedSample SampleWriter::Encode(const Pair& pair, const SampleInfo& info) {
+  const bool flat = options_.layout == Layout::kFlat;
+  const bool tar = options_.layout == Layout::kWebDataset;
+  auto rel = [&](const std::string& role, const std::string& flat_dir, const std::string& ext) {
+    if (tar) return info.id + "." + role + ext;  // webdataset: key.role.ext
+    return flat ? flat_dir + "/" + info.id + ext : info.id + "/" + role + ext;
+  };
+  std::vector<PendingFile> pending;
+  auto add = [&](std::string role, std::string path, std::function<std::vector<unsigned char>()> encode) {
+    pending.push_back({std::move(role), std::move(path), std::move(encode)});
+  };
+  // img1 is the same for every pair of an image: encode it once.
+  const bool img1_cached = cached_img1_.data == pair.img1.data && cached_img1_.size() == pair.img1.size();
+  add("img1", rel("img1", "image_1", ".png"), [&] { return img1_cached ? cached_img1_png_ : EncodePng(pair.img1); });
+  add("img2", rel("img2", "image_2", ".png"), [&] { return EncodePng(pair.img2); });
+  if (options_.format != FlowFormat::kKitti)
+    add("flow", rel("flow", "flow", ".flo"), [&] { return EncodeFlo(pair.flow, pair.valid); });
+  if (options_.format != FlowFormat::kFlo)
+    add(options_.format == FlowFormat::kBoth ? "flow_kitti" : "flow", rel("flow", "flow", ".png"),
+        [&] { return EncodeKittiFlow(pair.flow, pair.valid); });
+  add("valid", rel("valid", "valid", ".png"), [&] { return EncodePng(pair.valid * 255); });
+  add("occ", rel("occ", "occ", ".png"), [&] { return EncodePng(pair.occ * 255); });
+  add("hole", rel("hole", "hole", ".png"), [&] { return EncodePng(pair.hole * 255); });
+  if (options_.save_depth) {
+    add("depth1", rel("depth1", "depth_1", ".pfm"), [&] { return EncodePfm(pair.depth1); });
+    add("depth2", rel("depth2", "depth_2", ".pfm"), [&] { return EncodePfm(pair.depth2); });
+  }
+  if (options_.preview)
+    add("preview", rel("preview", "preview", ".png"),
+        [&] { return EncodePng(SampleSheet(pair.img1, pair.img2, pair.flow, pair.valid, pair.occ, pair.hole)); });
+  // Encoding is independent per file and is most of the writer's time.
+  EncodedSample out;
+  out.id = info.id;
+  out.files.resize(pending.size());
+  ParallelFor(static_cast<int>(pending.size()), 1, [&](int b, int e) {
+    for (int i = b; i < e; ++i) out.files[i] = {pending[i].role, pending[i].rel_path, pending[i].encode()};
+  });
+  if (!img1_cached) {
+    cached_img1_ = pair.img1;
+    cached_img1_png_ = out.files[0].bytes;
+  }
+  out.line = MakeManifestLine(pair, info, out.files);
+  return out;
+}
+
+void SampleWriter::WriteFiles(const EncodedSample& sample) const {
+  if (options_.layout == Layout::kWebDataset) throw Error("webdataset samples are written by TarShards");
+  const bool flat = options_.layout == Layout::kFlat;
+  const std::vector<EncodedFile>& files = sample.files;
+
+  // Write under temporary names, then rename into place: a crash leaves only ".partial" debris.
+  const std::string partial = flat ? "" : out_dir_ + "/" + sample.id + ".partial";
+  std::vector<std::pair<std::string, std::string>> renames;  // tmp -> final
+  std::error_code ec;
+  try {
+    if (!flat) {
+      fs::remove_all(partial, ec);
+      fs::create_directories(partial);
+    }
+    for (const EncodedFile& f : files) {
+      const std::string final_path = out_dir_ + "/" + f.rel_path;
+      if (flat) {
+        fs::create_directories(fs::path(final_path).parent_path());
+        const std::string tmp = final_path + ".partial";
+        WriteFileBytes(tmp, f.bytes);
+        renames.emplace_back(tmp, final_path);
+      } else {
+        WriteFileBytes(partial + "/" + fs::path(f.rel_path).filename().string(), f.bytes);
+      }
+    }
+    if (flat) {
+      for (const auto& [tmp, dst] : renames) fs::rename(tmp, dst);
+    } else {
+      const std::string dst = out_dir_ + "/" + sample.id;
+      fs::remove_all(dst, ec);
+      fs::rename(partial, dst);
+    }
+  } catch (const std::exception& e) {
+    if (!flat) fs::remove_all(partial, ec);
+    for (const auto& [tmp, dst] : renames) {
+      fs::remove(tmp, ec);
+      fs::remove(dst, ec);
+    }
+    throw Error(std::string("writing sample ") + sample.id + " failed: " + e.what());
+  }
+
+}
+
+nlohmann::json SampleWriter::Write(const Pair& pair, const SampleInfo& info, Manifest* manifest) {
+  const EncodedSample sample = Encode(pair, info);
+  WriteFiles(sample);
+  if (manifest) manifest->Append(sample.line);
+  return sample.line;
+}
+
 
 }  // namespace fa

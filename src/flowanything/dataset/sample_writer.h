@@ -1,7 +1,7 @@
 #pragma once
 // Writing samples: every file is encoded in memory first, written under a temporary name and
 // renamed into place, and the manifest line is appended last, so a sample is either complete on
-// disk or absent.
+// disk or absent. The webdataset layout hands encoded samples to TarShards instead.
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -13,9 +13,9 @@
 namespace fa {
 
 enum class FlowFormat { kFlo, kKitti, kBoth };
-enum class Layout { kSamples, kFlat };
+enum class Layout { kSamples, kFlat, kWebDataset };
 FlowFormat ParseFlowFormat(const std::string& s);  // flo | kitti | both
-Layout ParseLayout(const std::string& s);          // samples | flat
+Layout ParseLayout(const std::string& s);          // samples | flat | webdataset
 
 struct WriterOptions {
   FlowFormat format = FlowFormat::kFlo;
@@ -37,13 +37,31 @@ struct SampleInfo {
   double p_min = 0, p_max = 0;
 };
 
+struct EncodedFile {
+  std::string role, rel_path;  // rel_path: under the output folder, or the member name in a tar
+  std::vector<unsigned char> bytes;
+};
+
+struct EncodedSample {
+  std::string id;
+  std::vector<EncodedFile> files;
+  nlohmann::json line;  // the manifest line
+};
+
+class Manifest;
+
+// One per worker thread (it keeps the last img1's PNG bytes for the next pair of the same image).
 class SampleWriter {
  public:
-  // Creates `out_dir` if needed and checks it is writable; starts a new manifest.jsonl.
+  // Creates `out_dir` if needed and checks it is writable.
   SampleWriter(std::string out_dir, WriterOptions options);
-  // Writes one sample and appends its manifest line; returns that line.
-  nlohmann::json Write(const Pair& pair, const SampleInfo& info);
+  EncodedSample Encode(const Pair& pair, const SampleInfo& info);
+  // Writes the files of a samples/flat sample atomically (temporary names, then rename).
+  void WriteFiles(const EncodedSample& sample) const;
+  // Encode + WriteFiles + append the manifest line (if a manifest is given); returns the line.
+  nlohmann::json Write(const Pair& pair, const SampleInfo& info, Manifest* manifest = nullptr);
   const std::string& out_dir() const { return out_dir_; }
+  const WriterOptions& options() const { return options_; }
   static std::string ManifestPath(const std::string& out_dir) { return out_dir + "/manifest.jsonl"; }
 
  private:

@@ -15,7 +15,11 @@
 namespace fa {
 namespace {
 int g_num_threads = 0;
-}
+thread_local int t_num_threads = 0;  // 0: use the global count
+}  // namespace
+
+ScopedThreadCount::ScopedThreadCount(int n) : previous_(t_num_threads) { t_num_threads = std::max(1, n); }
+ScopedThreadCount::~ScopedThreadCount() { t_num_threads = previous_; }
 
 void SetNumThreads(int n) {
   g_num_threads = std::max(0, n);
@@ -24,6 +28,7 @@ void SetNumThreads(int n) {
 }
 
 int NumThreads() {
+  if (t_num_threads > 0) return t_num_threads;
   if (g_num_threads > 0) return g_num_threads;
   return std::max(1u, std::thread::hardware_concurrency());
 }

@@ -10,6 +10,19 @@ namespace fa {
 void SetNumThreads(int n);
 int NumThreads();
 
+// Within its scope, ParallelFor on this thread uses `n` threads (a dataset worker sets 1 so that
+// W workers use W cores, not W x cores).
+class ScopedThreadCount {
+ public:
+  explicit ScopedThreadCount(int n);
+  ~ScopedThreadCount();
+  ScopedThreadCount(const ScopedThreadCount&) = delete;
+  ScopedThreadCount& operator=(const ScopedThreadCount&) = delete;
+
+ private:
+  int previous_;
+};
+
 // Keeps freed memory in the process for reuse instead of handing large blocks back to the kernel:
 // a pair allocates tens of MB of planes and images, and re-faulting those pages costs more than
 // the rendering itself (40% of a 640x480 pair on a 2-core VM). Call once at program start.

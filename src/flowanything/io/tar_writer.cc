@@ -1,0 +1,83 @@
+#include "flowanything/io/tar_writer.h"
+
+#include <cerrno>
+#include <cstring>
+
+#include "flowanything/io/file.h"
+#include "flowanything/util/error.h"
+
+namespace fa {
+namespace {
+
+constexpr size_t kBlock = 512;
+
+void Octal(char* field, size_t width, unsigned long long value) {
+  // width - 1 octal digits and a NUL.
+  std::snprintf(field, width, "%0*llo", static_cast<int>(width - 1), value);
+}
+
+}  // namespace
+
+TarWriter::TarWriter(const std::string& path) : path_(path) {
+  f_ = std::fopen(path.c_str(), "wb");
+  if (!f_) throw FileError(path, std::string("cannot write: ") + std::strerror(errno));
+}
+
+TarWriter::~TarWriter() {
+  if (f_) std::fclose(f_);
+}
+
+void TarWriter::Write(const void* p, size_t n) {
+  if (std::fwrite(p, 1, n, f_) != n) throw FileError(path_, "write failed (disk full?)");
+}
+
+void TarWriter::Add(const std::string& name, const std::vector<unsigned char>& data) {
+  if (name.empty() || name.size() > 100) throw FileError(path_, "tar member name too long: " + name);
+  char h[kBlock];
+  std::memset(h, 0, sizeof h);
+  std::memcpy(h, name.data(), name.size());
+  Octal(h + 100, 8, 0644);
+  Octal(h + 108, 8, 0);
+  Octal(h + 116, 8, 0);
+  Octal(h + 124, 12, data.size());
+  Octal(h + 136, 12, 0);  // mtime 0: the same members give the same bytes
+  h[156] = '0';
+  std::memcpy(h + 257, "ustar", 6);
+  std::memcpy(h + 263, "00", 2);
+  std::memset(h + 148, ' ', 8);
+  unsigned sum = 0;
+  for (unsigned char c : h) sum += c;
+  std::snprintf(h + 148, 8, "%06o", sum);
+  h[155] = ' ';
+  Write(h, kBlock);
+  Write(data.data(), data.size());
+  static const char zeros[kBlock] = {};
+  if (data.size() % kBlock) Write(zeros, kBlock - data.size() % kBlock);
+}
+
+void TarWriter::Finish() {
+  static const char zeros[2 * kBlock] = {};
+  Write(zeros, sizeof zeros);
+  if (std::fflush(f_) != 0) throw FileError(path_, "write failed (disk full?)");
+  std::fclose(f_);
+  f_ = nullptr;
+}
+
+std::vector<std::pair<std::string, std::vector<unsigned char>>> ReadTar(const std::string& path) {
+  const std::vector<unsigned char> b = ReadFileBytes(path);
+  std::vector<std::pair<std::string, std::vector<unsigned char>>> out;
+  size_t pos = 0;
+  while (pos + kBlock <= b.size()) {
+    const unsigned char* h = b.data() + pos;
+    if (h[0] == 0) break;  // end of archive
+    const std::string name(reinterpret_cast<const char*>(h), strnlen(reinterpret_cast<const char*>(h), 100));
+    const size_t size = std::strtoull(std::string(reinterpret_cast<const char*>(h + 124), 12).c_str(), nullptr, 8);
+    pos += kBlock;
+    if (pos + size > b.size()) throw FileError(path, "truncated tar member " + name);
+    out.emplace_back(name, std::vector<unsigned char>(b.begin() + pos, b.begin() + pos + size));
+    pos += (size + kBlock - 1) / kBlock * kBlock;
+  }
+  return out;
+}
+
+}  // namespace fa
