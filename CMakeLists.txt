@@ -12,7 +12,7 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 option(FLOWANYTHING_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(FLOWANYTHING_BUILD_BENCHMARKS "Build the Google Benchmark binary" ON)
 
-find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs photo)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs photo dnn)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(Threads REQUIRED)
@@ -23,11 +23,28 @@ file(GLOB_RECURSE FA_TESTS CONFIGURE_DEPENDS src/flowanything/*_test.cc)
 list(REMOVE_ITEM FA_SOURCES ${FA_TESTS})
 list(FILTER FA_SOURCES EXCLUDE REGEX "/testing/")
 
+# LibTorch (Debian: libtorch-dev) runs TorchScript models. On by default when found; without it
+# everything but the TorchScript engine builds and its tests skip. Only torchscript_engine.cc
+# includes torch headers (slow to compile; they define glog-style CHECK/LOG macros).
+find_package(Torch QUIET)
+option(FLOWANYTHING_WITH_TORCH "Build the TorchScript engine (LibTorch)" ${Torch_FOUND})
+if(FLOWANYTHING_WITH_TORCH AND NOT Torch_FOUND)
+  message(FATAL_ERROR "FLOWANYTHING_WITH_TORCH=ON but LibTorch was not found (apt-get install libtorch-dev)")
+endif()
+if(NOT FLOWANYTHING_WITH_TORCH)
+  list(FILTER FA_SOURCES EXCLUDE REGEX "/models/torchscript_engine[.]cc$")
+endif()
+message(STATUS "FlowAnything: TorchScript engine (LibTorch) ${FLOWANYTHING_WITH_TORCH}")
+
 add_library(flowanything_lib STATIC ${FA_SOURCES})
 target_include_directories(flowanything_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_compile_options(flowanything_lib PRIVATE -Wall -Wextra)
 target_link_libraries(flowanything_lib PUBLIC ${OpenCV_LIBS} CLI11::CLI11 nlohmann_json::nlohmann_json Threads::Threads)
 target_compile_definitions(flowanything_lib PUBLIC FLOWANYTHING_VERSION="${PROJECT_VERSION}")
+if(FLOWANYTHING_WITH_TORCH)
+  target_link_libraries(flowanything_lib PRIVATE ${TORCH_LIBRARIES} ${CMAKE_DL_LIBS})
+  target_compile_definitions(flowanything_lib PRIVATE FLOWANYTHING_HAVE_TORCH=1)
+endif()
 # Spring .flo5 flow files are HDF5 (libhdf5-dev); without it the .flo5 reader says so.
 enable_language(C)  # FindHDF5 test-compiles a C file
 find_package(HDF5 COMPONENTS C)

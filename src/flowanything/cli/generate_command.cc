@@ -26,6 +26,7 @@ namespace {
 
 struct GenerateArgs {
   std::string image, depth, images, depths, mask, masks, out;
+  std::string photo;  // positional: the same as --image
   int objects = 0;
   double min_object_area = 0.005, object_scale = 0.5;
   std::string object_order = "largest";
@@ -186,12 +187,16 @@ int RunGenerate(const GenerateArgs& a) {
   ro.shard = a.shard.empty() ? Shard::FromEnvironment(a.shard_count) : Shard::Parse(a.shard);
   if (a.shard_size < 1) throw Error("--shard-size: must be at least 1");
 
+  if (!a.quiet && models.depth && models.depth->Name() == "geometric-prior" && a.depth.empty() && a.depths.empty() &&
+      (!a.image.empty() || !a.images.empty() || !a.list.empty()))
+    std::cerr << "flowanything: note: no depth file or --depth-model: using the weight-free geometric depth prior; "
+                 "real datasets should use a depth model (docs/models.md)\n";
   std::vector<InputItem> items;
   // One photo (or the demo scene) is loaded and checked before anything is written: its errors
   // are the command's. Folder and list runs record failing inputs and go on.
   std::optional<LoadedScene> first;
   if (!a.image.empty() || !a.depth.empty()) {
-    if (a.image.empty() || a.depth.empty()) throw Error("--image and --depth go together");
+    if (a.image.empty()) throw Error("--depth needs --image");
     items.push_back({a.image, a.depth, a.mask, std::filesystem::path(a.image).stem().string()});
     first = Load(items[0], a, options, models, a.quiet);
   } else if (!a.images.empty() || !a.list.empty()) {
@@ -242,7 +247,8 @@ std::function<int()> AddGenerateCommand(CLI::App& app) {
   GenerateArgs& a = *args;
   CLI::App* c = app.add_subcommand("generate", "Make training pairs (img1, img2, flow, valid, occ) from images with depth.\n"
                                                "With no input flags, uses a built-in RGB-D demo scene.");
-  c->add_option("--image", a.image, "One input photo");
+  c->add_option("photo", a.photo, "One input photo (the same as --image)");
+  c->add_option("--image", a.image, "One input photo (without --depth: depth from --depth-model or the geometric prior)");
   c->add_option("--depth", a.depth, "Its depth map (PNG 8/16-bit, PFM, float TIFF/EXR)");
   c->add_option("--images", a.images, "A folder of photos");
   c->add_option("--depths", a.depths, "A folder of depth maps, matched to the photos by file stem");
@@ -285,7 +291,13 @@ std::function<int()> AddGenerateCommand(CLI::App& app) {
   c->add_flag("--quiet,-q", a.quiet, "No progress lines");
   c->add_option("--out", a.out, "Output folder")->required();
   AddModelFlags(c, &a.models);
-  return [args] { return RunGenerate(*args); };
+  return [args] {
+    if (!args->photo.empty()) {
+      if (!args->image.empty()) throw Error("give the photo either as a positional argument or with --image");
+      args->image = args->photo;
+    }
+    return RunGenerate(*args);
+  };
 }
 
 }  // namespace fa

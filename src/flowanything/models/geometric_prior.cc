@@ -1,0 +1,73 @@
+// The weight-free default depth: a ground plane by image row, refined along image edges.
+#include <cmath>
+
+#include "flowanything/models/network_models.h"
+
+namespace fa {
+namespace {
+
+// One recursive pass along a line: forward then backward, feedback weight a^d (d: domain distance).
+void RecursivePass(float* j, const float* d, int n, int stride, float a) {
+  for (int i = 1; i < n; ++i) {
+    const float v = std::pow(a, d[i * stride]);
+    j[i * stride] += v * (j[(i - 1) * stride] - j[i * stride]);
+  }
+  for (int i = n - 2; i >= 0; --i) {
+    const float v = std::pow(a, d[(i + 1) * stride]);
+    j[i * stride] += v * (j[(i + 1) * stride] - j[i * stride]);
+  }
+}
+
+}  // namespace
+
+cv::Mat1f DomainTransformFilter(const cv::Mat1f& map, const cv::Mat3b& guide, double sigma_s, double sigma_r) {
+  CV_Assert(map.size() == guide.size());
+  const int w = map.cols, h = map.rows;
+  // Domain distances between neighbours: 1 + sigma_s / sigma_r * sum_c |dI_c| (I in 0..1).
+  const float k = static_cast<float>(sigma_s / sigma_r / 255.0);
+  cv::Mat1f dx(h, w, 1.f), dy(h, w, 1.f);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const cv::Vec3b& p = guide(y, x);
+      if (x > 0) {
+        const cv::Vec3b& q = guide(y, x - 1);
+        dx(y, x) = 1.f + k * (std::abs(p[0] - q[0]) + std::abs(p[1] - q[1]) + std::abs(p[2] - q[2]));
+      }
+      if (y > 0) {
+        const cv::Vec3b& q = guide(y - 1, x);
+        dy(y, x) = 1.f + k * (std::abs(p[0] - q[0]) + std::abs(p[1] - q[1]) + std::abs(p[2] - q[2]));
+      }
+    }
+  cv::Mat1f j = map.clone();
+  constexpr int kIterations = 3;
+  for (int i = 0; i < kIterations; ++i) {
+    const double sigma_h =
+        sigma_s * std::sqrt(3.0) * std::pow(2.0, kIterations - i - 1) / std::sqrt(std::pow(4.0, kIterations) - 1);
+    const float a = static_cast<float>(std::exp(-std::sqrt(2.0) / sigma_h));
+    for (int y = 0; y < h; ++y) RecursivePass(j[y], dx[y], w, 1, a);
+    for (int x = 0; x < w; ++x) RecursivePass(j[0] + x, dy[0] + x, h, w, a);
+  }
+  return j;
+}
+
+cv::Mat1f GeometricDepthPrior::InverseDepth(const cv::Mat3b& image) {
+  const int w = image.cols, h = image.rows;
+  // Ground plane seen by a level camera: disparity proportional to the distance below the horizon
+  // (40% down the image), and far background (at a tenth of the nearest disparity) above it.
+  const double horizon = 0.4 * (h - 1), p_far = 0.1;
+  cv::Mat1f prior(h, w);
+  for (int y = 0; y < h; ++y) {
+    const double below = h > 1 ? std::max(0.0, (y - horizon) / (h - 1 - horizon)) : 0.0;
+    prior.row(y).setTo(static_cast<float>(p_far + (1 - p_far) * below));
+  }
+  // Edge-aware refinement: smoothing that stops at image edges makes each region take one depth
+  // and puts the depth steps on the photo's boundaries.
+  const double sigma_s = 0.25 * std::max(w, h), sigma_r = 0.15;
+  return DomainTransformFilter(prior, image, sigma_s, sigma_r);
+}
+
+SceneDepth GeometricDepthPrior::Estimate(const cv::Mat3b& image, const std::string& source) const {
+  return MakeSceneDepth(InverseDepth(image), DepthKind::kInverse, 1.0, source + " (geometric depth prior)");
+}
+
+}  // namespace fa

@@ -1,0 +1,70 @@
+// A network MPI (AdaMPI-style: image and disparity -> per-plane colour and density).
+#include <algorithm>
+#include <filesystem>
+
+#include "flowanything/models/network_models.h"
+#include "flowanything/util/error.h"
+
+namespace fa {
+
+NetworkMpi::NetworkMpi(std::shared_ptr<const InferenceEngine> engine, int multiple) : engine_(std::move(engine)) {
+  spec_.fit = InputSpec::Fit::kPad;
+  spec_.multiple = multiple;
+  spec_.rgb = true;
+  spec_.scale = 1.0 / 255;
+}
+
+std::string NetworkMpi::Name() const { return "model:" + std::filesystem::path(engine_->path()).filename().string(); }
+
+Mpi NetworkMpi::Build(const cv::Mat3b& image, const SceneDepth& depth, const std::vector<float>& plane_depths) const {
+  const std::string& model = engine_->path();
+  if (depth.disparity.size() != image.size()) throw Error("network MPI: image and depth sizes differ");
+  const int n = static_cast<int>(plane_depths.size());
+  const PreparedImage prep = PrepareImage(image, spec_);
+  const float p_max = static_cast<float>(depth.p_max);
+  const Tensor disparity = PrepareMap(depth.disparity / p_max, spec_, prep);
+  Tensor planes({1, n});
+  for (int i = 0; i < n; ++i) planes.values[i] = 1.f / plane_depths[i] / p_max;
+  const std::vector<Tensor> out = engine_->Run({prep.tensor, disparity, planes});
+  const int w = prep.tensor_size.width, h = prep.tensor_size.height;
+  const std::string expected = "expected (colour 1x" + std::to_string(n) + "x3x" + std::to_string(h) + "x" +
+                               std::to_string(w) + ", density 1x" + std::to_string(n) + "x1x" + std::to_string(h) + "x" +
+                               std::to_string(w) + ") or one 1x" + std::to_string(n) + "x4x" + std::to_string(h) + "x" +
+                               std::to_string(w) + " tensor";
+  auto shape_is = [](const Tensor& t, std::vector<int64_t> s) { return t.shape == s; };
+  const float* colour = nullptr;
+  const float* density = nullptr;
+  size_t colour_stride = 0, density_stride = 0;  // floats per plane
+  const size_t px = static_cast<size_t>(w) * h;
+  if (out.size() >= 2 && shape_is(out[0], {1, n, 3, h, w}) &&
+      (shape_is(out[1], {1, n, 1, h, w}) || shape_is(out[1], {1, n, h, w}))) {
+    colour = out[0].values.data();
+    density = out[1].values.data();
+    colour_stride = 3 * px;
+    density_stride = px;
+  } else if (out.size() == 1 && shape_is(out[0], {1, n, 4, h, w})) {
+    colour = out[0].values.data();
+    density = colour + 3 * px;
+    colour_stride = density_stride = 4 * px;
+  } else {
+    std::string got;
+    for (const Tensor& t : out) got += (got.empty() ? "" : ", ") + t.ShapeText();
+    throw FileError(model, "MPI model output has shape " + (got.empty() ? std::string("(none)") : got) + ", " + expected);
+  }
+  std::vector<cv::Mat> colours(n), densities(n);
+  const cv::Rect roi(0, 0, image.cols, image.rows);  // kPad without max_side: the content is the source
+  for (int i = 0; i < n; ++i) {
+    const float* c = colour + i * colour_stride;
+    cv::Mat3f bgr(h, w);
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x) {
+        const size_t k = static_cast<size_t>(y) * w + x;
+        bgr(y, x) = cv::Vec3f(std::clamp(c[2 * px + k], 0.f, 1.f), std::clamp(c[px + k], 0.f, 1.f), std::clamp(c[k], 0.f, 1.f)) * 255.f;
+      }
+    colours[i] = bgr(roi).clone();
+    densities[i] = cv::Mat1f(h, w, const_cast<float*>(density + i * density_stride))(roi).clone();
+  }
+  return MpiFromDensity(colours, densities, plane_depths);
+}
+
+}  // namespace fa
