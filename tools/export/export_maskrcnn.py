@@ -26,6 +26,8 @@ import torch
 import torchvision
 from torchvision.models.detection import MaskRCNN, maskrcnn_resnet50_fpn
 from torchvision.models.detection.anchor_utils import AnchorGenerator
+from torchvision.models.detection.faster_rcnn import FastRCNNPredictor, TwoMLPHead
+from torchvision.models.detection.mask_rcnn import MaskRCNNHeads, MaskRCNNPredictor
 from torchvision.ops import MultiScaleRoIAlign
 
 
@@ -61,12 +63,15 @@ def tiny_maskrcnn() -> torch.nn.Module:
         torch.nn.Conv2d(16, 16, 3, stride=2, padding=1), torch.nn.ReLU())
     backbone.out_channels = 16
     anchors = AnchorGenerator(sizes=((16, 32, 64),), aspect_ratios=((0.5, 1.0, 2.0),))
-    return MaskRCNN(backbone, num_classes=3, min_size=64, max_size=128,
+    return MaskRCNN(backbone, num_classes=None, min_size=64, max_size=128,
                     rpn_anchor_generator=anchors,
                     box_roi_pool=MultiScaleRoIAlign(["0"], 7, 2),
                     mask_roi_pool=MultiScaleRoIAlign(["0"], 14, 2),
                     rpn_pre_nms_top_n_test=50, rpn_post_nms_top_n_test=20,
-                    box_detections_per_img=10, representation_size=32)
+                    box_detections_per_img=10,
+                    box_head=TwoMLPHead(16 * 7 * 7, 32), box_predictor=FastRCNNPredictor(32, 3),
+                    mask_head=MaskRCNNHeads(16, [16, 16], 1),
+                    mask_predictor=MaskRCNNPredictor(16, 16, 3))
 
 
 def main() -> int:

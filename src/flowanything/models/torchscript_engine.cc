@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include <ATen/Parallel.h>
+#include <torch/csrc/jit/runtime/graph_executor.h>
 #include <torch/script.h>
 #include <torch/version.h>
 
@@ -90,6 +91,9 @@ class TorchScriptEngine : public InferenceEngine {
  public:
   TorchScriptEngine(const std::string& path, int threads) : InferenceEngine(path), threads_(std::max(1, threads)) {
     SetTorchThreads(threads_);
+    // The profiling executor spends a model's first two calls profiling and fusing (1.8 s for a
+    // tiny Mask R-CNN here, against 0.2 s per call after); per-image CPU inference gains nothing from it.
+    torch::jit::setGraphExecutorOptimize(false);
     try {
       module_ = Load(path);
     } catch (const std::exception& e) {
