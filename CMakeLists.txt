@@ -22,6 +22,10 @@ file(GLOB_RECURSE FA_SOURCES CONFIGURE_DEPENDS src/flowanything/*.cc)
 file(GLOB_RECURSE FA_TESTS CONFIGURE_DEPENDS src/flowanything/*_test.cc)
 list(REMOVE_ITEM FA_SOURCES ${FA_TESTS})
 list(FILTER FA_SOURCES EXCLUDE REGEX "/testing/")
+# Files that include LibTorch build only with it (see FLOWANYTHING_WITH_TORCH).
+if(NOT FLOWANYTHING_HAVE_TORCH)
+  list(FILTER FA_SOURCES EXCLUDE REGEX "torchscript")
+endif()
 
 add_library(flowanything_lib STATIC ${FA_SOURCES})
 target_include_directories(flowanything_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)

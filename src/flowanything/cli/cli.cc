@@ -16,6 +16,7 @@ int RunCli(int argc, char** argv) {
   auto eval = AddEvalCommand(app);
   auto viz = AddVizCommand(app);
   auto inspect = AddInspectCommand(app);
+  auto merge = AddMergeCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -27,6 +28,7 @@ int RunCli(int argc, char** argv) {
     if (app.got_subcommand("eval")) return eval();
     if (app.got_subcommand("viz")) return viz();
     if (app.got_subcommand("inspect")) return inspect();
+    if (app.got_subcommand("merge")) return merge();
   } catch (const Error& e) {
     std::cerr << "flowanything: error: " << e.what() << "\n";
     return 1;

@@ -12,5 +12,6 @@ std::function<int()> AddBenchCommand(CLI::App& app);
 std::function<int()> AddEvalCommand(CLI::App& app);
 std::function<int()> AddVizCommand(CLI::App& app);
 std::function<int()> AddInspectCommand(CLI::App& app);
+std::function<int()> AddMergeCommand(CLI::App& app);
 
 }  // namespace fa

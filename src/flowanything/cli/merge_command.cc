@@ -1,0 +1,75 @@
+// `flowanything merge DIR`: joins the per-shard manifests of a sharded run into DIR/manifest.jsonl,
+// checking that every shard is there and that no sample appears twice.
+#include <algorithm>
+#include <cstdio>
+#include <filesystem>
+#include <map>
+#include <memory>
+
+#include "flowanything/cli/commands.h"
+#include "flowanything/dataset/manifest.h"
+#include "flowanything/io/file.h"
+#include "flowanything/util/error.h"
+
+namespace fs = std::filesystem;
+
+namespace fa {
+namespace {
+
+struct MergeArgs {
+  std::string dir;
+};
+
+int RunMerge(const MergeArgs& a) {
+  std::error_code ec;
+  if (!fs::is_directory(a.dir, ec)) throw FileError(a.dir, "no such folder");
+  // manifest-shard-IIIII-of-NNNNN.jsonl
+  std::map<int, std::map<int, std::string>> by_count;  // n -> i -> file
+  for (const auto& e : fs::directory_iterator(a.dir, ec)) {
+    int i = 0, n = 0;
+    const std::string name = e.path().filename().string();
+    char tail[8] = {};
+    if (std::sscanf(name.c_str(), "manifest-shard-%d-of-%d.jsonl%7s", &i, &n, tail) == 2 && n > 0)
+      by_count[n][i] = e.path().string();
+  }
+  if (by_count.empty()) throw FileError(a.dir, "holds no shard manifests (manifest-shard-*-of-*.jsonl)");
+  if (by_count.size() > 1) throw FileError(a.dir, "holds manifests of runs with different shard counts");
+  const int n = by_count.begin()->first;
+  const auto& shards = by_count.begin()->second;
+  std::string missing;
+  for (int i = 0; i < n; ++i)
+    if (!shards.count(i)) missing += (missing.empty() ? "" : ", ") + std::to_string(i);
+  if (!missing.empty())
+    throw FileError(a.dir, "missing shard(s) " + missing + " of " + std::to_string(n) + " (rerun them with --shard i/" +
+                               std::to_string(n) + ")");
+  std::map<std::string, std::string> lines;  // id -> line, sorted by id
+  std::map<std::string, int> shard_of;
+  for (const auto& [i, path] : shards) {
+    for (const nlohmann::json& j : ReadManifestFile(path)) {
+      const std::string id = j.at("id").get<std::string>();
+      if (lines.count(id))
+        throw FileError(path, "sample " + id + " is also in shard " + std::to_string(shard_of[id]));
+      lines[id] = j.dump();
+      shard_of[id] = i;
+    }
+  }
+  std::string out;
+  for (const auto& [id, line] : lines) out += line + "\n";
+  const std::string dst = a.dir + "/manifest.jsonl", tmp = dst + ".partial";
+  WriteFileBytes(tmp, out.data(), out.size());
+  fs::rename(tmp, dst, ec);
+  if (ec) throw FileError(dst, "cannot write (" + ec.message() + ")");
+  std::printf("merged %zu samples from %d shards into %s\n", lines.size(), n, dst.c_str());
+  return 0;
+}
+
+}  // namespace
+
+std::function<int()> AddMergeCommand(CLI::App& app) {
+  auto args = std::make_shared<MergeArgs>();
+  CLI::App* c = app.add_subcommand("merge", "Join the shard manifests of a sharded run (--shard i/n) into one manifest.jsonl");
+  c->add_option("dir", args->dir, "The run's output folder")->required();
+  return [args] { return RunMerge(*args); };
+}
+
+}  // namespace fa
