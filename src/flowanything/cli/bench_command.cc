@@ -8,7 +8,11 @@
 #include <memory>
 
 #include "flowanything/cli/commands.h"
+#include "flowanything/dataset/input_list.h"
 #include "flowanything/dataset/pair_generator.h"
+#include "flowanything/dataset/runner.h"
+#include "flowanything/io/flow_io.h"
+#include "flowanything/io/image_io.h"
 #include "flowanything/dataset/sample_writer.h"
 #include "flowanything/scene/demo_scene.h"
 #include "flowanything/util/error.h"
@@ -25,6 +29,7 @@ struct BenchArgs {
   std::string preset = "driving";
   int objects = 0;
   std::string inpaint = "pullpush";
+  int dataset = 0;  // > 0: end-to-end runs over a folder of this many photos
 };
 
 double Median(std::vector<double> v) {
@@ -32,7 +37,70 @@ double Median(std::vector<double> v) {
   return v[v.size() / 2];
 }
 
+double PeakRssMiB() {
+  rusage ru{};
+  getrusage(RUSAGE_SELF, &ru);
+  return ru.ru_maxrss / 1024.0;
+}
+
+// End to end over a folder of photos with depth (PNG + PFM): reading, MPI, rendering, inpainting,
+// encoding and writing, through the same runner `generate --images` uses.
+int RunDatasetBench(const BenchArgs& a) {
+  namespace fs = std::filesystem;
+  const fs::path root = fs::temp_directory_path() / ("flowanything-dsbench-" + std::to_string(::getpid()));
+  std::printf("end-to-end: %d photos per size, 1 pair each, objects %d, inpaint %s, preset %s\n", a.dataset, a.objects,
+              a.inpaint.c_str(), a.preset.c_str());
+  std::printf("%-9s %7s %10s %8s %8s %8s %10s\n", "size", "threads", "pairs/s", "load%", "render%", "write%", "ms/pair");
+  for (const std::string& s : a.sizes) {
+    int w = 0, h = 0;
+    if (std::sscanf(s.c_str(), "%dx%d", &w, &h) != 2 || w < 16 || h < 16) throw Error("--sizes: bad size '" + s + "'");
+    const fs::path in = root / s;
+    fs::create_directories(in / "images");
+    fs::create_directories(in / "depths");
+    for (int i = 0; i < a.dataset; ++i) {
+      const DemoScene d = MakeDemoScene(w, h, i);
+      char stem[32];
+      std::snprintf(stem, sizeof stem, "img%05d", i);
+      WritePng((in / "images" / (std::string(stem) + ".png")).string(), d.image);
+      WritePfm((in / "depths" / (std::string(stem) + ".pfm")).string(), d.depth);
+    }
+    const std::vector<InputItem> items = ListInputs((in / "images").string(), (in / "depths").string());
+    GeneratorOptions o;
+    o.planes = a.planes;
+    o.ranges = MotionRanges::Preset(a.preset);
+    o.objects.pick.max_objects = a.objects;
+    o.inpainter = a.inpaint;
+    const Intrinsics k = Intrinsics::FromHorizontalFov(w, h, 60);
+    const SceneLoader loader = [&](const InputItem& it) {
+      auto png = std::make_shared<std::vector<unsigned char>>();
+      cv::Mat3b img = ReadPhoto(it.image, nullptr, png.get());
+      SceneDepth depth = MakeSceneDepth(ReadDepthFile(it.depth), DepthKind::kDepth, 1.0, it.depth);
+      return LoadedScene{it.image, it.depth, it.stem, "depth", a.planes,
+                         std::make_unique<ImageScene>(std::move(img), std::move(depth), k, o), std::move(png)};
+    };
+    for (int t : a.threads) {
+      SetNumThreads(t);
+      RunOptions ro;
+      ro.workers = t;
+      ro.quiet = true;
+      const fs::path out = root / (s + "-out-" + std::to_string(t));
+      const RunSummary r = RunDataset(items, loader, ro, out.string());
+      const double busy = r.load_ms + r.render_ms + r.write_ms;
+      std::printf("%-9s %7d %10.2f %8.1f %8.1f %8.1f %10.2f\n", s.c_str(), t, r.PairsPerSecond(), 100 * r.load_ms / busy,
+                  100 * r.render_ms / busy, 100 * r.write_ms / busy, 1000.0 / std::max(1e-9, r.PairsPerSecond()));
+      std::fflush(stdout);
+      std::error_code ec;
+      fs::remove_all(out, ec);
+    }
+  }
+  std::error_code ec;
+  fs::remove_all(root, ec);
+  std::printf("peak RSS: %.1f MiB (load = read photo and depth + MPI build; shares are of worker time)\n", PeakRssMiB());
+  return 0;
+}
+
 int RunBench(const BenchArgs& a) {
+  if (a.dataset > 0) return RunDatasetBench(a);
   namespace fs = std::filesystem;
   const fs::path dir = fs::temp_directory_path() / ("flowanything-bench-" + std::to_string(::getpid()));
   std::printf("objects %d, inpaint %s, preset %s\n", a.objects, a.inpaint.c_str(), a.preset.c_str());
@@ -98,6 +166,8 @@ std::function<int()> AddBenchCommand(CLI::App& app) {
   c->add_option("--preset", args->preset, "Motion preset")->capture_default_str();
   c->add_option("--objects", args->objects, "Moving objects (the demo scene has 3 boxes)")->capture_default_str();
   c->add_option("--inpaint", args->inpaint, "Inpainter: pullpush | telea | ns | depth")->capture_default_str();
+  c->add_option("--dataset", args->dataset, "End-to-end pairs/s over a made folder of N photos per size (0: per-stage timing)")
+      ->capture_default_str();
   return [args] { return RunBench(*args); };
 }
 

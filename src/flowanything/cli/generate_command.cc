@@ -126,7 +126,8 @@ GeneratorOptions OptionsFor(const GenerateArgs& a) {
 LoadedScene Load(const InputItem& item, const GenerateArgs& a, const GeneratorOptions& o, const Models& models,
                  bool quiet) {
   std::string note;
-  cv::Mat3b image = ReadPhoto(item.image, &note);
+  auto png = std::make_shared<std::vector<unsigned char>>();
+  cv::Mat3b image = ReadPhoto(item.image, &note, png.get());
   if (!note.empty() && !quiet) std::cerr << "flowanything: note: " << note << "\n";
   SceneDepth depth;
   std::string depth_source = item.depth;
@@ -154,7 +155,7 @@ LoadedScene Load(const InputItem& item, const GenerateArgs& a, const GeneratorOp
     }
   }
   return {item.image, depth_source, item.stem, item.depth.empty() ? "inverse" : a.depth_kind, a.planes,
-          std::make_unique<ImageScene>(std::move(image), std::move(depth), k, o, instances)};
+          std::make_unique<ImageScene>(std::move(image), std::move(depth), k, o, instances), std::move(png)};
 }
 
 LoadedScene LoadDemo(const GeneratorOptions& o, int planes) {

@@ -330,7 +330,7 @@ RunSummary RunDataset(const std::vector<InputItem>& all_items, const SceneLoader
           render_ms += MsSince(ts);
           stage = "write";
           ts = Clock::now();
-          EncodedSample sample = writer.Encode(pair, info);
+          EncodedSample sample = writer.Encode(pair, info, scene.img1_png);
           const long ordinal = static_cast<long>(t.index) * o.pairs_per_image + p;
           if (tar) {
             shards->Add(ordinal, std::move(sample));

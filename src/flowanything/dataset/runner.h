@@ -30,6 +30,7 @@ struct LoadedScene {
   std::string image_path, depth_source, stem, depth_kind;
   int planes = 64;
   std::unique_ptr<ImageScene> scene;
+  std::shared_ptr<const std::vector<unsigned char>> img1_png;  // the photo's PNG bytes, if reusable
 };
 using SceneLoader = std::function<LoadedScene(const InputItem&)>;
 

@@ -108,7 +108,8 @@ SampleWriter::SampleWriter(std::string out_dir, WriterOptions options) : out_dir
   fs::remove(probe, ec);
 }
 
-EncodedSample SampleWriter::Encode(const Pair& pair, const SampleInfo& info) {
+EncodedSample SampleWriter::Encode(const Pair& pair, const SampleInfo& info,
+                                   const std::shared_ptr<const std::vector<unsigned char>>& img1_png) {
   const bool flat = options_.layout == Layout::kFlat;
   const bool tar = options_.layout == Layout::kWebDataset;
   auto rel = [&](const std::string& role, const std::string& flat_dir, const std::string& ext) {
@@ -121,7 +122,10 @@ EncodedSample SampleWriter::Encode(const Pair& pair, const SampleInfo& info) {
   };
   // img1 is the same for every pair of an image: encode it once.
   const bool img1_cached = cached_img1_.data == pair.img1.data && cached_img1_.size() == pair.img1.size();
-  add("img1", rel("img1", "image_1", ".png"), [&] { return img1_cached ? cached_img1_png_ : EncodePng(pair.img1); });
+  add("img1", rel("img1", "image_1", ".png"), [&] {
+    if (img1_png && !img1_png->empty()) return *img1_png;
+    return img1_cached ? cached_img1_png_ : EncodePng(pair.img1);
+  });
   add("img2", rel("img2", "image_2", ".png"), [&] { return EncodePng(pair.img2); });
   if (options_.format != FlowFormat::kKitti)
     add("flow", rel("flow", "flow", ".flo"), [&] { return EncodeFlo(pair.flow, pair.valid); });

@@ -3,6 +3,7 @@
 // renamed into place, and the manifest line is appended last, so a sample is either complete on
 // disk or absent. The webdataset layout hands encoded samples to TarShards instead.
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -55,7 +56,9 @@ class SampleWriter {
  public:
   // Creates `out_dir` if needed and checks it is writable.
   SampleWriter(std::string out_dir, WriterOptions options);
-  EncodedSample Encode(const Pair& pair, const SampleInfo& info);
+  // img1_png: the source photo's own PNG bytes if it was a plain 8-bit RGB PNG (copied as img1.png).
+  EncodedSample Encode(const Pair& pair, const SampleInfo& info,
+                       const std::shared_ptr<const std::vector<unsigned char>>& img1_png = nullptr);
   // Writes the files of a samples/flat sample atomically (temporary names, then rename).
   void WriteFiles(const EncodedSample& sample) const;
   // Encode + WriteFiles + append the manifest line (if a manifest is given); returns the line.

@@ -34,8 +34,8 @@ void CheckComplete(const std::string& path, const std::vector<unsigned char>& b)
 
 }  // namespace
 
-cv::Mat DecodeImageFile(const std::string& path, int flags) {
-  const std::vector<unsigned char> bytes = ReadFileBytes(path);
+cv::Mat DecodeImageFile(const std::string& path, int flags, std::vector<unsigned char>* keep) {
+  std::vector<unsigned char> bytes = ReadFileBytes(path);
   CheckComplete(path, bytes);
   cv::Mat img;
   try {
@@ -47,11 +47,13 @@ cv::Mat DecodeImageFile(const std::string& path, int flags) {
   if (img.cols > kMaxImageSide || img.rows > kMaxImageSide)
     throw FileError(path, "image too large (" + std::to_string(img.cols) + "x" + std::to_string(img.rows) + ")");
   if (img.cols < 2 || img.rows < 2) throw FileError(path, "image too small (" + std::to_string(img.cols) + "x" + std::to_string(img.rows) + ")");
+  if (keep) *keep = std::move(bytes);
   return img;
 }
 
-cv::Mat3b ReadPhoto(const std::string& path, std::string* note) {
-  cv::Mat img = DecodeImageFile(path, cv::IMREAD_UNCHANGED);
+cv::Mat3b ReadPhoto(const std::string& path, std::string* note, std::vector<unsigned char>* png) {
+  std::vector<unsigned char> bytes;
+  cv::Mat img = DecodeImageFile(path, cv::IMREAD_UNCHANGED, png ? &bytes : nullptr);
   std::string what;
   if (img.depth() == CV_16U) {
     img.convertTo(img, CV_8U, 1.0 / 257.0);
@@ -67,6 +69,10 @@ cv::Mat3b ReadPhoto(const std::string& path, std::string* note) {
     default: throw FileError(path, "unsupported channel count " + std::to_string(img.channels()));
   }
   if (note && !what.empty()) *note = path + ": " + what.substr(0, what.size() - 2);
+  if (png) {
+    png->clear();
+    if (what.empty() && StartsWith(bytes, {0x89, 'P', 'N', 'G'})) *png = std::move(bytes);
+  }
   return out;
 }
 

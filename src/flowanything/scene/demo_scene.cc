@@ -30,12 +30,12 @@ cv::Mat3b MakeTexture(int width, int height, uint64_t seed) {
   return out;
 }
 
-DemoScene MakeDemoScene(int width, int height) {
+DemoScene MakeDemoScene(int width, int height, int variant) {
   DemoScene s;
   s.intrinsics = Intrinsics::FromHorizontalFov(width, height, 60.0);
   const double f = s.intrinsics.fx, cy = s.intrinsics.cy;
   const double camera_height = 1.5, wall = 40.0;
-  const cv::Mat3b ground = MakeTexture(width, height, 1), sky = MakeTexture(width, height, 2);
+  const cv::Mat3b ground = MakeTexture(width, height, 1 + 10 * variant), sky = MakeTexture(width, height, 2 + 10 * variant);
   s.image.create(height, width);
   s.instances = cv::Mat1i(height, width, 0);
   s.depth.create(height, width);
@@ -53,7 +53,9 @@ DemoScene MakeDemoScene(int width, int height) {
     }
   // Boxes standing on the ground: a fronto-parallel face at depth z, 1.4 m wide and 1.8 m tall.
   struct Box { double x_centre, z, w, h; uint64_t seed; };
-  const Box boxes[] = {{-1.8, 4.0, 1.4, 1.8, 3}, {1.5, 7.0, 1.6, 2.4, 4}, {-0.2, 12.0, 2.0, 3.0, 5}};
+  const double shift = 0.35 * ((variant * 7) % 9 - 4);  // metres, per variant
+  const uint64_t v = 10 * static_cast<uint64_t>(variant);
+  const Box boxes[] = {{-1.8 + shift, 4.0, 1.4, 1.8, 3 + v}, {1.5 - shift, 7.0, 1.6, 2.4, 4 + v}, {-0.2 + shift, 12.0, 2.0, 3.0, 5 + v}};
   for (int i = 2; i >= 0; --i) {  // far to near, nearer overwrite
     const Box& b = boxes[i];
     const cv::Mat3b tex = MakeTexture(width, height, b.seed);

@@ -14,7 +14,9 @@ struct DemoScene {
   Intrinsics intrinsics;
 };
 
-DemoScene MakeDemoScene(int width = 640, int height = 480);
+// variant 0 is the scene above; other variants move the boxes and change every texture, for
+// benchmark folders of many different photos.
+DemoScene MakeDemoScene(int width = 640, int height = 480, int variant = 0);
 
 // A deterministic multi-scale texture (value noise + checker), 8-bit BGR, used for test scenes.
 cv::Mat3b MakeTexture(int width, int height, uint64_t seed);
