@@ -22,10 +22,6 @@ file(GLOB_RECURSE FA_SOURCES CONFIGURE_DEPENDS src/flowanything/*.cc)
 file(GLOB_RECURSE FA_TESTS CONFIGURE_DEPENDS src/flowanything/*_test.cc)
 list(REMOVE_ITEM FA_SOURCES ${FA_TESTS})
 list(FILTER FA_SOURCES EXCLUDE REGEX "/testing/")
-# Files that include LibTorch build only with it (see FLOWANYTHING_WITH_TORCH).
-if(NOT FLOWANYTHING_HAVE_TORCH)
-  list(FILTER FA_SOURCES EXCLUDE REGEX "torchscript")
-endif()
 
 # LibTorch (Debian: libtorch-dev) runs TorchScript models. On by default when found; without it
 # everything but the TorchScript engine builds and its tests skip. Only torchscript_engine.cc

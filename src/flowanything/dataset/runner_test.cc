@@ -100,6 +100,15 @@ int Wait(pid_t pid) {
   return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
 }
 
+// Waits until `path` exists (the run has started writing); false after 20 s.
+bool WaitForFile(const std::string& path) {
+  for (int i = 0; i < 2000; ++i) {
+    if (fs::exists(path)) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  return false;
+}
+
 std::string Args(const Folder& f, const std::string& out) {
   return "generate --images " + f.images + " --depths " + f.depths + " --depth-kind depth --pairs-per-image 2 --seed 3 -q --out " + out;
 }
@@ -125,9 +134,10 @@ TEST(Runner, KillAndResumeReproducesTheUninterruptedRun) {
   const auto want = Files(ref);
   const auto want_lines = ManifestLines(ref + "/manifest.jsonl");
   int interrupted = 0;
-  for (int delay_ms : {80, 250, 500, 900}) {
+  for (int delay_ms : {0, 150, 400, 800}) {
     const std::string out = MakeTempDir("kill");
     const pid_t pid = Spawn(Args(f, out));
+    ASSERT_TRUE(WaitForFile(out + "/manifest.jsonl"));
     std::this_thread::sleep_for(std::chrono::milliseconds(delay_ms));
     kill(pid, SIGKILL);
     const int rc = Wait(pid);
@@ -144,7 +154,8 @@ TEST(Runner, SigintStopsWithAConsistentManifest) {
   const Folder f = MakeFolder(12, 320, 240);
   const std::string out = MakeTempDir("int");
   const pid_t pid = Spawn(Args(f, out));
-  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  ASSERT_TRUE(WaitForFile(out + "/manifest.jsonl"));
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
   kill(pid, SIGINT);
   const int rc = Wait(pid);
   EXPECT_TRUE(rc == 130 || rc == 0) << rc;
