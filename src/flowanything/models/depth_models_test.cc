@@ -6,6 +6,7 @@
 #include <numeric>
 
 #include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
 
 #include "flowanything/io/flow_io.h"
 #include "flowanything/io/image_io.h"
@@ -209,6 +210,58 @@ TEST(ModelCli, AModelWithTheWrongOutputShapeFailsAtStartUp) {
   ExpectStartUpError(photo + " --objects 1 --seg-model " + dir + "/seg3.pt --seg-model-kind generic", dir + "/seg3.pt");
   SaveTorchScriptModule("def forward(self, image, disp, planes):\n    return image\n", dir + "/mpi.pt");
   ExpectStartUpError(photo + " --mpi-model " + dir + "/mpi.pt", dir + "/mpi.pt");
+}
+
+// All four model kinds in one run: depth (ONNX), instance labels, inpainting and the MPI (TorchScript
+// modules made here). Hole pixels of img2 carry the inpainting model's colour.
+TEST(ModelCli, SegmentationInpaintingAndMpiModelsRunInTheGenerator) {
+  FA_REQUIRE_SHARED_DATA(data);
+  if (!HaveTorch()) GTEST_SKIP() << "built without LibTorch: TorchScript models cannot run";
+  const std::string dir = testing::MakeTempDir("all-models");
+  SaveTorchScriptModule(R"(
+def forward(self, x):
+    h = x.size(2)
+    w = x.size(3)
+    rows = torch.arange(h).view(1, 1, h, 1).expand(1, 1, h, w)
+    cols = torch.arange(w).view(1, 1, 1, w).expand(1, 1, h, w)
+    return ((rows > h // 3) & (rows < 2 * h // 3) & (cols > w // 3) & (cols < 2 * w // 3)).float()
+)", dir + "/seg.pt");
+  SaveTorchScriptModule(R"(
+def forward(self, image, mask):
+    return torch.tensor([0.2, 0.4, 0.6]).view(1, 3, 1, 1) * mask + image * (1.0 - mask)
+)", dir + "/lama.pt");
+  SaveTorchScriptModule(R"(
+def forward(self, image, disp, planes):
+    n = planes.size(1)
+    h = image.size(2)
+    w = image.size(3)
+    idx = torch.argmin((disp - planes.view(1, n, 1, 1)).abs(), dim=1, keepdim=True)
+    density = (torch.arange(n).view(1, n, 1, 1) == idx).float() * 1000.0
+    return image.unsqueeze(1).expand(1, n, 3, h, w), density.unsqueeze(2)
+)", dir + "/mpi.pt");
+  const std::string out = dir + "/out";
+  std::string err;
+  const int rc = testing::RunCliBinary(
+      "generate " + data + "/photos/coffee.png --depth-model " + data + kTcModel + " --depth-model-kind tcmonodepth" +
+          " --objects 1 --seg-model " + dir + "/seg.pt --seg-model-kind generic --inpaint-model " + dir +
+          "/lama.pt --mpi-model " + dir + "/mpi.pt --planes 16 --motion 0.3,0,0,0,0,0 -q --out " + out,
+      &err);
+  ASSERT_EQ(rc, 0) << err;
+  const std::string s = out + "/coffee_000";
+  const cv::Mat3b img2 = ReadPhoto(s + "/img2.png");
+  const cv::Mat hole = DecodeImageFile(s + "/hole.png", cv::IMREAD_GRAYSCALE);
+  ASSERT_EQ(hole.size(), img2.size());
+  const int holes = cv::countNonZero(hole);
+  ASSERT_GT(holes, 0) << "a sideways motion of 0.3 should uncover something";
+  int painted = 0;
+  for (int y = 0; y < hole.rows; ++y)
+    for (int x = 0; x < hole.cols; ++x)
+      if (hole.at<uchar>(y, x) && img2(y, x) == cv::Vec3b(153, 102, 51)) ++painted;
+  EXPECT_EQ(painted, holes);
+  std::ifstream manifest(out + "/manifest.jsonl");
+  std::string line;
+  ASSERT_TRUE(std::getline(manifest, line));
+  EXPECT_NE(line.find("model:tcmonodepth"), std::string::npos) << line;
 }
 
 }  // namespace

@@ -19,7 +19,7 @@ std::string NetworkMpi::Name() const { return "model:" + std::filesystem::path(e
 Mpi NetworkMpi::Build(const cv::Mat3b& image, const SceneDepth& depth, const std::vector<float>& plane_depths) const {
   const std::string& model = engine_->path();
   if (depth.disparity.size() != image.size()) throw Error("network MPI: image and depth sizes differ");
-  const int n = static_cast<int>(plane_depths.size());
+  int n = static_cast<int>(plane_depths.size());
   const PreparedImage prep = PrepareImage(image, spec_);
   const float p_max = static_cast<float>(depth.p_max);
   const Tensor disparity = PrepareMap(depth.disparity / p_max, spec_, prep);
@@ -27,30 +27,53 @@ Mpi NetworkMpi::Build(const cv::Mat3b& image, const SceneDepth& depth, const std
   for (int i = 0; i < n; ++i) planes.values[i] = 1.f / plane_depths[i] / p_max;
   const std::vector<Tensor> out = engine_->Run({prep.tensor, disparity, planes});
   const int w = prep.tensor_size.width, h = prep.tensor_size.height;
-  const std::string expected = "expected (colour 1x" + std::to_string(n) + "x3x" + std::to_string(h) + "x" +
-                               std::to_string(w) + ", density 1x" + std::to_string(n) + "x1x" + std::to_string(h) + "x" +
-                               std::to_string(w) + ") or one 1x" + std::to_string(n) + "x4x" + std::to_string(h) + "x" +
-                               std::to_string(w) + " tensor";
-  auto shape_is = [](const Tensor& t, std::vector<int64_t> s) { return t.shape == s; };
+  const size_t px = static_cast<size_t>(w) * h;
+  auto describe = [&] {
+    std::string got;
+    for (const Tensor& t : out) got += (got.empty() ? "" : ", ") + t.ShapeText();
+    return "MPI model output has shape " + (got.empty() ? std::string("(none)") : got) + ", expected (colour 1xNx3x" +
+           std::to_string(h) + "x" + std::to_string(w) + ", density 1xNx1x" + std::to_string(h) + "x" + std::to_string(w) +
+           ") or one 1xNx4x" + std::to_string(h) + "x" + std::to_string(w) +
+           " tensor, then optionally the N plane disparities (N = " + std::to_string(n) + " without them)";
+  };
+  // Planes: (colour, density) or one tensor with both; N from the colour tensor.
   const float* colour = nullptr;
   const float* density = nullptr;
   size_t colour_stride = 0, density_stride = 0;  // floats per plane
-  const size_t px = static_cast<size_t>(w) * h;
-  if (out.size() >= 2 && shape_is(out[0], {1, n, 3, h, w}) &&
-      (shape_is(out[1], {1, n, 1, h, w}) || shape_is(out[1], {1, n, h, w}))) {
+  size_t next = 0;
+  const int64_t np = out.empty() || out[0].Dims() != 5 ? 0 : out[0].shape[1];
+  if (np > 0 && out[0].shape == std::vector<int64_t>{1, np, 4, h, w}) {
+    colour = out[0].values.data();
+    density = colour + 3 * px;
+    colour_stride = density_stride = 4 * px;
+    next = 1;
+  } else if (np > 0 && out.size() >= 2 && out[0].shape == std::vector<int64_t>{1, np, 3, h, w} &&
+             (out[1].shape == std::vector<int64_t>{1, np, 1, h, w} || out[1].shape == std::vector<int64_t>{1, np, h, w})) {
     colour = out[0].values.data();
     density = out[1].values.data();
     colour_stride = 3 * px;
     density_stride = px;
-  } else if (out.size() == 1 && shape_is(out[0], {1, n, 4, h, w})) {
-    colour = out[0].values.data();
-    density = colour + 3 * px;
-    colour_stride = density_stride = 4 * px;
+    next = 2;
   } else {
-    std::string got;
-    for (const Tensor& t : out) got += (got.empty() ? "" : ", ") + t.ShapeText();
-    throw FileError(model, "MPI model output has shape " + (got.empty() ? std::string("(none)") : got) + ", " + expected);
+    throw FileError(model, describe());
   }
+  // The model's own plane disparities (AdaMPI's adaptive planes), divided by p_max like the inputs;
+  // else the run's planes.
+  std::vector<float> depths = plane_depths;
+  if (next < out.size()) {
+    const Tensor& d = out[next];
+    if (static_cast<int64_t>(d.values.size()) != np) throw FileError(model, describe());
+    depths.resize(np);
+    for (int64_t i = 0; i < np; ++i) {
+      const float disparity = d.values[i] * p_max;
+      if (!(disparity > 0) || (i > 0 && !(d.values[i] < d.values[i - 1])))
+        throw FileError(model, "MPI model plane disparities must be positive and decrease front to back");
+      depths[i] = 1.f / disparity;
+    }
+  } else if (np != n) {
+    throw FileError(model, describe());
+  }
+  n = static_cast<int>(np);
   std::vector<cv::Mat> colours(n), densities(n);
   const cv::Rect roi(0, 0, image.cols, image.rows);  // kPad without max_side: the content is the source
   for (int i = 0; i < n; ++i) {
@@ -64,7 +87,7 @@ Mpi NetworkMpi::Build(const cv::Mat3b& image, const SceneDepth& depth, const std
     colours[i] = bgr(roi).clone();
     densities[i] = cv::Mat1f(h, w, const_cast<float*>(density + i * density_stride))(roi).clone();
   }
-  return MpiFromDensity(colours, densities, plane_depths);
+  return MpiFromDensity(colours, densities, depths);
 }
 
 }  // namespace fa

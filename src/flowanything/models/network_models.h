@@ -93,10 +93,11 @@ class NetworkInpainter : public Inpainter {
 };
 
 // ---- Network MPI, AdaMPI-style: forward(image 1x3xHxW RGB 0..1, disparity 1x1xHxW, planes 1xN)
-// -> (colour 1xNx3xHxW RGB 0..1, density 1xNx1xHxW) or one 1xNx4xHxW tensor (colour, density).
-// Disparities are divided by the scene's p_max (so in (0, 1], 1 = nearest); planes are the run's
-// plane disparities, front to back. Sizes are padded (mirrored) to multiples of `multiple`.
-// Opacity A_n = 1 - exp(-delta_n sigma_n) (DESIGN.md 3, MpiFromDensity).
+// -> (colour 1xSx3xHxW RGB 0..1, density 1xSx1xHxW) or one 1xSx4xHxW tensor (colour, density),
+// optionally followed by the model's own S plane disparities (AdaMPI's adaptive planes, front to
+// back); without them S must be N and the planes are the run's. Disparities are divided by the
+// scene's p_max (so in (0, 1], 1 = nearest), in and out. Sizes are padded (mirrored) to multiples of
+// `multiple`. Opacity A_n = 1 - exp(-delta_n sigma_n) (DESIGN.md 3, MpiFromDensity).
 class NetworkMpi : public MpiProvider {
  public:
   NetworkMpi(std::shared_ptr<const InferenceEngine> engine, int multiple = 32);

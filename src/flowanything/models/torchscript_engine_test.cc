@@ -274,21 +274,33 @@ def forward(self, image, disp, planes):
   EXPECT_NE(e.find("1x7x3x"), std::string::npos) << e;
 }
 
+// Runs a tools/export/ script with Debian's Python; "" when that Python lacks torch/torchvision.
+std::string Export(const std::string& script, const std::string& args, const std::string& out, std::string* skip) {
+  const std::string log = out + ".log";
+  const std::string cmd = "/usr/bin/python3 " FA_SOURCE_DIR "/tools/export/" + script + " " + args + " --out " + out +
+                          " > " + log + " 2>&1";
+  if (std::system(cmd.c_str()) == 0) return out;
+  std::ifstream f(log);
+  const std::string text((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  if (text.find("No module named") != std::string::npos || !std::filesystem::exists("/usr/bin/python3")) {
+    *skip = "/usr/bin/python3 cannot import torch and torchvision (python3-torch, python3-torchvision): export test skipped";
+    return "";
+  }
+  ADD_FAILURE() << script << " failed: " << text;
+  return "";
+}
+
+#define FA_EXPORT(var, script, args, file)                                              \
+  std::string var##_skip;                                                               \
+  const std::string var = Export(script, args, testing::MakeTempDir("export") + "/" file, &var##_skip); \
+  if (!var##_skip.empty()) GTEST_SKIP() << var##_skip;                                  \
+  ASSERT_FALSE(var.empty())
+
 // tools/export/export_maskrcnn.py builds torchvision's Mask R-CNN with random weights, scripts it to
 // the segmentation contract and saves it; LibTorch here loads and runs it (the export path, proven).
-TEST(TorchScriptSegmentation, TheMaskRcnnExportScriptsFileLoadsAndRuns) {
+TEST(TorchScriptExport, MaskRcnnFromTheScriptLoadsAndSegments) {
   FA_REQUIRE_TORCH();
-  const std::string out = testing::MakeTempDir("maskrcnn") + "/tiny_maskrcnn.pt";
-  const std::string log = out + ".log";
-  const std::string cmd = "/usr/bin/python3 " FA_SOURCE_DIR "/tools/export/export_maskrcnn.py --arch tiny --random --out " +
-                          out + " > " + log + " 2>&1";
-  if (std::system(cmd.c_str()) != 0) {
-    std::ifstream f(log);
-    const std::string text((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
-    if (text.find("No module named") != std::string::npos || !std::filesystem::exists("/usr/bin/python3"))
-      GTEST_SKIP() << "/usr/bin/python3 cannot import torch and torchvision (python3-torch, python3-torchvision): export test skipped";
-    FAIL() << "export failed: " << text;
-  }
+  FA_EXPORT(out, "export_maskrcnn.py", "--arch tiny --random", "tiny_maskrcnn.pt");
   SegOptions o;
   o.score_threshold = 0.0;
   o.min_area = 0.0;
@@ -299,6 +311,38 @@ TEST(TorchScriptSegmentation, TheMaskRcnnExportScriptsFileLoadsAndRuns) {
   cv::minMaxLoc(ids, &lo, &hi);
   EXPECT_GE(lo, 0);
   EXPECT_LE(hi, 10);  // box_detections_per_img of the tiny model
+}
+
+// A transformer (torchvision's ViT encoder, 14-pixel patches) traced by the Depth-Anything V2 script:
+// OpenCV 4.6 cannot import such graphs, LibTorch runs it through the depth-anything-v2 preset.
+TEST(TorchScriptExport, DepthAnythingScriptsTracedTransformerRunsThroughThePreset) {
+  FA_REQUIRE_TORCH();
+  FA_EXPORT(out, "export_depth_anything_v2.py", "--standin --width 56 --height 42", "da_standin.pt");
+  const NetworkDepth depth(std::shared_ptr<const InferenceEngine>(LoadEngine(out, 2)),
+                           FindDepthPreset("depth-anything-v2@56x42"));
+  const cv::Mat3b img = Coded(80, 60);
+  const cv::Mat1f raw = depth.Raw(img);
+  ASSERT_EQ(raw.size(), img.size());
+  EXPECT_TRUE(cv::checkRange(raw));
+  EXPECT_EQ(depth.Estimate(img, "coded").disparity.size(), img.size());
+}
+
+// The AdaMPI script's wrapper (scripted around a traced network, resizing inside) on its stand-in:
+// any input size works, and the network's own plane disparities become the MPI's planes.
+TEST(TorchScriptExport, AdaMpiScriptsWrapperAcceptsAnySizeAndGivesItsOwnPlanes) {
+  FA_REQUIRE_TORCH();
+  FA_EXPORT(out, "export_adampi.py", "--standin --planes 4 --width 64 --height 48", "adampi_standin.pt");
+  const NetworkMpi mpi_model(std::shared_ptr<const InferenceEngine>(LoadEngine(out, 2)));
+  SceneDepth depth;
+  depth.disparity = cv::Mat1f(30, 40, 0.5f);
+  depth.p_min = kRelativePMin;
+  depth.p_max = kRelativePMax;
+  const Mpi mpi = mpi_model.Build(Coded(40, 30), depth, PlaneDepthsUniformInDisparity(8, 0.001, 1));
+  ASSERT_EQ(mpi.planes.size(), 4u);  // the model's planes, not the run's 8
+  EXPECT_EQ(mpi.width, 40);
+  EXPECT_EQ(mpi.height, 30);
+  // AdaMPI's planes: linspace(1, 0.001, S + 2)[1:-1] in disparity.
+  for (int i = 0; i < 4; ++i) EXPECT_NEAR(mpi.planes[i].depth, 1.0 / (1.0 - (i + 1) * 0.999 / 5), 1e-4) << i;
 }
 
 }  // namespace
