@@ -28,9 +28,10 @@ int RunMerge(const MergeArgs& a) {
   for (const auto& e : fs::directory_iterator(a.dir, ec)) {
     int i = 0, n = 0;
     const std::string name = e.path().filename().string();
-    char tail[8] = {};
-    if (std::sscanf(name.c_str(), "manifest-shard-%d-of-%d.jsonl%7s", &i, &n, tail) == 2 && n > 0)
-      by_count[n][i] = e.path().string();
+    if (std::sscanf(name.c_str(), "manifest-shard-%d-of-%d", &i, &n) != 2 || n < 1 || i < 0 || i >= n) continue;
+    char canonical[64];
+    std::snprintf(canonical, sizeof canonical, "manifest-shard-%05d-of-%05d.jsonl", i, n);
+    if (name == canonical) by_count[n][i] = e.path().string();  // not backups or look-alikes
   }
   if (by_count.empty()) throw FileError(a.dir, "holds no shard manifests (manifest-shard-*-of-*.jsonl)");
   if (by_count.size() > 1) throw FileError(a.dir, "holds manifests of runs with different shard counts");
@@ -49,7 +50,7 @@ int RunMerge(const MergeArgs& a) {
       const std::string id = j.at("id").get<std::string>();
       if (lines.count(id))
         throw FileError(path, "sample " + id + " is also in shard " + std::to_string(shard_of[id]));
-      lines[id] = j.dump();
+      lines[id] = j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
       shard_of[id] = i;
     }
   }

@@ -1,5 +1,7 @@
 #include "flowanything/dataset/manifest.h"
 
+#include <unistd.h>
+
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -33,7 +35,7 @@ Manifest::Manifest(std::string path, bool resume) : path_(std::move(path)) {
   if (resume && std::filesystem::exists(path_)) {
     for (const nlohmann::json& j : ReadManifestFile(path_)) {
       done_.insert(j.at("id").get<std::string>());
-      kept += j.dump() + "\n";
+      kept += j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
     }
   }
   // Rewrite so that an unfinished last line cannot be followed by a new one.
@@ -45,11 +47,13 @@ Manifest::Manifest(std::string path, bool resume) : path_(std::move(path)) {
 }
 
 void Manifest::Append(const nlohmann::json& line) {
-  const std::string text = line.dump() + "\n";
+  const std::string text = line.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
   std::lock_guard<std::mutex> lock(mutex_);
   FILE* f = std::fopen(path_.c_str(), "ab");
   if (!f) throw FileError(path_, "cannot append manifest line");
+  const long before = std::ftell(f);
   const bool ok = std::fwrite(text.data(), 1, text.size(), f) == text.size() && std::fflush(f) == 0;
+  if (!ok && before >= 0) ::ftruncate(fileno(f), before);  // no half line for the next append to join
   std::fclose(f);
   if (!ok) throw FileError(path_, "cannot append manifest line (disk full?)");
   done_.insert(line.at("id").get<std::string>());

@@ -6,7 +6,9 @@
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
+#include <cctype>
 #include <csignal>
+#include <exception>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -40,9 +42,14 @@ std::string SampleId(const std::string& stem, int pair) {
   return stem + id;
 }
 
+// JSON text that never throws on invalid UTF-8 (file names are bytes, not always UTF-8).
+std::string Dump(const nlohmann::json& j) { return j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace); }
+
 // Tar shards of the webdataset layout. Sample ordinal o (input index * pairs + pair) belongs to
 // tar o / size; a tar is written as NAME.partial while samples arrive, renamed when every ordinal
-// in it is accounted for (written or failed), and only then are its manifest lines appended.
+// in it is accounted for (written or failed), and only then are its manifest lines appended (a
+// resume restores lines a kill cut off from a renamed tar, see RecoverLines). A tar with a write
+// error is never renamed: it stays debris that --resume removes and redoes.
 class TarShards {
  public:
   TarShards(std::string dir, std::string prefix, int size, long total, Manifest* manifest)
@@ -53,43 +60,74 @@ class TarShards {
     std::snprintf(n, sizeof n, "%06ld.tar", tar);
     return prefix_ + n;
   }
+  bool IsOurs(const std::string& file) const {  // PREFIX + 6 digits + .tar[.partial]
+    if (!file.starts_with(prefix_) || file.size() < prefix_.size() + 10) return false;
+    for (size_t i = prefix_.size(); i < prefix_.size() + 6; ++i)
+      if (!std::isdigit(static_cast<unsigned char>(file[i]))) return false;
+    const std::string rest = file.substr(prefix_.size() + 6);
+    return rest == ".tar" || rest == ".tar.partial";
+  }
   bool Complete(long tar) const { return fs::exists(dir_ + "/" + Name(tar)); }
+  long Tars() const { return (total_ + size_ - 1) / size_; }
+
+  // A kill between renaming a tar and appending its lines leaves lines missing: take them from
+  // the tar's own json members.
+  void RecoverLines(long tar) {
+    for (const auto& [name, data] : ReadTar(dir_ + "/" + Name(tar))) {
+      if (!name.ends_with(".json")) continue;
+      const nlohmann::json line = nlohmann::json::parse(std::string(data.begin(), data.end()));
+      if (!manifest_->Done(line.at("id").get<std::string>())) manifest_->Append(line);
+    }
+  }
 
   void Add(long ordinal, EncodedSample sample) {
     const long t = ordinal / size_;
+    sample.line["shard"] = Name(t);
+    const std::string json = Dump(sample.line);
+    // Check every member name before writing any, so a sample goes in whole or not at all.
+    for (const EncodedFile& f : sample.files)
+      if (f.rel_path.size() > 100) throw Error("tar member name over 100 bytes: " + f.rel_path);
+    const std::string json_name = sample.files.empty() ? sample.id + ".json"
+                                                       : sample.files[0].rel_path.substr(0, sample.files[0].rel_path.find('.')) + ".json";
     std::lock_guard<std::mutex> lock(mutex_);
     State& s = open_[t];
-    if (!s.writer) s.writer = std::make_unique<TarWriter>(dir_ + "/" + Name(t) + ".partial");
-    for (const EncodedFile& f : sample.files) s.writer->Add(f.rel_path, f.bytes);
-    sample.line["shard"] = Name(t);
-    s.writer->Add(sample.id + ".json", [&] {
-      const std::string j = sample.line.dump();
-      return std::vector<unsigned char>(j.begin(), j.end());
-    }());
+    if (!s.accounted_ordinals.insert(ordinal).second) return;
+    try {
+      if (!s.writer) s.writer = std::make_unique<TarWriter>(dir_ + "/" + Name(t) + ".partial");
+      for (const EncodedFile& f : sample.files) s.writer->Add(f.rel_path, f.bytes);
+      s.writer->Add(json_name, std::vector<unsigned char>(json.begin(), json.end()));
+    } catch (...) {
+      s.broken = true;  // the tar may hold half a member: never rename it
+      Finalize(t, s);
+      throw;
+    }
     s.lines.push_back(std::move(sample.line));
-    Account(t, s);
+    Finalize(t, s);
   }
   void Fail(long ordinal) {
     const long t = ordinal / size_;
     std::lock_guard<std::mutex> lock(mutex_);
-    Account(t, open_[t]);
+    State& s = open_[t];
+    if (s.accounted_ordinals.insert(ordinal).second) Finalize(t, s);
   }
 
  private:
   struct State {
     std::unique_ptr<TarWriter> writer;
     std::vector<nlohmann::json> lines;
-    long accounted = 0;
+    std::set<long> accounted_ordinals;
+    bool broken = false;
   };
-  void Account(long t, State& s) {
+  // Once every ordinal of tar t is accounted for: finish, rename, append its lines.
+  void Finalize(long t, State& s) {
     const long expected = std::min<long>(size_, total_ - t * size_);
-    if (++s.accounted < expected) return;
-    if (s.writer) {
-      s.writer->Finish();
-      fs::rename(dir_ + "/" + Name(t) + ".partial", dir_ + "/" + Name(t));
-      for (const nlohmann::json& line : s.lines) manifest_->Append(line);
-    }
+    if (static_cast<long>(s.accounted_ordinals.size()) < expected) return;
+    State done = std::move(s);
     open_.erase(t);
+    if (!done.writer || done.broken) return;
+    done.writer->Finish();
+    fs::rename(dir_ + "/" + Name(t) + ".partial", dir_ + "/" + Name(t));
+    for (const nlohmann::json& line : done.lines) manifest_->Append(line);
   }
   std::string dir_, prefix_;
   long size_, total_;
@@ -197,6 +235,7 @@ void InstallStopHandlers() {
 RunSummary RunDataset(const std::vector<InputItem>& all_items, const SceneLoader& load, const RunOptions& o,
                       const std::string& out) {
   const auto t0 = Clock::now();
+  g_stop = false;
   RunSummary summary;
   std::vector<InputItem> items;
   for (const InputItem& it : all_items)
@@ -215,7 +254,11 @@ RunSummary RunDataset(const std::vector<InputItem>& all_items, const SceneLoader
 
   // Debris of interrupted samples of this shard: anything not recorded in the manifest.
   const bool tar = o.writer.layout == Layout::kWebDataset;
-  const std::string tar_prefix = "shard" + o.shard.Suffix() + "-";
+  // shard-TTTTTT.tar, or shard-IIIII-of-NNNNN-TTTTTT.tar for shard I of N.
+  const std::string tar_prefix = o.shard.count > 1 ? o.shard.Suffix().substr(1) + "-" : "shard-";
+  std::unique_ptr<TarShards> shards;
+  const long total = static_cast<long>(items.size()) * o.pairs_per_image;
+  if (tar) shards = std::make_unique<TarShards>(out, tar_prefix, std::max(1, o.tar_shard_size), total, &manifest);
   if (o.resume) {
     std::set<std::string> mine;
     for (const InputItem& it : items)
@@ -231,7 +274,7 @@ RunSummary RunDataset(const std::vector<InputItem>& all_items, const SceneLoader
       const std::string name = e->path().filename().string();
       const bool partial = name.size() > 8 && name.ends_with(".partial");
       if (tar) {
-        if (partial && name.starts_with(tar_prefix)) debris.push_back(e->path());
+        if (partial && shards->IsOurs(name)) debris.push_back(e->path());
         continue;
       }
       const std::string id = id_of(name);
@@ -242,9 +285,30 @@ RunSummary RunDataset(const std::vector<InputItem>& all_items, const SceneLoader
     }
     for (const fs::path& p : debris) fs::remove_all(p, ec);
   }
-  std::unique_ptr<TarShards> shards;
-  const long total = static_cast<long>(items.size()) * o.pairs_per_image;
-  if (tar) shards = std::make_unique<TarShards>(out, tar_prefix, std::max(1, o.tar_shard_size), total, &manifest);
+  if (tar && !o.resume) {  // a fresh start: this shard's old tars go
+    for (const auto& e : fs::directory_iterator(out, ec))
+      if (shards->IsOurs(e.path().filename().string())) fs::remove(e.path(), ec);
+  }
+  if (tar && o.resume) {
+    // A complete tar must hold exactly the samples its ordinals name now (the input list must not
+    // have changed), and all of its lines must be in the manifest.
+    std::map<std::string, std::string> shard_of_line;
+    for (const nlohmann::json& j : ReadManifestFile(manifest_path))
+      if (j.contains("shard")) shard_of_line[j["id"].get<std::string>()] = j["shard"].get<std::string>();
+    for (long t = 0; t < shards->Tars(); ++t) {
+      if (!shards->Complete(t)) continue;
+      bool missing = false;
+      for (long ord = t * o.tar_shard_size; ord < std::min(total, (t + 1) * o.tar_shard_size); ++ord) {
+        const std::string id = SampleId(items[ord / o.pairs_per_image].stem, static_cast<int>(ord % o.pairs_per_image));
+        const auto f = shard_of_line.find(id);
+        if (f != shard_of_line.end() && f->second != shards->Name(t))
+          throw FileError(out, "the input list changed since this webdataset run started (" + id + " is in " + f->second +
+                                   ", expected " + shards->Name(t) + "); start a new run with --overwrite");
+        missing |= f == shard_of_line.end();
+      }
+      if (missing) shards->RecoverLines(t);
+    }
+  }
 
   // What is left to do: (input index, pairs to make).
   struct Todo {
@@ -256,7 +320,8 @@ RunSummary RunDataset(const std::vector<InputItem>& all_items, const SceneLoader
     Todo t{i, {}};
     for (int p = 0; p < o.pairs_per_image; ++p) {
       const long ordinal = static_cast<long>(i) * o.pairs_per_image + p;
-      const bool done = tar ? shards->Complete(ordinal / std::max(1, o.tar_shard_size)) : manifest.Done(SampleId(items[i].stem, p));
+      const bool done = tar ? o.resume && shards->Complete(ordinal / std::max(1, o.tar_shard_size))
+                            : manifest.Done(SampleId(items[i].stem, p));
       if (done) {
         ++summary.skipped;
       } else {
@@ -277,7 +342,7 @@ RunSummary RunDataset(const std::vector<InputItem>& all_items, const SceneLoader
   std::mutex time_mutex;
   auto record_failure = [&](const InputItem& it, const std::string& stage, const std::string& message) {
     nlohmann::json j = {{"path", it.image}, {"depth", it.depth}, {"stage", stage}, {"message", message}};
-    const std::string line = j.dump() + "\n";
+    const std::string line = Dump(j) + "\n";
     {
       std::lock_guard<std::mutex> lock(failures_mutex);
       if (!failures) failures = std::fopen(failures_path.c_str(), "wb");
@@ -296,8 +361,10 @@ RunSummary RunDataset(const std::vector<InputItem>& all_items, const SceneLoader
   // W workers share the cores: each renders with cores / W threads, so the total never exceeds them.
   const int inner = std::max(1, cores / workers);
   Progress progress(total - summary.skipped, o.quiet);
-  g_stop = false;
+  std::exception_ptr fatal;
+  std::mutex fatal_mutex;
   auto worker = [&] {
+   try {
     ScopedThreadCount threads(inner);
     SampleWriter writer(out, o.writer);
     double load_ms = 0, render_ms = 0, write_ms = 0;
@@ -355,6 +422,11 @@ RunSummary RunDataset(const std::vector<InputItem>& all_items, const SceneLoader
     summary.load_ms += load_ms;
     summary.render_ms += render_ms;
     summary.write_ms += write_ms;
+   } catch (...) {  // a failure outside any one input (e.g. the manifest cannot be written): stop all
+    std::lock_guard<std::mutex> lock(fatal_mutex);
+    if (!fatal) fatal = std::current_exception();
+    abort = true;
+   }
   };
   std::vector<std::thread> pool;
   for (int i = 1; i < workers; ++i) pool.emplace_back(worker);
@@ -362,6 +434,7 @@ RunSummary RunDataset(const std::vector<InputItem>& all_items, const SceneLoader
   for (auto& th : pool) th.join();
   progress.Stop();
   if (failures) std::fclose(failures);
+  if (fatal) std::rethrow_exception(fatal);
   summary.written = written;
   summary.failed = failed;
   summary.interrupted = g_stop;

@@ -150,6 +150,26 @@ TEST(Runner, KillAndResumeReproducesTheUninterruptedRun) {
   EXPECT_GE(interrupted, 2) << "most kills must land while the run is going";
 }
 
+TEST(Runner, KillAndResumeOfTarShardsGivesTheSameTars) {
+  const Folder f = MakeFolder(10, 320, 240);
+  const std::string tar_args = " --layout webdataset --shard-size 4 --threads 1";
+  const std::string ref = MakeTempDir("tref");
+  ASSERT_EQ(RunCliBinary(Args(f, ref) + tar_args), 0);
+  const auto want = Files(ref);
+  for (int delay_ms : {100, 500}) {
+    const std::string out = MakeTempDir("tkill");
+    const pid_t pid = Spawn(Args(f, out) + tar_args);
+    ASSERT_TRUE(WaitForFile(out + "/manifest.jsonl"));
+    std::this_thread::sleep_for(std::chrono::milliseconds(delay_ms));
+    kill(pid, SIGKILL);
+    Wait(pid);
+    ASSERT_EQ(RunCliBinary(Args(f, out) + tar_args + " --resume"), 0);
+    EXPECT_FALSE(HasPartial(out));
+    EXPECT_EQ(Files(out), want) << "delay " << delay_ms;  // one worker: the same member order, the same bytes
+    EXPECT_EQ(ManifestLines(out + "/manifest.jsonl"), ManifestLines(ref + "/manifest.jsonl"));
+  }
+}
+
 TEST(Runner, SigintStopsWithAConsistentManifest) {
   const Folder f = MakeFolder(12, 320, 240);
   const std::string out = MakeTempDir("int");

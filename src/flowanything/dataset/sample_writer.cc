@@ -2,6 +2,7 @@
 
 #include "flowanything/dataset/manifest.h"
 
+#include <algorithm>
 #include <cstdio>
 #include <functional>
 #include <filesystem>
@@ -113,7 +114,11 @@ EncodedSample SampleWriter::Encode(const Pair& pair, const SampleInfo& info,
   const bool flat = options_.layout == Layout::kFlat;
   const bool tar = options_.layout == Layout::kWebDataset;
   auto rel = [&](const std::string& role, const std::string& flat_dir, const std::string& ext) {
-    if (tar) return info.id + "." + role + ext;  // webdataset: key.role.ext
+    if (tar) {  // webdataset: KEY.role.ext, the key without dots (the library splits at the first)
+      std::string key = info.id;
+      std::replace(key.begin(), key.end(), '.', '_');
+      return key + "." + role + ext;
+    }
     return flat ? flat_dir + "/" + info.id + ext : info.id + "/" + role + ext;
   };
   std::vector<PendingFile> pending;

@@ -81,8 +81,10 @@ TargetView RenderTarget(const Mpi& mpi, const ViewPair& views) {
         }
         if (in_front) {
           if (sx1 < -1 || sy1 < -1 || sx0 > mpi.width || sy0 > mpi.height) continue;
-          if (!plane.Touches(static_cast<int>(std::floor(sx0)), static_cast<int>(std::floor(sy0)),
-                             static_cast<int>(std::floor(sx1)) + 1, static_cast<int>(std::floor(sy1)) + 1))
+          // Clamp before converting: near the vanishing line the footprint can be huge.
+          auto to_int = [](float v, int hi) { return static_cast<int>(std::floor(std::clamp(v, -2.f, hi + 1.f))); };
+          if (!plane.Touches(to_int(sx0, mpi.width), to_int(sy0, mpi.height), to_int(sx1, mpi.width) + 1,
+                             to_int(sy1, mpi.height) + 1))
             continue;
         }
         const float depth = plane.depth;
@@ -212,7 +214,7 @@ cv::Mat1b OcclusionMask(const SourceView& source, const TargetView& target, doub
           occ(y, x) = 1;
           continue;
         }
-        const int ix = std::min(static_cast<int>(xt), tw - 2), iy = std::min(static_cast<int>(yt), th - 2);
+        const int ix = std::max(0, std::min(static_cast<int>(xt), tw - 2)), iy = std::max(0, std::min(static_cast<int>(yt), th - 2));
         const float fx = xt - ix, fy = yt - iy;
         double num = 0, den = 0;
         const float wts[4] = {(1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy};
