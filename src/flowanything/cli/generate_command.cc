@@ -155,7 +155,7 @@ LoadedScene Load(const InputItem& item, const GenerateArgs& a, const GeneratorOp
       instances = models.segments->Segment(image, item.image);
     }
   }
-  return {item.image, depth_source, item.stem, item.depth.empty() ? "inverse" : a.depth_kind, a.planes,
+  return {item.image, depth_source, item.stem, item.depth.empty() ? (depth.metric ? "depth" : "inverse") : a.depth_kind, a.planes,
           std::make_unique<ImageScene>(std::move(image), std::move(depth), k, o, instances), std::move(png)};
 }
 
