@@ -53,7 +53,7 @@ DemoScene MakeDemoScene(int width, int height, int variant) {
     }
   // Boxes standing on the ground: a fronto-parallel face at depth z, 1.4 m wide and 1.8 m tall.
   struct Box { double x_centre, z, w, h; uint64_t seed; };
-  const double shift = 0.35 * ((variant * 7) % 9 - 4);  // metres, per variant
+  const double shift = variant == 0 ? 0.0 : 0.35 * ((variant * 7) % 9 - 4);  // metres, per variant
   const uint64_t v = 10 * static_cast<uint64_t>(variant);
   const Box boxes[] = {{-1.8 + shift, 4.0, 1.4, 1.8, 3 + v}, {1.5 - shift, 7.0, 1.6, 2.4, 4 + v}, {-0.2 + shift, 12.0, 2.0, 3.0, 5 + v}};
   for (int i = 2; i >= 0; --i) {  // far to near, nearer overwrite
