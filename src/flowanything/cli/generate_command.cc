@@ -163,7 +163,7 @@ LoadedScene LoadDemo(const GeneratorOptions& o, int planes) {
   DemoScene demo = MakeDemoScene();
   SceneDepth depth = MakeSceneDepth(demo.depth, DepthKind::kDepth, 1.0, "built-in demo scene");
   return {"builtin:demo", "builtin:demo", "demo", "depth", planes,
-          std::make_unique<ImageScene>(demo.image, std::move(depth), demo.intrinsics, o, demo.instances)};
+          std::make_unique<ImageScene>(demo.image, std::move(depth), demo.intrinsics, o, demo.instances), nullptr};
 }
 
 int RunGenerate(const GenerateArgs& a) {
