@@ -331,12 +331,43 @@ RunSummary RunDataset(const std::vector<InputItem>& all_items, const SceneLoader
     if (!t.pairs.empty()) todo.push_back(std::move(t));
   }
 
-  // failures.jsonl is made on the first failure; one from an earlier run goes (its inputs are retried).
+  // failures.jsonl is made on the first failure. On resume, the earlier failures of inputs that
+  // are retried go; those of inputs that are not (in a tar shard that was completed without them)
+  // stay, and still count.
   const std::string failures_path = out + "/" + FailuresName(o.shard);
+  std::string kept_failures;
+  long kept_count = 0;
+  if (o.resume && fs::exists(failures_path)) {
+    std::set<std::string> retried;
+    for (const Todo& t : todo) retried.insert(items[t.index].image);
+    const std::vector<unsigned char> bytes = ReadFileBytes(failures_path);
+    std::string line;
+    for (unsigned char c : bytes) {
+      if (c != '\n') {
+        line.push_back(static_cast<char>(c));
+        continue;
+      }
+      try {
+        const nlohmann::json j = nlohmann::json::parse(line);
+        if (!retried.count(j.at("path").get<std::string>())) {
+          kept_failures += line + "\n";
+          ++kept_count;
+        }
+      } catch (const nlohmann::json::exception&) {  // a line cut short by a crash
+      }
+      line.clear();
+    }
+  }
   fs::remove(failures_path, ec);
   std::FILE* failures = nullptr;
+  if (kept_count > 0) {
+    failures = std::fopen(failures_path.c_str(), "wb");
+    if (!failures) throw FileError(failures_path, "cannot write");
+    std::fputs(kept_failures.c_str(), failures);
+    std::fflush(failures);
+  }
   std::mutex failures_mutex;
-  std::atomic<long> written{0}, failed{0};
+  std::atomic<long> written{0}, failed{kept_count};
   std::atomic<bool> abort{false};
   std::atomic<size_t> next{0};
   std::mutex time_mutex;

@@ -279,5 +279,23 @@ TEST(Runner, TarShardsListExtractAndDecode) {
   EXPECT_EQ(ReadManifestFile(out + "/manifest.jsonl").size(), 8u);
 }
 
+TEST(Runner, ResumeKeepsFailuresItDoesNotRetry) {
+  const Folder f = MakeFolder(3, 160, 120);
+  WriteFileBytes(f.images + "/broken.png", "not a png", 9);
+  fs::copy_file(f.depths + "/photo00.pfm", f.depths + "/broken.pfm");
+  for (const std::string layout : {"samples", "webdataset"}) {
+    const std::string out = MakeTempDir("keepfail");
+    const std::string args = Args(f, out) + " --layout " + layout + " --shard-size 100";
+    EXPECT_EQ(RunCliBinary(args), 1);
+    // Samples: the broken input is retried (and fails again). Tars: its shard is complete, so it is
+    // not retried, and its failure stays on record; either way the status says something failed.
+    EXPECT_EQ(RunCliBinary(args + " --resume"), 1) << layout;
+    std::ifstream fl(out + "/failures.jsonl");
+    int n = 0;
+    for (std::string line; std::getline(fl, line);) n += line.find("broken.png") != std::string::npos;
+    EXPECT_EQ(n, 1) << layout;
+  }
+}
+
 }  // namespace
 }  // namespace fa
