@@ -39,6 +39,7 @@ ImageScene::ImageScene(cv::Mat3b image, SceneDepth depth, const Intrinsics& intr
       inpainter_(options.inpainter_model ? options.inpainter_model
                                          : std::shared_ptr<const Inpainter>(MakeInpainter(options.inpainter))) {
   if (image_.size() != depth_.disparity.size()) throw Error("image and depth sizes differ");
+  cv::divide(1.0, depth_.disparity, source_depth_);
   if (options_.objects.pick.max_objects > 0) {
     instances_ = instances.empty() ? ProposeObjectsFromDepth(depth_.disparity, depth_.p_min, depth_.p_max) : instances;
     if (instances_.size() != image_.size()) throw Error("instance mask and image sizes differ");
@@ -179,7 +180,7 @@ Pair ImageScene::Render(const PairMotion& motion, StageTimes* times) const {
   pair.hole /= 255;
   pair.depth2 = target.depth.clone();
   pair.depth2.setTo(0, pair.hole);
-  cv::divide(1.0, depth_.disparity, pair.depth1);
+  pair.depth1 = source_depth_;
   const auto t1 = std::chrono::steady_clock::now();
   pair.img2 = inpainter_->Fill(TargetImage(target), pair.hole, pair.depth2);
   pair.stats = ComputeStats(pair.flow, pair.valid, pair.occ, pair.hole);

@@ -108,6 +108,7 @@ class ImageScene {
 
   cv::Mat3b image_;
   SceneDepth depth_;
+  cv::Mat1f source_depth_;  // 1 / disparity, the same for every pair
   Intrinsics intrinsics_;
   GeneratorOptions options_;
   std::shared_ptr<const Inpainter> inpainter_;

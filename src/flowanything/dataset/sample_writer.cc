@@ -52,10 +52,6 @@ struct PendingFile {
   std::function<std::vector<unsigned char>()> encode;
 };
 
-}  // namespace
-
-namespace {
-
 nlohmann::json MakeManifestLine(const Pair& pair, const SampleInfo& info, const std::vector<EncodedFile>& files) {
   nlohmann::json file_map = nlohmann::json::object();
   for (const EncodedFile& f : files) file_map[f.role] = f.rel_path;

@@ -1,5 +1,7 @@
 #include "flowanything/flow/colour_wheel.h"
 
+#include "flowanything/io/flow_io.h"
+
 #include <cmath>
 #include <numbers>
 #include <vector>
@@ -28,11 +30,8 @@ std::vector<cv::Vec3f> MakeWheel() {
 cv::Mat3b FlowToColour(const cv::Mat2f& flow, double max_flow, const cv::Mat1b& known) {
   static const std::vector<cv::Vec3f> wheel = MakeWheel();
   const int ncols = static_cast<int>(wheel.size());
-  auto is_known = [&](int y, int x) {
-    const cv::Vec2f f = flow(y, x);
-    return (known.empty() || known(y, x)) && std::isfinite(f[0]) && std::isfinite(f[1]) && std::abs(f[0]) < 1e9 &&
-           std::abs(f[1]) < 1e9;
-  };
+  const cv::Mat1b flow_known = KnownFlowMask(flow);
+  auto is_known = [&](int y, int x) { return (known.empty() || known(y, x)) && flow_known(y, x); };
   if (max_flow <= 0) {
     for (int y = 0; y < flow.rows; ++y)
       for (int x = 0; x < flow.cols; ++x)

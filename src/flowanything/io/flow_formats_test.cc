@@ -17,12 +17,7 @@
 namespace fa {
 namespace {
 
-cv::Mat2f RandomFlow(int w, int h, double scale, uint64_t seed) {
-  Rng rng(seed);
-  cv::Mat2f f(h, w);
-  for (auto& v : f) v = cv::Vec2f(static_cast<float>(rng.Uniform(-scale, scale)), static_cast<float>(rng.Uniform(-scale, scale)));
-  return f;
-}
+using testing::RandomFlow;
 
 // Expects a fa::Error whose message is one line naming `path`.
 void ExpectFileError(const std::string& path, const std::function<void()>& f) {

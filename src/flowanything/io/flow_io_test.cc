@@ -16,12 +16,7 @@
 namespace fa {
 namespace {
 
-cv::Mat2f RandomFlow(int w, int h, double scale, uint64_t seed) {
-  Rng rng(seed);
-  cv::Mat2f f(h, w);
-  for (auto& v : f) v = cv::Vec2f(static_cast<float>(rng.Uniform(-scale, scale)), static_cast<float>(rng.Uniform(-scale, scale)));
-  return f;
-}
+using testing::RandomFlow;
 
 TEST(Flo, RoundTripIsBitExactAndUnknownMarked) {
   const std::string dir = testing::MakeTempDir("flo");

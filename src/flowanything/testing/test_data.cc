@@ -1,5 +1,7 @@
 #include "flowanything/testing/test_data.h"
 
+#include "flowanything/util/rng.h"
+
 #include <unistd.h>
 
 #include <atomic>
@@ -27,6 +29,13 @@ std::string MakeTempDir(const std::string& tag) {
   fs::remove_all(p);
   fs::create_directories(p);
   return p.string();
+}
+
+cv::Mat2f RandomFlow(int width, int height, double scale, uint64_t seed) {
+  Rng rng(seed);
+  cv::Mat2f f(height, width);
+  for (auto& v : f) v = cv::Vec2f(static_cast<float>(rng.Uniform(-scale, scale)), static_cast<float>(rng.Uniform(-scale, scale)));
+  return f;
 }
 
 int RunCliBinary(const std::string& args, std::string* err) {

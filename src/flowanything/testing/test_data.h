@@ -1,6 +1,9 @@
 #pragma once
 // Helpers for tests: where the shared real data lives, and temporary folders.
+#include <cstdint>
 #include <string>
+
+#include <opencv2/core.hpp>
 
 namespace fa::testing {
 
@@ -8,6 +11,8 @@ namespace fa::testing {
 std::string SharedDataDir();
 // A fresh empty folder under the system temp dir, unique per call.
 std::string MakeTempDir(const std::string& tag);
+// A flow field of uniform random (u, v) in [-scale, scale], deterministic in `seed`.
+cv::Mat2f RandomFlow(int width, int height, double scale, uint64_t seed);
 // Runs the flowanything CLI binary with `args`; returns its exit status; stderr goes to *err.
 int RunCliBinary(const std::string& args, std::string* err = nullptr);
 
