@@ -1,5 +1,5 @@
-cmake_minimum_required(VERSION 3.22)
-project(FlowAnything VERSION 0.1.0 LANGUAGES CXX)
+cmake_minimum_required(VERSION 3.24)
+project(FlowAnything VERSION 0.2.0 LANGUAGES C CXX)
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -8,6 +8,15 @@ if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "" FORCE)
 endif()
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+# Module archives go into the plugins (shared libraries) too.
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+# Executables and plugins side by side: the program finds its plugins next to itself.
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+endif()
 
 option(FLOWANYTHING_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(FLOWANYTHING_BUILD_BENCHMARKS "Build the Google Benchmark binary" ON)
@@ -16,63 +25,95 @@ find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs photo dnn)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(Threads REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(SPNG REQUIRED IMPORTED_TARGET spng)
+pkg_check_modules(TURBOJPEG REQUIRED IMPORTED_TARGET libturbojpeg)
 
-# One library holds all the logic; the executable is a thin shell over it.
-file(GLOB_RECURSE FA_SOURCES CONFIGURE_DEPENDS src/flowanything/*.cc)
-file(GLOB_RECURSE FA_TESTS CONFIGURE_DEPENDS src/flowanything/*_test.cc)
-list(REMOVE_ITEM FA_SOURCES ${FA_TESTS})
-list(FILTER FA_SOURCES EXCLUDE REGEX "/testing/")
-
-# LibTorch (Debian: libtorch-dev) runs TorchScript models. On by default when found; without it
-# everything but the TorchScript engine builds and its tests skip. Only torchscript_engine.cc
-# includes torch headers (slow to compile; they define glog-style CHECK/LOG macros).
+# LibTorch (Debian: libtorch-dev) builds the plugin libflowanything_torch.so (TorchScript models, the
+# flow networks, training). Without it everything else builds and the torch tests are not built.
 find_package(Torch QUIET)
-option(FLOWANYTHING_WITH_TORCH "Build the TorchScript engine (LibTorch)" ${Torch_FOUND})
+option(FLOWANYTHING_WITH_TORCH "Build the LibTorch plugin" ${Torch_FOUND})
 if(FLOWANYTHING_WITH_TORCH AND NOT Torch_FOUND)
   message(FATAL_ERROR "FLOWANYTHING_WITH_TORCH=ON but LibTorch was not found (apt-get install libtorch-dev)")
 endif()
-if(NOT FLOWANYTHING_WITH_TORCH)
-  list(FILTER FA_SOURCES EXCLUDE REGEX "/models/torchscript_engine[.]cc$")
-endif()
-message(STATUS "FlowAnything: TorchScript engine (LibTorch) ${FLOWANYTHING_WITH_TORCH}")
+message(STATUS "FlowAnything: LibTorch plugin ${FLOWANYTHING_WITH_TORCH}")
 
-add_library(flowanything_lib STATIC ${FA_SOURCES})
-target_include_directories(flowanything_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
-target_compile_options(flowanything_lib PRIVATE -Wall -Wextra)
-target_link_libraries(flowanything_lib PUBLIC ${OpenCV_LIBS} CLI11::CLI11 nlohmann_json::nlohmann_json Threads::Threads)
-target_compile_definitions(flowanything_lib PUBLIC FLOWANYTHING_VERSION="${PROJECT_VERSION}")
-if(FLOWANYTHING_WITH_TORCH)
-  target_link_libraries(flowanything_lib PRIVATE ${TORCH_LIBRARIES} ${CMAKE_DL_LIBS})
-  target_compile_definitions(flowanything_lib PRIVATE FLOWANYTHING_HAVE_TORCH=1)
-endif()
 # Spring .flo5 flow files are HDF5 (libhdf5-dev); without it the .flo5 reader says so.
-enable_language(C)  # FindHDF5 test-compiles a C file
 find_package(HDF5 COMPONENTS C)
+
+include(cmake/FlowAnythingModules.cmake)
+
+# ---- Modules, in layer order: each links only what it declares (see docs/architecture.md). ----
+fa_module(util PUBLIC Threads::Threads opencv_core PRIVATE ${CMAKE_DL_LIBS})
+target_compile_definitions(fa_util PRIVATE FLOWANYTHING_PLUGIN_DIR="${CMAKE_BINARY_DIR}")
+fa_module(geometry PUBLIC fa_util)
+fa_module(io PUBLIC fa_util opencv_imgproc PRIVATE PkgConfig::SPNG PkgConfig::TURBOJPEG opencv_imgcodecs)
 if(HDF5_FOUND)
-  target_include_directories(flowanything_lib PRIVATE ${HDF5_INCLUDE_DIRS})
-  target_link_libraries(flowanything_lib PUBLIC ${HDF5_C_LIBRARIES})
-  target_compile_definitions(flowanything_lib PRIVATE FA_HAVE_HDF5=1)
+  target_include_directories(fa_io PRIVATE ${HDF5_INCLUDE_DIRS})
+  target_link_libraries(fa_io PRIVATE ${HDF5_C_LIBRARIES})
+  target_compile_definitions(fa_io PRIVATE FA_HAVE_HDF5=1)
+endif()
+fa_module(depth PUBLIC fa_io PRIVATE opencv_imgcodecs)
+fa_module(mpi PUBLIC fa_util opencv_imgproc)
+fa_module(render PUBLIC fa_mpi fa_geometry PRIVATE opencv_photo)
+fa_module(scene PUBLIC fa_geometry fa_io PRIVATE opencv_imgcodecs)
+fa_module(inpaint PUBLIC fa_util opencv_imgproc PRIVATE opencv_photo)
+fa_module(models PUBLIC fa_depth fa_inpaint fa_mpi PRIVATE opencv_dnn)
+fa_module(eval PUBLIC fa_io)
+fa_module(viz PUBLIC fa_eval)
+fa_module(dataset PUBLIC fa_geometry fa_io nlohmann_json::nlohmann_json PRIVATE fa_viz opencv_imgcodecs)
+fa_module(generator PUBLIC fa_dataset fa_depth fa_render fa_scene fa_inpaint fa_models)
+fa_module(controllers PUBLIC fa_generator fa_dataset)
+fa_module(report PUBLIC fa_dataset PRIVATE fa_eval fa_viz opencv_imgcodecs)
+fa_module(cli PUBLIC fa_controllers fa_report fa_eval fa_viz PRIVATE CLI11::CLI11)
+target_compile_definitions(fa_cli PRIVATE FLOWANYTHING_VERSION="${PROJECT_VERSION}")
+
+if(FLOWANYTHING_WITH_TORCH)
+  # The one place LibTorch is linked: a plugin opened on first use (models/torch_plugin.h).
+  add_library(flowanything_torch MODULE src/flowanything/torch/torchscript_engine.cc)
+  target_include_directories(flowanything_torch PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+  target_link_libraries(flowanything_torch PRIVATE ${TORCH_LIBRARIES} ${CMAKE_DL_LIBS} opencv_core)
+  target_compile_options(flowanything_torch PRIVATE -Wall -Wextra)
+  set_target_properties(flowanything_torch PROPERTIES CXX_VISIBILITY_PRESET hidden PREFIX "lib")
 endif()
 
 add_executable(flowanything cmd/flowanything.cc)
-target_link_libraries(flowanything PRIVATE flowanything_lib)
+target_link_libraries(flowanything PRIVATE fa_cli)
+target_compile_options(flowanything PRIVATE -Wall -Wextra)
+if(FLOWANYTHING_WITH_TORCH)
+  add_dependencies(flowanything flowanything_torch)
+endif()
 
 if(FLOWANYTHING_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
-  add_executable(flowanything_tests ${FA_TESTS} src/flowanything/testing/test_data.cc)
-  target_link_libraries(flowanything_tests PRIVATE flowanything_lib GTest::gtest GTest::gtest_main)
-  # Tests find the real data in ../shared/data relative to the project root, and the CLI binary here.
-  target_compile_definitions(flowanything_tests PRIVATE
-    FA_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
-    FA_CLI_PATH="$<TARGET_FILE:flowanything>")
-  add_dependencies(flowanything_tests flowanything)
-  include(GoogleTest)
-  gtest_discover_tests(flowanything_tests DISCOVERY_TIMEOUT 60)
+  add_library(fa_testing STATIC src/flowanything/testing/test_data.cc)
+  target_link_libraries(fa_testing PUBLIC fa_util opencv_imgcodecs GTest::gtest)
+  target_compile_definitions(fa_testing PRIVATE FA_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
+                                                FA_CLI_PATH="$<TARGET_FILE:flowanything>")
+  # One test process per module (fast: no per-test start-up); cli end-to-end tests are labelled.
+  fa_module_test(geometry)
+  fa_module_test(io)
+  fa_module_test(depth)
+  fa_module_test(scene)
+  fa_module_test(inpaint)
+  fa_module_test(render DEPS fa_generator fa_eval)
+  fa_module_test(generator DEPS fa_eval)
+  fa_module_test(eval)
+  fa_module_test(viz)
+  fa_module_test(models EXCLUDE torchscript_engine_test.cc)
+  fa_module_test(controllers LABELS slow)
+  fa_module_test(cli LABELS cli DEPS fa_viz)
+  if(FLOWANYTHING_WITH_TORCH)
+    # Tests that need LibTorch run in their own process (LibTorch takes ~1 s to load).
+    fa_test_binary(fa_torch_test LABELS torch SOURCES src/flowanything/models/torchscript_engine_test.cc
+                   DEPS fa_generator)
+  endif()
+  fa_layer_checks()
 endif()
 
 if(FLOWANYTHING_BUILD_BENCHMARKS)
   find_package(benchmark REQUIRED)
   add_executable(flowanything_bench bench/generate_bench.cc)
-  target_link_libraries(flowanything_bench PRIVATE flowanything_lib benchmark::benchmark)
+  target_link_libraries(flowanything_bench PRIVATE fa_generator benchmark::benchmark)
 endif()

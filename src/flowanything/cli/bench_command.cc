@@ -8,9 +8,9 @@
 #include <memory>
 
 #include "flowanything/cli/commands.h"
-#include "flowanything/dataset/input_list.h"
-#include "flowanything/dataset/pair_generator.h"
-#include "flowanything/dataset/runner.h"
+#include "flowanything/controllers/input_list.h"
+#include "flowanything/generator/pair_generator.h"
+#include "flowanything/controllers/runner.h"
 #include "flowanything/io/flow_io.h"
 #include "flowanything/io/image_io.h"
 #include "flowanything/dataset/sample_writer.h"

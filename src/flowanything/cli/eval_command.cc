@@ -3,7 +3,7 @@
 #include <memory>
 
 #include "flowanything/cli/commands.h"
-#include "flowanything/flow/flow_eval.h"
+#include "flowanything/eval/flow_eval.h"
 #include "flowanything/io/file.h"
 #include "flowanything/util/error.h"
 

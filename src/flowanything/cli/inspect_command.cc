@@ -4,7 +4,7 @@
 #include <memory>
 
 #include "flowanything/cli/commands.h"
-#include "flowanything/flow/dataset_report.h"
+#include "flowanything/report/dataset_report.h"
 #include "flowanything/io/file.h"
 #include "flowanything/util/error.h"
 #include "flowanything/util/parallel.h"

@@ -11,7 +11,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "flowanything/flow/colour_wheel.h"
+#include "flowanything/viz/colour_wheel.h"
 #include "flowanything/io/file.h"
 #include "flowanything/io/flow_formats.h"
 #include "flowanything/io/image_io.h"

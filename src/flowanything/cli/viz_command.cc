@@ -3,9 +3,9 @@
 #include <memory>
 
 #include "flowanything/cli/commands.h"
-#include "flowanything/flow/colour_wheel.h"
-#include "flowanything/flow/generated_dataset.h"
-#include "flowanything/flow/visualise.h"
+#include "flowanything/viz/colour_wheel.h"
+#include "flowanything/dataset/dataset_reader.h"
+#include "flowanything/viz/visualise.h"
 #include "flowanything/io/flow_formats.h"
 #include "flowanything/io/image_io.h"
 #include "flowanything/util/error.h"

@@ -9,7 +9,7 @@
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
 
-#include "flowanything/flow/colour_wheel.h"
+#include "flowanything/viz/colour_wheel.h"
 #include "flowanything/io/file.h"
 #include "flowanything/io/flow_io.h"
 #include "flowanything/io/image_io.h"

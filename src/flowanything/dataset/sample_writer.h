@@ -9,7 +9,8 @@
 
 #include <nlohmann/json.hpp>
 
-#include "flowanything/dataset/pair_generator.h"
+#include "flowanything/dataset/sample.h"
+#include "flowanything/geometry/intrinsics.h"
 
 namespace fa {
 

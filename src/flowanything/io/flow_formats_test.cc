@@ -50,7 +50,9 @@ TEST(FlowFormats, EveryFormatRoundTripsWithUnknownPixels) {
     EXPECT_EQ(cv::countNonZero(g.valid != valid), 0);
     for (int y = 0; y < f.rows; ++y)
       for (int x = 0; x < f.cols; ++x)
-        if (valid(y, x)) ASSERT_EQ(g.flow(y, x), f(y, x)) << x << "," << y;
+        if (valid(y, x)) {
+          ASSERT_EQ(g.flow(y, x), f(y, x)) << x << "," << y;
+        }
   }
   // Upper-case extensions work too.
   WriteFlowFile(dir + "/F.FLO", f);
@@ -80,6 +82,7 @@ TEST(FlowFormats, NpyReadsFloat64AndFortranOrder) {
   header.append(64 - (10 + header.size() + 1) % 64, ' ');
   header.push_back('\n');
   std::vector<unsigned char> b = {0x93, 'N', 'U', 'M', 'P', 'Y', 1, 0, static_cast<unsigned char>(header.size()), 0};
+  b.reserve(1024);
   b.insert(b.end(), header.begin(), header.end());
   // Fortran order: element (y, x, c) at y + h * (x + w * c); value 100 c + 10 y + x.
   std::vector<double> data(h * w * 2);

@@ -32,7 +32,9 @@ TEST(Flo, RoundTripIsBitExactAndUnknownMarked) {
   EXPECT_EQ(cv::countNonZero(known), static_cast<int>(f.total()) - 1);
   for (int y = 0; y < f.rows; ++y)
     for (int x = 0; x < f.cols; ++x)
-      if (valid(y, x)) ASSERT_EQ(std::memcmp(&f(y, x), &g(y, x), 8), 0);
+      if (valid(y, x)) {
+        ASSERT_EQ(std::memcmp(&f(y, x), &g(y, x), 8), 0);
+      }
   // Header: tag 202021.25 ("PIEH"), width, height.
   const auto bytes = ReadFileBytes(dir + "/a.flo");
   EXPECT_EQ(std::string(bytes.begin(), bytes.begin() + 4), "PIEH");

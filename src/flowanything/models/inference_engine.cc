@@ -11,15 +11,6 @@
 
 namespace fa {
 
-std::string Tensor::ShapeText() const {
-  if (shape.empty()) return "scalar";
-  std::string s;
-  for (size_t i = 0; i < shape.size(); ++i) {
-    if (i) s.push_back('x');
-    s.append(std::to_string(shape[i]));
-  }
-  return s;
-}
 
 const char* EngineKindName(EngineKind kind) { return kind == EngineKind::kOnnx ? "onnx" : "torchscript"; }
 
@@ -41,27 +32,7 @@ std::unique_ptr<InferenceEngine> LoadEngine(const std::string& path, int threads
   return kind == EngineKind::kOnnx ? LoadOnnxEngine(path, threads) : LoadTorchScriptEngine(path, threads);
 }
 
-#ifndef FLOWANYTHING_HAVE_TORCH
-bool HaveTorch() { return false; }
-std::unique_ptr<InferenceEngine> LoadTorchScriptEngine(const std::string& path, int) {
-  throw FileError(path, "TorchScript models need a build with LibTorch (cmake -DFLOWANYTHING_WITH_TORCH=ON, "
-                        "Debian package libtorch-dev); this build has none");
-}
-void SaveTorchScriptModule(const std::string&, const std::string& path) {
-  throw FileError(path, "cannot write a TorchScript module: this build has no LibTorch");
-}
-#endif
 
-std::string FirstLine(const std::string& text, size_t max_chars) {
-  size_t b = 0;
-  while (b < text.size() && std::isspace(static_cast<unsigned char>(text[b]))) ++b;
-  size_t e = text.find_first_of("\r\n", b);
-  if (e == std::string::npos) e = text.size();
-  while (e > b && std::isspace(static_cast<unsigned char>(text[e - 1]))) --e;
-  std::string line = text.substr(b, e - b);
-  if (line.size() > max_chars) line = line.substr(0, max_chars) + "...";
-  return line;
-}
 
 namespace {
 

@@ -10,6 +10,8 @@
 
 #include <opencv2/core.hpp>
 
+#include "flowanything/util/error.h"
+
 namespace fa {
 
 // A dense float tensor, row-major (the last index fastest).
@@ -26,7 +28,16 @@ struct Tensor {
   }
   int Dims() const { return static_cast<int>(shape.size()); }
   int64_t Dim(int i) const { return shape[i < 0 ? shape.size() + i : i]; }
-  std::string ShapeText() const;  // "1x3x192x320"; "scalar" for rank 0
+  // "1x3x192x320"; "scalar" for rank 0
+  std::string ShapeText() const {
+    if (shape.empty()) return "scalar";
+    std::string s;
+    for (size_t i = 0; i < shape.size(); ++i) {
+      if (i) s.push_back('x');
+      s.append(std::to_string(shape[i]));
+    }
+    return s;
+  }
 };
 
 enum class EngineKind { kOnnx, kTorchScript };
@@ -105,7 +116,5 @@ cv::Mat1f PlaneOf(const Tensor& t, const std::string& model, const std::string& 
 // cropped to the content and resized to the source size. nearest: for labels and masks.
 cv::Mat1f MapToSource(const cv::Mat1f& map, const PreparedImage& prep, bool nearest = false);
 
-// The first line of `text`, trimmed, at most `max_chars` long: engines' messages are multi-line.
-std::string FirstLine(const std::string& text, size_t max_chars = 300);
 
 }  // namespace fa

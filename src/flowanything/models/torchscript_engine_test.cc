@@ -6,7 +6,7 @@
 
 #include <gtest/gtest.h>
 
-#include "flowanything/dataset/pair_generator.h"
+#include "flowanything/generator/pair_generator.h"
 #include "flowanything/geometry/intrinsics.h"
 #include "flowanything/models/inference_engine.h"
 #include "flowanything/models/network_models.h"

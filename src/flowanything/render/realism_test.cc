@@ -7,9 +7,9 @@
 
 #include <opencv2/imgproc.hpp>
 
-#include "flowanything/dataset/pair_generator.h"
+#include "flowanything/generator/pair_generator.h"
 #include "flowanything/depth/scene_depth.h"
-#include "flowanything/flow/agreement.h"
+#include "flowanything/eval/agreement.h"
 #include "flowanything/io/flow_io.h"
 #include "flowanything/io/image_io.h"
 #include "flowanything/mpi/rgbd_mpi.h"

@@ -8,7 +8,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "flowanything/depth/scene_depth.h"
-#include "flowanything/flow/agreement.h"
+#include "flowanything/eval/agreement.h"
 #include "flowanything/mpi/rgbd_mpi.h"
 #include "flowanything/scene/demo_scene.h"
 

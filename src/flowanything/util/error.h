@@ -1,6 +1,7 @@
 #pragma once
 // One error type for everything a user can cause (bad files, bad flags). Its message is one line
 // that names the file or option and the problem; the CLI prints it and exits non-zero.
+#include <cctype>
 #include <stdexcept>
 #include <string>
 
@@ -14,6 +15,18 @@ class Error : public std::runtime_error {
 // "PATH: problem" — the shape of every file error.
 inline Error FileError(const std::string& path, const std::string& problem) {
   return Error(path + ": " + problem);
+}
+
+// The first line of `text`, trimmed, at most `max_chars` long: libraries' messages are multi-line.
+inline std::string FirstLine(const std::string& text, size_t max_chars = 300) {
+  size_t b = 0;
+  while (b < text.size() && std::isspace(static_cast<unsigned char>(text[b]))) ++b;
+  size_t e = text.find_first_of("\r\n", b);
+  if (e == std::string::npos) e = text.size();
+  while (e > b && std::isspace(static_cast<unsigned char>(text[e - 1]))) --e;
+  std::string line = text.substr(b, e - b);
+  if (line.size() > max_chars) line = line.substr(0, max_chars) + "...";
+  return line;
 }
 
 }  // namespace fa

@@ -1,4 +1,4 @@
-#include "flowanything/dataset/pair_generator.h"
+#include "flowanything/generator/pair_generator.h"
 
 #include <chrono>
 #include <cmath>
@@ -192,23 +192,5 @@ Pair ImageScene::Render(const PairMotion& motion, StageTimes* times) const {
   return pair;
 }
 
-PairStats ComputeStats(const cv::Mat2f& flow, const cv::Mat1b& valid, const cv::Mat1b& occ, const cv::Mat1b& hole) {
-  PairStats s;
-  double sum = 0;
-  long n = 0, n_occ = 0;
-  for (int y = 0; y < flow.rows; ++y)
-    for (int x = 0; x < flow.cols; ++x) {
-      if (!valid(y, x)) continue;
-      const double m = std::hypot(flow(y, x)[0], flow(y, x)[1]);
-      sum += m;
-      s.flow_max = std::max(s.flow_max, m);
-      ++n;
-      n_occ += occ(y, x) != 0;
-    }
-  s.flow_mean = n ? sum / n : 0;
-  s.occluded_fraction = n ? static_cast<double>(n_occ) / n : 0;
-  s.hole_fraction = static_cast<double>(cv::countNonZero(hole)) / hole.total();
-  return s;
-}
 
 }  // namespace fa

@@ -1,6 +1,5 @@
-// TorchScript models through LibTorch (Debian's libtorch-dev 1.13). The only file that includes
-// torch headers: they are slow to compile and define glog-style CHECK/LOG macros.
-// Compiled only when FLOWANYTHING_WITH_TORCH is on; inference_engine.cc has the stubs otherwise.
+// TorchScript models through LibTorch (Debian's libtorch-dev 1.13), in the LibTorch plugin
+// (models/torch_plugin.h): torch headers are slow to compile and define glog-style CHECK/LOG macros.
 #include <dlfcn.h>
 
 #include <atomic>
@@ -15,6 +14,7 @@
 #include <torch/version.h>
 
 #include "flowanything/models/inference_engine.h"
+#include "flowanything/models/torch_plugin.h"
 #include "flowanything/util/error.h"
 
 namespace fa {
@@ -152,15 +152,11 @@ class TorchScriptEngine : public InferenceEngine {
   mutable torch::jit::Module module_;
 };
 
-}  // namespace
-
-bool HaveTorch() { return true; }
-
-std::unique_ptr<InferenceEngine> LoadTorchScriptEngine(const std::string& path, int threads) {
+std::unique_ptr<InferenceEngine> LoadTorchScript(const std::string& path, int threads) {
   return std::make_unique<TorchScriptEngine>(path, threads);
 }
 
-void SaveTorchScriptModule(const std::string& source, const std::string& path) {
+void SaveTorchScript(const std::string& source, const std::string& path) {
   try {
     torch::jit::Module m("flowanything_test_module");
     m.define(source);
@@ -170,4 +166,17 @@ void SaveTorchScriptModule(const std::string& source, const std::string& path) {
   }
 }
 
+}  // namespace
+
 }  // namespace fa
+
+extern "C" __attribute__((visibility("default"))) const fa::TorchPluginApi* fa_torch_plugin_api() {
+  static const fa::TorchPluginApi api = [] {
+    fa::TorchPluginApi a;
+    a.torch_version = TORCH_VERSION;
+    a.load_torchscript = &fa::LoadTorchScript;
+    a.save_torchscript = &fa::SaveTorchScript;
+    return a;
+  }();
+  return &api;
+}

@@ -1,4 +1,4 @@
-#include "flowanything/flow/dataset_report.h"
+#include "flowanything/report/dataset_report.h"
 
 #include <algorithm>
 #include <cmath>
@@ -12,9 +12,9 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "flowanything/flow/agreement.h"
-#include "flowanything/flow/colour_wheel.h"
-#include "flowanything/flow/generated_dataset.h"
+#include "flowanything/eval/agreement.h"
+#include "flowanything/viz/colour_wheel.h"
+#include "flowanything/dataset/dataset_reader.h"
 #include "flowanything/util/error.h"
 #include "flowanything/util/parallel.h"
 

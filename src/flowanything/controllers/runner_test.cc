@@ -1,6 +1,6 @@
 // Dataset runs through the CLI: thread-count independence, kill-and-resume, SIGINT, shards,
 // failures, tar shards.
-#include "flowanything/dataset/runner.h"
+#include "flowanything/controllers/runner.h"
 
 #include <gtest/gtest.h>
 #include <signal.h>
@@ -192,7 +192,9 @@ TEST(Runner, ShardsTogetherEqualTheFullRunAndMergeFindsMissingOnes) {
   ASSERT_EQ(RunCliBinary(Args(f, full)), 0);
   for (int i = 0; i < 3; ++i) {
     ASSERT_EQ(RunCliBinary(Args(f, sharded) + " --shard " + std::to_string(i) + "/3"), 0);
-    if (i != 1) ASSERT_EQ(RunCliBinary(Args(f, partial) + " --shard " + std::to_string(i) + "/3"), 0);
+    if (i != 1) {
+      ASSERT_EQ(RunCliBinary(Args(f, partial) + " --shard " + std::to_string(i) + "/3"), 0);
+    }
   }
   EXPECT_EQ(Files(sharded), Files(full));
   ASSERT_EQ(RunCliBinary("merge " + sharded), 0);

@@ -1,4 +1,4 @@
-#include "flowanything/flow/metrics.h"
+#include "flowanything/eval/metrics.h"
 
 #include <cmath>
 #include <limits>

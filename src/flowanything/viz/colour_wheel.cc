@@ -1,4 +1,4 @@
-#include "flowanything/flow/colour_wheel.h"
+#include "flowanything/viz/colour_wheel.h"
 
 #include "flowanything/io/flow_io.h"
 

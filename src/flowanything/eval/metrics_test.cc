@@ -1,14 +1,14 @@
 // Benchmark metrics on hand-made fields (every expected value worked out by hand below), the two
 // averaging conventions, folder evaluation with occlusion masks, and the real flow_gt pairs.
-#include "flowanything/flow/metrics.h"
+#include "flowanything/eval/metrics.h"
 
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <filesystem>
 
-#include "flowanything/flow/agreement.h"
-#include "flowanything/flow/flow_eval.h"
+#include "flowanything/eval/agreement.h"
+#include "flowanything/eval/flow_eval.h"
 #include "flowanything/io/flow_formats.h"
 #include "flowanything/io/flow_io.h"
 #include "flowanything/io/image_io.h"

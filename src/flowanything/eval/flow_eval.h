@@ -6,7 +6,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "flowanything/flow/metrics.h"
+#include "flowanything/eval/metrics.h"
 
 namespace fa {
 

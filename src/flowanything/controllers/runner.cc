@@ -1,4 +1,4 @@
-#include "flowanything/dataset/runner.h"
+#include "flowanything/controllers/runner.h"
 
 #include <unistd.h>
 

@@ -8,8 +8,8 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "flowanything/dataset/pair_generator.h"
-#include "flowanything/flow/agreement.h"
+#include "flowanything/generator/pair_generator.h"
+#include "flowanything/eval/agreement.h"
 #include "flowanything/io/file.h"
 #include "flowanything/io/flow_io.h"
 #include "flowanything/io/image_io.h"

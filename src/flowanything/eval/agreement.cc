@@ -1,4 +1,4 @@
-#include "flowanything/flow/agreement.h"
+#include "flowanything/eval/agreement.h"
 
 #include <cmath>
 #include <limits>

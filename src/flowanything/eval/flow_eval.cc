@@ -1,4 +1,4 @@
-#include "flowanything/flow/flow_eval.h"
+#include "flowanything/eval/flow_eval.h"
 
 #include <algorithm>
 #include <cctype>

@@ -1,4 +1,4 @@
-#include "flowanything/flow/generated_dataset.h"
+#include "flowanything/dataset/dataset_reader.h"
 
 #include <filesystem>
 #include <fstream>

@@ -6,8 +6,8 @@
 #include <string>
 #include <vector>
 
-#include "flowanything/dataset/input_list.h"
-#include "flowanything/dataset/pair_generator.h"
+#include "flowanything/controllers/input_list.h"
+#include "flowanything/generator/pair_generator.h"
 #include "flowanything/dataset/sample_writer.h"
 
 namespace fa {

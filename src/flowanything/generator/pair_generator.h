@@ -10,6 +10,7 @@
 
 #include <opencv2/core.hpp>
 
+#include "flowanything/dataset/sample.h"
 #include "flowanything/depth/scene_depth.h"
 #include "flowanything/geometry/intrinsics.h"
 #include "flowanything/geometry/rigid3.h"
@@ -46,34 +47,8 @@ struct PairMotion {
   uint64_t seed = 0;               // picks the objects when the pick is random
 };
 
-// One segment of a rendered pair: label 0 is the background, moving with the camera.
-struct SegmentRecord {
-  int label = 0;
-  int instance = 0;  // id in the instance image (0 for the background)
-  int area = 0;
-  Rigid3 own;        // the object's own motion
-  Rigid3 motion;     // the full motion X_t = R X_s + t of this segment's points
-};
-
-struct PairStats {
-  double flow_mean = 0, flow_max = 0;  // |F| over valid pixels
-  double occluded_fraction = 0;        // occ among valid source pixels
-  double hole_fraction = 0;            // holes among target pixels
-};
-
 struct StageTimes {
   double mpi_ms = 0, render_ms = 0, inpaint_ms = 0;
-};
-
-struct Pair {
-  cv::Mat3b img1, img2;
-  cv::Mat2f flow;
-  cv::Mat1b valid, occ, hole;
-  cv::Mat1f depth1, depth2;  // source depth z_s, rendered target depth D_t (0 in holes)
-  cv::Mat1b labels;          // segment of each source pixel
-  Rigid3 motion;             // the camera's
-  std::vector<SegmentRecord> segments;
-  PairStats stats;
 };
 
 // Everything that stays the same for all pairs of one image.
@@ -119,6 +94,5 @@ class ImageScene {
   mutable double mpi_ms_ = 0;
 };
 
-PairStats ComputeStats(const cv::Mat2f& flow, const cv::Mat1b& valid, const cv::Mat1b& occ, const cv::Mat1b& hole);
 
 }  // namespace fa

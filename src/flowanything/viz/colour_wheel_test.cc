@@ -1,12 +1,12 @@
 // The Middlebury colour code (Baker et al. 2011, colorcode.cpp): wheel of 55 colours (RY 15, YG 6,
 // GC 4, CB 11, BM 13, MR 6), hue from atan2(-v, -u) / pi, saturation from |F| / max radius.
-#include "flowanything/flow/colour_wheel.h"
+#include "flowanything/viz/colour_wheel.h"
 
 #include <gtest/gtest.h>
 
 #include <cmath>
 
-#include "flowanything/flow/visualise.h"
+#include "flowanything/viz/visualise.h"
 #include "flowanything/io/flow_io.h"
 
 namespace fa {

@@ -1,12 +1,12 @@
-#include "flowanything/flow/visualise.h"
+#include "flowanything/viz/visualise.h"
 
 #include <algorithm>
 #include <cmath>
 
 #include <opencv2/imgproc.hpp>
 
-#include "flowanything/flow/colour_wheel.h"
-#include "flowanything/flow/metrics.h"
+#include "flowanything/viz/colour_wheel.h"
+#include "flowanything/eval/metrics.h"
 
 namespace fa {
 

@@ -1,4 +1,4 @@
-#include "flowanything/dataset/input_list.h"
+#include "flowanything/controllers/input_list.h"
 
 #include <algorithm>
 #include <filesystem>

@@ -1,0 +1,68 @@
+# One static library per folder of src/flowanything (COLMAP's pattern): fa_module(NAME PUBLIC deps...
+# PRIVATE deps...) builds fa_NAME from NAME/*.cc (tests excluded) with the links it declares.
+# fa_layer_checks() then links every module into a shared library with -Wl,--no-undefined, so a
+# module that calls into one it does not declare fails the build (docs/architecture.md).
+set(FA_SRC ${PROJECT_SOURCE_DIR}/src/flowanything)
+set_property(GLOBAL PROPERTY FA_MODULES "")
+
+function(fa_module name)
+  cmake_parse_arguments(ARG "" "" "PUBLIC;PRIVATE" ${ARGN})
+  file(GLOB sources CONFIGURE_DEPENDS ${FA_SRC}/${name}/*.cc)
+  list(FILTER sources EXCLUDE REGEX "_test[.]cc$")
+  add_library(fa_${name} STATIC ${sources})
+  target_include_directories(fa_${name} PUBLIC ${PROJECT_SOURCE_DIR}/src)
+  target_compile_options(fa_${name} PRIVATE -Wall -Wextra)
+  target_link_libraries(fa_${name} PUBLIC ${ARG_PUBLIC} PRIVATE ${ARG_PRIVATE})
+  set_property(GLOBAL APPEND PROPERTY FA_MODULES ${name})
+endfunction()
+
+# A GoogleTest binary run as one test process.
+function(fa_test_binary target)
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS;LABELS" ${ARGN})
+  add_executable(${target} ${ARG_SOURCES})
+  target_link_libraries(${target} PRIVATE ${ARG_DEPS} fa_testing GTest::gtest GTest::gtest_main opencv_imgcodecs)
+  target_compile_options(${target} PRIVATE -Wall -Wextra)
+  target_compile_definitions(${target} PRIVATE FA_SOURCE_DIR="${PROJECT_SOURCE_DIR}" FA_CLI_PATH="$<TARGET_FILE:flowanything>")
+  add_dependencies(${target} flowanything)
+  if(TARGET flowanything_torch)
+    add_dependencies(${target} flowanything_torch)
+  endif()
+  if(NOT ARG_LABELS)
+    set(ARG_LABELS fast)
+  endif()
+  add_test(NAME ${target} COMMAND ${target} --gtest_color=no)
+  set_tests_properties(${target} PROPERTIES LABELS "${ARG_LABELS}" TIMEOUT 1800)
+endfunction()
+
+# The tests of module NAME (NAME/*_test.cc, less EXCLUDE) in one binary fa_NAME_test.
+function(fa_module_test name)
+  cmake_parse_arguments(ARG "" "" "DEPS;LABELS;EXCLUDE" ${ARGN})
+  file(GLOB sources CONFIGURE_DEPENDS ${FA_SRC}/${name}/*_test.cc)
+  foreach(ex ${ARG_EXCLUDE})
+    list(FILTER sources EXCLUDE REGEX "/${ex}$")
+  endforeach()
+  fa_test_binary(fa_${name}_test SOURCES ${sources} DEPS fa_${name} ${ARG_DEPS} LABELS ${ARG_LABELS})
+endfunction()
+
+function(fa_layer_checks)
+  get_property(modules GLOBAL PROPERTY FA_MODULES)
+  set(empty ${CMAKE_BINARY_DIR}/fa_layercheck_empty.cc)
+  file(WRITE ${empty} "// Layer check: the module's archive, linked whole with only its declared dependencies.\n")
+  foreach(m ${modules})
+    add_library(fa_${m}_layercheck SHARED ${empty})
+    target_link_libraries(fa_${m}_layercheck PRIVATE "$<LINK_LIBRARY:WHOLE_ARCHIVE,fa_${m}>")
+    target_link_options(fa_${m}_layercheck PRIVATE -Wl,--no-undefined)
+    set_target_properties(fa_${m}_layercheck PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/layercheck)
+  endforeach()
+  # The check itself is tested: io calling into dataset must fail to link; io calling io must link.
+  foreach(kind violation control)
+    add_library(fa_layer_${kind} SHARED EXCLUDE_FROM_ALL ${FA_SRC}/testing/layering/io_${kind}.cc)
+    target_link_libraries(fa_layer_${kind} PRIVATE fa_io)
+    target_link_options(fa_layer_${kind} PRIVATE -Wl,--no-undefined)
+    set_target_properties(fa_layer_${kind} PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/layercheck)
+    add_test(NAME layering_${kind}
+             COMMAND ${CMAKE_COMMAND} --build ${CMAKE_BINARY_DIR} --target fa_layer_${kind})
+    set_tests_properties(layering_${kind} PROPERTIES LABELS fast RUN_SERIAL TRUE)
+  endforeach()
+  set_tests_properties(layering_violation PROPERTIES WILL_FAIL TRUE)
+endfunction()
