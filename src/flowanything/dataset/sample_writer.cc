@@ -7,7 +7,6 @@
 #include <functional>
 #include <filesystem>
 #include <fstream>
-#include <opencv2/imgcodecs.hpp>
 
 #include "flowanything/viz/colour_wheel.h"
 #include "flowanything/io/file.h"

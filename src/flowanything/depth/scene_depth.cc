@@ -6,7 +6,6 @@
 #include <limits>
 #include <vector>
 
-#include <opencv2/imgcodecs.hpp>
 
 #include "flowanything/io/flow_io.h"
 #include "flowanything/io/image_io.h"
@@ -37,7 +36,7 @@ cv::Mat1f ReadDepthFile(const std::string& path) {
   if (ext == ".pfm") {
     m = ReadPfm(path);
   } else {
-    m = DecodeImageFile(path, cv::IMREAD_UNCHANGED);
+    m = DecodeImageFile(path);
   }
   if (m.channels() == 3 || m.channels() == 4) {
     std::vector<cv::Mat> ch;

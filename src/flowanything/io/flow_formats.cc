@@ -9,7 +9,6 @@
 #include <limits>
 #include <mutex>
 
-#include <opencv2/imgcodecs.hpp>
 
 #ifdef FA_HAVE_HDF5
 #include <hdf5.h>
@@ -92,7 +91,7 @@ void WriteFlowFile(const std::string& path, const cv::Mat2f& flow, const cv::Mat
 }
 
 cv::Mat1b ReadMaskFile(const std::string& path) {
-  const cv::Mat img = DecodeImageFile(path, cv::IMREAD_UNCHANGED);
+  const cv::Mat img = DecodeImageFile(path);
   std::vector<cv::Mat> channels;
   cv::split(img, channels);
   cv::Mat1b any(img.size(), uchar(0));

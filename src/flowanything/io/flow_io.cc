@@ -5,7 +5,6 @@
 #include <cstring>
 #include <sstream>
 
-#include <opencv2/imgcodecs.hpp>
 
 #include "flowanything/io/file.h"
 #include "flowanything/io/image_io.h"
@@ -103,7 +102,7 @@ void WriteKittiFlow(const std::string& path, const cv::Mat2f& flow, const cv::Ma
 }
 
 void ReadKittiFlow(const std::string& path, cv::Mat2f* flow, cv::Mat1b* valid) {
-  cv::Mat png = DecodeImageFile(path, cv::IMREAD_UNCHANGED);
+  cv::Mat png = DecodeImageFile(path);
   if (png.type() != CV_16UC3) throw FileError(path, "not a KITTI flow PNG (need 16-bit, 3 channels)");
   flow->create(png.size());
   valid->create(png.size());

@@ -1,7 +1,8 @@
 #include "flowanything/io/image_io.h"
 
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+
+#include "flowanything/io/image_codec.h"
 
 #include "flowanything/io/file.h"
 #include "flowanything/util/error.h"
@@ -34,16 +35,13 @@ void CheckComplete(const std::string& path, const std::vector<unsigned char>& b)
 
 }  // namespace
 
-cv::Mat DecodeImageFile(const std::string& path, int flags, std::vector<unsigned char>* keep) {
+cv::Mat DecodeImageFile(const std::string& path, std::vector<unsigned char>* keep) {
   std::vector<unsigned char> bytes = ReadFileBytes(path);
   CheckComplete(path, bytes);
-  cv::Mat img;
-  try {
-    img = cv::imdecode(bytes, flags);
-  } catch (const cv::Exception& e) {
-    throw FileError(path, "cannot decode image (" + std::string(e.err) + ")");
-  }
-  if (img.empty()) throw FileError(path, "not a readable image (unknown format or corrupt data)");
+  ImageHeader header;
+  if (PeekImageHeader(bytes.data(), bytes.size(), &header) && (header.width > kMaxImageSide || header.height > kMaxImageSide))
+    throw FileError(path, "image too large (" + std::to_string(header.width) + "x" + std::to_string(header.height) + ")");
+  cv::Mat img = DecodeImage(bytes, path);
   if (img.cols > kMaxImageSide || img.rows > kMaxImageSide)
     throw FileError(path, "image too large (" + std::to_string(img.cols) + "x" + std::to_string(img.rows) + ")");
   if (img.cols < 2 || img.rows < 2) throw FileError(path, "image too small (" + std::to_string(img.cols) + "x" + std::to_string(img.rows) + ")");
@@ -53,7 +51,7 @@ cv::Mat DecodeImageFile(const std::string& path, int flags, std::vector<unsigned
 
 cv::Mat3b ReadPhoto(const std::string& path, std::string* note, std::vector<unsigned char>* png) {
   std::vector<unsigned char> bytes;
-  cv::Mat img = DecodeImageFile(path, cv::IMREAD_UNCHANGED, png ? &bytes : nullptr);
+  cv::Mat img = DecodeImageFile(path, png ? &bytes : nullptr);
   std::string what;
   if (img.depth() == CV_16U) {
     img.convertTo(img, CV_8U, 1.0 / 257.0);
@@ -76,13 +74,7 @@ cv::Mat3b ReadPhoto(const std::string& path, std::string* note, std::vector<unsi
   return out;
 }
 
-std::vector<unsigned char> EncodePng(const cv::Mat& image) {
-  std::vector<unsigned char> buf;
-  if (!cv::imencode(".png", image, buf,
-                    {cv::IMWRITE_PNG_COMPRESSION, 1, cv::IMWRITE_PNG_STRATEGY, cv::IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY}))
-    throw Error("PNG encoding failed");
-  return buf;
-}
+std::vector<unsigned char> EncodePng(const cv::Mat& image) { return EncodePngBytes(image); }
 
 void WritePng(const std::string& path, const cv::Mat& image) {
   std::vector<unsigned char> buf;

@@ -8,16 +8,17 @@
 
 namespace fa {
 
-// Decodes a PNG/JPEG/other OpenCV-readable file with checks: missing, empty, truncated (PNG without
-// IEND, JPEG without EOI), undecodable, or absurd dimensions all throw fa::Error naming the file.
-// flags are cv::IMREAD_* flags.
-cv::Mat DecodeImageFile(const std::string& path, int flags, std::vector<unsigned char>* bytes = nullptr);
+// Decodes a PNG/JPEG/other OpenCV-readable file (io/image_codec.h: pixels as OpenCV's
+// IMREAD_UNCHANGED) with checks: missing, empty, truncated (PNG without IEND, JPEG without EOI),
+// undecodable, or absurd dimensions (checked from the header, before decoding) all throw fa::Error
+// naming the file.
+cv::Mat DecodeImageFile(const std::string& path, std::vector<unsigned char>* bytes = nullptr);
 
 // With `png`: when the file is a PNG that needed no conversion, its bytes, which encode exactly the
 // returned pixels (the generator then writes img1.png as a copy instead of encoding again).
 cv::Mat3b ReadPhoto(const std::string& path, std::string* note = nullptr, std::vector<unsigned char>* png = nullptr);
 
-// Encodes with OpenCV and writes; throws fa::Error naming the file on failure.
+// Encodes (libspng) and writes; throws fa::Error naming the file on failure.
 void WritePng(const std::string& path, const cv::Mat& image);
 // The PNG bytes of an image (lossless; zlib level 1 with Huffman-only coding, which on photos is
 // both faster and smaller than the default LZ77 strategy at level 1).

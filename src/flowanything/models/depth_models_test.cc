@@ -249,7 +249,7 @@ def forward(self, image, disp, planes):
   ASSERT_EQ(rc, 0) << err;
   const std::string s = out + "/coffee_000";
   const cv::Mat3b img2 = ReadPhoto(s + "/img2.png");
-  const cv::Mat hole = DecodeImageFile(s + "/hole.png", cv::IMREAD_GRAYSCALE);
+  const cv::Mat hole = DecodeImageFile(s + "/hole.png");
   ASSERT_EQ(hole.size(), img2.size());
   const int holes = cv::countNonZero(hole);
   ASSERT_GT(holes, 0) << "a sideways motion of 0.3 should uncover something";

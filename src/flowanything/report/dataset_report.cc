@@ -9,10 +9,10 @@
 #include <set>
 #include <sstream>
 
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "flowanything/eval/agreement.h"
+#include "flowanything/io/image_codec.h"
 #include "flowanything/viz/colour_wheel.h"
 #include "flowanything/dataset/dataset_reader.h"
 #include "flowanything/util/error.h"
@@ -149,8 +149,7 @@ std::string ImgTag(const cv::Mat3b& img, int width, const std::string& alt) {
   cv::Mat3b small;
   const int h = std::max(1, static_cast<int>(std::lround(img.rows * static_cast<double>(width) / img.cols)));
   cv::resize(img, small, cv::Size(width, h), 0, 0, cv::INTER_AREA);
-  std::vector<unsigned char> jpg;
-  if (!cv::imencode(".jpg", small, jpg, {cv::IMWRITE_JPEG_QUALITY, 85})) throw Error("JPEG encoding failed");
+  const std::vector<unsigned char> jpg = EncodeJpegBytes(small, 85);
   return "<img width=\"" + std::to_string(width) + "\" height=\"" + std::to_string(h) + "\" alt=\"" + Escape(alt) +
          "\" src=\"data:image/jpeg;base64," + Base64(jpg) + "\">";
 }

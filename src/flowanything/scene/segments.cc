@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <map>
 
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "flowanything/io/image_io.h"
@@ -13,7 +12,7 @@
 namespace fa {
 
 cv::Mat1i ReadInstanceMask(const std::string& path, cv::Size size) {
-  cv::Mat m = DecodeImageFile(path, cv::IMREAD_UNCHANGED);
+  cv::Mat m = DecodeImageFile(path);
   if (m.channels() == 3 || m.channels() == 4) {
     std::vector<cv::Mat> ch;
     cv::split(m, ch);

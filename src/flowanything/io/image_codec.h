@@ -1,0 +1,48 @@
+#pragma once
+// Image codecs without OpenCV's imgcodecs (which links GDAL and a hundred libraries, ~0.3 s per
+// process): PNG through libspng, JPEG through libjpeg-turbo, both also faster. Other formats
+// (TIFF, BMP, WebP, EXR, PNM...) go through a plugin opened on first use
+// (libflowanything_cvcodecs.so, OpenCV imgcodecs). Decoded pixels follow OpenCV's
+// IMREAD_UNCHANGED exactly: native channel count (grey 1; grey+alpha, or any image with a tRNS
+// transparency chunk, 4), BGR(A) order, 8 or 16 bits, no EXIF rotation, no gamma.
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+namespace fa {
+
+struct ImageHeader {
+  int width = 0, height = 0;
+  int channels = 0;  // as decoded
+  int depth = 0;     // CV_8U or CV_16U
+};
+
+// The header of a PNG or JPEG, read without decoding pixels; false for other formats (or a broken
+// header). Lets callers refuse absurd sizes before allocating.
+bool PeekImageHeader(const unsigned char* data, size_t size, ImageHeader* header);
+
+// Decodes `bytes`; `what` names the source in errors (a path). Throws fa::Error naming it when the
+// data is not a readable image.
+cv::Mat DecodeImage(const std::vector<unsigned char>& bytes, const std::string& what);
+
+// PNG of an 8- or 16-bit image with 1, 3 (BGR) or 4 (BGRA) channels: zlib level 1, Huffman-only,
+// which on photos is both faster and smaller than LZ77 at level 1.
+std::vector<unsigned char> EncodePngBytes(const cv::Mat& image);
+// JPEG of an 8-bit grey or BGR image at `quality` (1..100), 4:2:0 chroma.
+std::vector<unsigned char> EncodeJpegBytes(const cv::Mat& image, int quality);
+
+// The plugin codecs (OpenCV imgcodecs): a file of any format OpenCV writes, by the extension of
+// `ext` (".tif", ".exr", ...). Throws fa::Error when the plugin is missing or encoding fails.
+std::vector<unsigned char> EncodeWithPlugin(const cv::Mat& image, const std::string& ext);
+
+// The plugin's table: `extern "C" const CvCodecsPluginApi* fa_cvcodecs_plugin_api()`.
+inline constexpr int kCvCodecsPluginVersion = 1;
+struct CvCodecsPluginApi {
+  int version = kCvCodecsPluginVersion;
+  // Returns false (and leaves *out empty) when OpenCV cannot decode the bytes; *error gets its message.
+  bool (*decode)(const std::vector<unsigned char>& bytes, cv::Mat* out, std::string* error) = nullptr;
+  bool (*encode)(const std::string& ext, const cv::Mat& image, std::vector<unsigned char>* out, std::string* error) = nullptr;
+};
+
+}  // namespace fa

@@ -1,0 +1,112 @@
+// The PNG/JPEG codecs (libspng, libjpeg-turbo) against OpenCV's imgcodecs, which they replace:
+// decoded pixels must be identical for every kind of file the program reads.
+#include "flowanything/io/image_codec.h"
+
+#include <gtest/gtest.h>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "flowanything/io/file.h"
+#include "flowanything/io/image_io.h"
+#include "flowanything/testing/test_data.h"
+#include "flowanything/util/error.h"
+
+namespace fa {
+namespace {
+
+void ExpectSame(const cv::Mat& a, const cv::Mat& b, const std::string& what) {
+  ASSERT_EQ(a.type(), b.type()) << what;
+  ASSERT_EQ(a.size(), b.size()) << what;
+  EXPECT_EQ(cv::norm(a, b, cv::NORM_INF), 0) << what;
+}
+
+cv::Mat Random(int rows, int cols, int type, uint64_t seed) {
+  cv::Mat m(rows, cols, type);
+  cv::RNG rng(seed);
+  rng.fill(m, cv::RNG::UNIFORM, 0, CV_MAT_DEPTH(type) == CV_16U ? 65536 : 256);
+  return m;
+}
+
+// Every PNG layout we write or users give: grey, BGR, BGRA, 8 and 16 bits, as OpenCV writes them.
+TEST(ImageCodec, PngDecodesAsOpenCv) {
+  for (int type : {CV_8UC1, CV_8UC3, CV_8UC4, CV_16UC1, CV_16UC3, CV_16UC4}) {
+    const cv::Mat m = Random(37, 53, type, type);
+    std::vector<unsigned char> cv_png;
+    ASSERT_TRUE(cv::imencode(".png", m, cv_png));
+    ExpectSame(DecodeImage(cv_png, "cv.png"), m, "OpenCV-written type " + std::to_string(type));
+    // Ours decodes back to the same pixels, and OpenCV reads ours the same.
+    const std::vector<unsigned char> ours = EncodePngBytes(m);
+    ExpectSame(DecodeImage(ours, "ours.png"), m, "round trip type " + std::to_string(type));
+    ExpectSame(cv::imdecode(ours, cv::IMREAD_UNCHANGED), m, "OpenCV reading ours, type " + std::to_string(type));
+    ImageHeader h;
+    ASSERT_TRUE(PeekImageHeader(ours.data(), ours.size(), &h));
+    EXPECT_EQ(h.width, 53);
+    EXPECT_EQ(h.height, 37);
+    EXPECT_EQ(h.channels, m.channels());
+    EXPECT_EQ(h.depth, m.depth());
+  }
+}
+
+// The real photos (RGB PNG, grey PNG, JPEG) decode exactly as cv::imread(IMREAD_UNCHANGED).
+TEST(ImageCodec, SharedPhotosDecodeAsOpenCv) {
+  FA_REQUIRE_SHARED_DATA(data);
+  int n = 0;
+  for (const char* name : {"astronaut.png", "camera.png", "coffee.png", "chelsea.png", "grace_hopper.jpg", "rocket.jpg",
+                           "china.jpg", "flower.jpg"}) {
+    const std::string path = data + "/photos/" + name;
+    ExpectSame(DecodeImage(ReadFileBytes(path), path), cv::imread(path, cv::IMREAD_UNCHANGED), path);
+    ++n;
+  }
+  EXPECT_EQ(n, 8);
+}
+
+TEST(ImageCodec, JpegRoundTripAndGrey) {
+  const cv::Mat grey = Random(40, 48, CV_8UC1, 3);
+  const std::vector<unsigned char> jpg = EncodeJpegBytes(grey, 90);
+  ExpectSame(DecodeImage(jpg, "g.jpg"), cv::imdecode(jpg, cv::IMREAD_UNCHANGED), "grey JPEG");
+  cv::Mat3b smooth(64, 64);
+  for (int y = 0; y < 64; ++y)
+    for (int x = 0; x < 64; ++x) smooth(y, x) = cv::Vec3b(4 * x, 4 * y, 128);
+  const cv::Mat back = DecodeImage(EncodeJpegBytes(smooth, 95), "s.jpg");
+  ASSERT_EQ(back.type(), CV_8UC3);
+  EXPECT_LT(cv::norm(back, smooth, cv::NORM_L1) / smooth.total() / 3, 3.0);  // lossy, but close
+}
+
+// Formats other than PNG/JPEG go through the OpenCV codecs plugin.
+TEST(ImageCodec, OtherFormatsThroughThePlugin) {
+  const cv::Mat m = Random(20, 30, CV_16UC1, 9);
+  std::vector<unsigned char> tif;
+  ASSERT_TRUE(cv::imencode(".tiff", m, tif));
+  ExpectSame(DecodeImage(tif, "a.tiff"), m, "TIFF via plugin");
+  ExpectSame(DecodeImage(EncodeWithPlugin(m, ".tiff"), "b.tiff"), m, "TIFF written via plugin");
+  const std::vector<unsigned char> junk = {'n', 'o', 't', ' ', 'a', 'n', ' ', 'i', 'm', 'a', 'g', 'e'};
+  try {
+    DecodeImage(junk, "junk.bin");
+    FAIL() << "junk decoded";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("junk.bin"), std::string::npos) << e.what();
+  }
+}
+
+// Corrupt PNG data and a header claiming an absurd size are errors naming the file, before any
+// large allocation.
+TEST(ImageCodec, CorruptAndHugeHeadersAreErrors) {
+  std::vector<unsigned char> png = EncodePngBytes(Random(16, 16, CV_8UC3, 1));
+  std::vector<unsigned char> bad = png;
+  for (size_t i = 40; i < bad.size() - 12; i += 7) bad[i] ^= 0x5A;
+  EXPECT_THROW(DecodeImage(bad, "bad.png"), Error);
+  // Width 30000 in IHDR: refused from the header by DecodeImageFile.
+  std::vector<unsigned char> huge = png;
+  huge[16] = 0; huge[17] = 0; huge[18] = 0x75; huge[19] = 0x30;
+  const std::string dir = testing::MakeTempDir("codec");
+  WriteFileBytes(dir + "/huge.png", huge);
+  try {
+    DecodeImageFile(dir + "/huge.png");
+    FAIL() << "huge header accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("too large"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace fa

@@ -1,0 +1,44 @@
+#!/usr/bin/python3
+"""Compare two generated datasets by decoded content: every image file's pixels, every flow
+file's values, every tar member (decoded when an image), and manifest lines (ignoring the
+given volatile fields). Used to prove a change keeps outputs identical. Usage:
+  /usr/bin/python3 tools/check/compare_datasets.py A B   -> exits 1 on any difference"""
+import io, json, os, sys, tarfile
+import numpy as np
+import cv2
+
+def decode(name, data):
+    if name.endswith(".png") or name.endswith(".jpg"):
+        return cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
+    if name.endswith(".json") or name.endswith(".jsonl"):
+        return [json.loads(l) for l in data.decode().splitlines() if l.strip()]
+    return data
+
+def entries(root):
+    out = {}
+    for dp, _, files in os.walk(root):
+        for f in files:
+            p = os.path.join(dp, f); rel = os.path.relpath(p, root)
+            if f.endswith(".tar"):
+                with tarfile.open(p) as t:
+                    for m in t.getmembers():
+                        out[rel + "::" + m.name] = t.extractfile(m).read()
+            else:
+                out[rel] = open(p, "rb").read()
+    return out
+
+def main(a, b):
+    ea, eb = entries(a), entries(b)
+    bad = 0
+    for k in sorted(set(ea) | set(eb)):
+        if k not in ea or k not in eb:
+            print("only in one:", k); bad += 1; continue
+        da, db = decode(k, ea[k]), decode(k, eb[k])
+        same = np.array_equal(da, db) if isinstance(da, np.ndarray) else da == db
+        if not same:
+            print("differs:", k); bad += 1
+    print(f"{len(ea)} entries compared, {bad} differences")
+    return 1 if bad else 0
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1], sys.argv[2]))
