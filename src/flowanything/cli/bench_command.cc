@@ -82,7 +82,6 @@ int RunDatasetBench(const BenchArgs& a) {
       SetNumThreads(t);
       RunOptions ro;
       ro.workers = t;
-      ro.quiet = true;
       const fs::path out = root / (s + "-out-" + std::to_string(t));
       const RunSummary r = RunDataset(items, loader, ro, out.string());
       const double busy = r.load_ms + r.render_ms + r.write_ms;

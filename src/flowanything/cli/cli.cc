@@ -7,6 +7,13 @@
 
 namespace fa {
 
+std::string FlagForField(const std::string& field) {
+  std::string flag = "--" + field;
+  for (char& c : flag)
+    if (c == '_') c = '-';
+  return flag;
+}
+
 int RunCli(int argc, char** argv) {
   CLI::App app{"FlowAnything: optical-flow training pairs from single photos (MPI rendering)."};
   app.set_version_flag("--version", FLOWANYTHING_VERSION);
@@ -29,6 +36,9 @@ int RunCli(int argc, char** argv) {
     if (app.got_subcommand("viz")) return viz();
     if (app.got_subcommand("inspect")) return inspect();
     if (app.got_subcommand("merge")) return merge();
+  } catch (const OptionError& e) {
+    std::cerr << "flowanything: error: " << FlagForField(e.field()) << e.rest() << "\n";
+    return 1;
   } catch (const Error& e) {
     std::cerr << "flowanything: error: " << e.what() << "\n";
     return 1;

@@ -11,6 +11,7 @@
 
 #include "flowanything/cli/commands.h"
 #include "flowanything/cli/model_flags.h"
+#include "flowanything/cli/stop_signal.h"
 #include "flowanything/controllers/input_list.h"
 #include "flowanything/generator/pair_generator.h"
 #include "flowanything/controllers/runner.h"
@@ -19,6 +20,7 @@
 #include "flowanything/scene/demo_scene.h"
 #include "flowanything/util/error.h"
 #include "flowanything/util/parallel.h"
+#include "flowanything/util/progress.h"
 #include "flowanything/util/rng.h"
 
 namespace fa {
@@ -166,16 +168,9 @@ LoadedScene LoadDemo(const GeneratorOptions& o, int planes) {
           std::make_unique<ImageScene>(demo.image, std::move(depth), demo.intrinsics, o, demo.instances), nullptr};
 }
 
-int RunGenerate(const GenerateArgs& a) {
-  SetNumThreads(a.threads);
-  // Models load (and are checked) before anything is written.
-  const Models models = LoadModels(a.models, NumThreads());
-  GeneratorOptions options = OptionsFor(a);
-  options.inpainter_model = models.inpainter;
-  options.mpi_model = models.mpi;
+RunOptions RunOptionsFor(const GenerateArgs& a) {
   RunOptions ro;
   ro.writer = {ParseFlowFormat(a.format), ParseLayout(a.layout), a.save_depth, a.preview};
-  if (a.pairs_per_image < 1) throw Error("--pairs-per-image: must be at least 1");
   if (a.planes < 2 || a.planes > 1024) throw Error("--planes: must be in 2..1024");
   ro.workers = a.workers;
   ro.pairs_per_image = a.pairs_per_image;
@@ -184,9 +179,20 @@ int RunGenerate(const GenerateArgs& a) {
   ro.overwrite = a.overwrite;
   ro.max_failures = a.max_failures;
   ro.tar_shard_size = a.shard_size;
-  ro.quiet = a.quiet;
   ro.shard = a.shard.empty() ? Shard::FromEnvironment(a.shard_count) : Shard::Parse(a.shard);
-  if (a.shard_size < 1) throw Error("--shard-size: must be at least 1");
+  ro.Check();
+  return ro;
+}
+
+int RunGenerate(const GenerateArgs& a) {
+  if (a.threads < 0) throw Error("--threads: must be >= 0 (0: all cores), got " + std::to_string(a.threads));
+  SetNumThreads(a.threads);
+  // Every option is checked before any model loads or anything is written.
+  const RunOptions ro = RunOptionsFor(a);
+  GeneratorOptions options = OptionsFor(a);
+  const Models models = LoadModels(a.models, NumThreads());
+  options.inpainter_model = models.inpainter;
+  options.mpi_model = models.mpi;
 
   if (!a.quiet && models.depth && models.depth->Name() == "geometric-prior" && a.depth.empty() && a.depths.empty() &&
       (!a.image.empty() || !a.images.empty() || !a.list.empty()))
@@ -219,7 +225,16 @@ int RunGenerate(const GenerateArgs& a) {
     return Load(item, a, options, models, a.quiet);
   };
   InstallStopHandlers();
-  const RunSummary r = RunDataset(items, loader, ro, a.out);
+  std::unique_ptr<ProgressBar> progress;
+  RunHooks hooks;
+  hooks.stop_requested = StopRequested;
+  hooks.on_start = [&](long total) { progress = std::make_unique<ProgressBar>(total, "pairs", a.quiet); };
+  hooks.on_sample = [&] { progress->Add(); };
+  hooks.on_failure = [&](const std::string& stage, const std::string& message) {
+    if (!a.quiet) std::cerr << "\nflowanything: failed (" << stage << "): " << message << "\n";
+  };
+  const RunSummary r = RunDataset(items, loader, ro, a.out, hooks);
+  if (progress) progress->Finish();
   if (!a.quiet) {
     const double busy = r.load_ms + r.render_ms + r.write_ms;
     std::fprintf(stderr, "flowanything: %ld written, %ld skipped (already done), %ld failed; %.2f pairs/s in %.1f s",

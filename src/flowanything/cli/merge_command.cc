@@ -7,7 +7,9 @@
 #include <memory>
 
 #include "flowanything/cli/commands.h"
-#include "flowanything/dataset/manifest.h"
+#include "flowanything/dataset/jsonl.h"
+#include "flowanything/dataset/layout.h"
+#include "flowanything/dataset/manifest_record.h"
 #include "flowanything/io/file.h"
 #include "flowanything/util/error.h"
 
@@ -43,23 +45,21 @@ int RunMerge(const MergeArgs& a) {
   if (!missing.empty())
     throw FileError(a.dir, "missing shard(s) " + missing + " of " + std::to_string(n) + " (rerun them with --shard i/" +
                                std::to_string(n) + ")");
-  std::map<std::string, std::string> lines;  // id -> line, sorted by id
+  std::map<std::string, nlohmann::json> lines;  // id -> line, sorted by id
   std::map<std::string, int> shard_of;
   for (const auto& [i, path] : shards) {
-    for (const nlohmann::json& j : ReadManifestFile(path)) {
-      const std::string id = j.at("id").get<std::string>();
+    for (const JsonLine& l : ReadJsonLines(path, JsonLinesMode::kStrict)) {
+      const std::string id = ManifestRecord::FromJson(l.value, path + ": line " + std::to_string(l.number)).id;
       if (lines.count(id))
         throw FileError(path, "sample " + id + " is also in shard " + std::to_string(shard_of[id]));
-      lines[id] = j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+      lines[id] = l.value;
       shard_of[id] = i;
     }
   }
-  std::string out;
-  for (const auto& [id, line] : lines) out += line + "\n";
-  const std::string dst = a.dir + "/manifest.jsonl", tmp = dst + ".partial";
-  WriteFileBytes(tmp, out.data(), out.size());
-  fs::rename(tmp, dst, ec);
-  if (ec) throw FileError(dst, "cannot write (" + ec.message() + ")");
+  std::vector<nlohmann::json> merged;
+  for (auto& [id, line] : lines) merged.push_back(std::move(line));
+  const std::string dst = a.dir + "/" + ManifestFileName("");
+  JsonLinesFile(dst, merged);
   std::printf("merged %zu samples from %d shards into %s\n", lines.size(), n, dst.c_str());
   return 0;
 }

@@ -1,29 +1,19 @@
 #pragma once
 // Dataset runs: many images on all cores, bounded memory, crash-safe and resumable, sharded across
-// machines, optionally streamed into tar shards. The CLI's `generate` is a thin layer over this.
+// machines, optionally streamed into tar shards. Coordination only: the plan (run_plan.h) decides
+// what to do, a sink (sample_sink.h) stores samples, the failure log records bad inputs, and the
+// caller supplies stop checks and progress reporting. The CLI's `generate` is a thin layer over it.
 #include <functional>
 #include <memory>
 #include <string>
 #include <vector>
 
 #include "flowanything/controllers/input_list.h"
-#include "flowanything/generator/pair_generator.h"
+#include "flowanything/controllers/run_plan.h"
 #include "flowanything/dataset/sample_writer.h"
+#include "flowanything/generator/pair_generator.h"
 
 namespace fa {
-
-// Shard i of n: the inputs whose stem hashes (FNV-1a, 64 bit) to i modulo n. Membership depends on
-// the stem alone, so shards never overlap, need no shared listing, and their union is the input.
-struct Shard {
-  int index = 0, count = 1;
-  static Shard Parse(const std::string& text);  // "i/n"
-  // SLURM_ARRAY_TASK_ID / SLURM_ARRAY_TASK_COUNT, else JOB_COMPLETION_INDEX with `count` (the
-  // Kubernetes Indexed Job's completions); {0, 1} when neither is set.
-  static Shard FromEnvironment(int count);
-  bool Contains(const std::string& stem) const;
-  // "" for a single shard, else "-shard-00003-of-00010": appended to manifest/failures/run names.
-  std::string Suffix() const;
-};
 
 // One image loaded and ready: the scene (MPIs built) and what the manifest says about it.
 struct LoadedScene {
@@ -32,19 +22,30 @@ struct LoadedScene {
   std::unique_ptr<ImageScene> scene;
   std::shared_ptr<const std::vector<unsigned char>> img1_png;  // the photo's PNG bytes, if reusable
 };
+// Loads one input; throws fa::Error for bad input (recorded as a failure, the run goes on). Any
+// other exception is a programming error and stops the run.
 using SceneLoader = std::function<LoadedScene(const InputItem&)>;
 
 struct RunOptions {
-  WriterOptions writer;
-  int workers = 0;  // 0: one per core
-  int pairs_per_image = 1;
-  uint64_t seed = 0;
-  bool resume = false;
+  WriterOptions writer;      // formats and layout of the written samples
+  int workers = 0;           // photos processed at once; 0: one per core; >= 0
+  int pairs_per_image = 1;   // >= 1
+  uint64_t seed = 0;         // run seed; pair seeds derive from it, the stem and the pair index
+  bool resume = false;       // continue an interrupted run in the folder
   bool overwrite = false;    // start afresh over an existing dataset
-  long max_failures = -1;    // abort once more inputs than this have failed; < 0: never
-  Shard shard;
-  int tar_shard_size = 1000; // samples per tar with Layout::kWebDataset
-  bool quiet = false;
+  long max_failures = -1;    // abort once more inputs than this have failed; -1: never; >= -1
+  Shard shard;               // which inputs this process makes
+  int tar_shard_size = 1000; // samples per tar with Layout::kWebDataset; >= 1
+  // Throws OptionError naming the field when a value is out of range.
+  void Check() const;
+};
+
+// Supplied by the caller: nothing in the library prints or installs signal handlers.
+struct RunHooks {
+  std::function<bool()> stop_requested;                  // polled between pairs; true: stop cleanly
+  std::function<void(long total)> on_start;              // samples to make this run
+  std::function<void()> on_sample;                       // one sample written
+  std::function<void(const std::string& stage, const std::string& message)> on_failure;  // an input failed
 };
 
 struct RunSummary {
@@ -59,13 +60,10 @@ struct RunSummary {
 // Runs the dataset into `out_dir`. Sample ids are "<stem>_<pair:03d>"; pair seeds come from
 // SampleSeed(seed, stem, pair), so results do not depend on workers, order or shards.
 RunSummary RunDataset(const std::vector<InputItem>& items, const SceneLoader& load, const RunOptions& options,
-                      const std::string& out_dir);
+                      const std::string& out_dir, const RunHooks& hooks = {});
 
 // Names of the run's files for a shard.
-std::string ManifestName(const Shard& s);
-std::string FailuresName(const Shard& s);
-
-// Installs SIGINT/SIGTERM handlers that ask a running RunDataset to stop after the pairs in hand.
-void InstallStopHandlers();
+inline std::string ManifestName(const Shard& s) { return ManifestFileName(s.Suffix()); }
+inline std::string FailuresName(const Shard& s) { return FailuresFileName(s.Suffix()); }
 
 }  // namespace fa

@@ -18,6 +18,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "flowanything/dataset/jsonl.h"
 #include "flowanything/dataset/manifest.h"
 #include "flowanything/io/file.h"
 #include "flowanything/io/flow_io.h"
@@ -27,6 +28,14 @@
 #include "flowanything/testing/test_data.h"
 
 namespace fs = std::filesystem;
+
+namespace {
+std::vector<nlohmann::json> ReadManifestFile(const std::string& path) {
+  std::vector<nlohmann::json> v;
+  for (const fa::JsonLine& l : fa::ReadJsonLines(path, fa::JsonLinesMode::kStrict)) v.push_back(l.value);
+  return v;
+}
+}  // namespace
 
 namespace fa {
 namespace {

@@ -4,6 +4,8 @@
 #include <fstream>
 #include <set>
 
+#include "flowanything/dataset/jsonl.h"
+#include "flowanything/dataset/layout.h"
 #include "flowanything/io/flow_formats.h"
 #include "flowanything/io/image_io.h"
 #include "flowanything/util/error.h"
@@ -42,53 +44,55 @@ LoadedSample LoadFiles(const std::string& id, const std::string& img1, const std
 }  // namespace
 
 std::vector<ManifestLine> ReadManifest(const std::string& dataset_dir) {
-  const std::string path = dataset_dir + "/manifest.jsonl";
+  const std::string path = dataset_dir + "/" + ManifestFileName("");
   std::error_code ec;
   if (!fs::is_directory(dataset_dir, ec)) throw FileError(dataset_dir, "not a folder (expected a dataset made by flowanything generate)");
   if (!fs::exists(path, ec)) throw FileError(path, "no such file (is this a dataset made by flowanything generate?)");
-  std::ifstream f(path);
-  if (!f) throw FileError(path, "cannot open");
   std::vector<ManifestLine> lines;
   std::set<std::string> ids;
-  std::string text;
-  int n = 0;
-  while (std::getline(f, text)) {
-    ++n;
-    if (text.find_first_not_of(" \t\r") == std::string::npos) continue;
+  for (JsonLine& l : ReadJsonLines(path, JsonLinesMode::kStrict)) {
     ManifestLine line;
-    line.line_number = n;
-    try {
-      line.json = nlohmann::json::parse(text);
-    } catch (const nlohmann::json::exception&) {
-      throw FileError(path, "line " + std::to_string(n) + " is not valid JSON");
-    }
-    if (!line.json.is_object() || !line.json.contains("id") || !line.json["id"].is_string() ||
-        !line.json.contains("files") || !line.json["files"].is_object())
-      throw FileError(path, "line " + std::to_string(n) + " lacks a string \"id\" or a \"files\" object");
-    line.id = line.json["id"].get<std::string>();
-    if (!ids.insert(line.id).second) throw FileError(path, "line " + std::to_string(n) + " repeats id '" + line.id + "'");
+    line.line_number = l.number;
+    line.record = ManifestRecord::FromJson(l.value, path + ": line " + std::to_string(l.number));
+    line.id = line.record.id;
+    line.json = std::move(l.value);
+    if (!ids.insert(line.id).second) throw FileError(path, "line " + std::to_string(l.number) + " repeats id '" + line.id + "'");
     lines.push_back(std::move(line));
   }
   if (lines.empty()) throw FileError(path, "manifest has no samples");
   return lines;
 }
 
+std::string ResolveInside(const std::string& dir, const std::string& rel, const std::string& where) {
+  const fs::path p(rel);
+  if (rel.empty() || p.is_absolute()) throw Error(where + ": path '" + rel + "' must be relative to the dataset folder");
+  for (const fs::path& part : p)
+    if (part == "..") throw Error(where + ": path '" + rel + "' leads outside the dataset folder");
+  const std::string joined = dir + "/" + rel;
+  std::error_code ec;
+  const fs::path base = fs::weakly_canonical(dir, ec);
+  const fs::path real = fs::weakly_canonical(joined, ec);
+  if (ec) return joined;  // unresolvable: reading it gives the file's own error
+  auto b = base.begin(), r = real.begin();
+  for (; b != base.end(); ++b, ++r)
+    if (r == real.end() || *b != *r) throw Error(where + ": path '" + rel + "' resolves outside the dataset folder");
+  return joined;
+}
+
 LoadedSample LoadSample(const std::string& dataset_dir, const ManifestLine& line) {
-  const nlohmann::json& files = line.json["files"];
+  const std::string where = dataset_dir + "/" + ManifestFileName("") + ": line " + std::to_string(line.line_number);
   auto file = [&](const char* role, bool required) -> std::string {
-    if (!files.contains(role) || !files[role].is_string()) {
-      if (required)
-        throw FileError(dataset_dir + "/manifest.jsonl",
-                        "line " + std::to_string(line.line_number) + " (" + line.id + ") names no '" + role + "' file");
+    const auto f = line.record.files.find(role);
+    if (f == line.record.files.end()) {
+      if (required) throw Error(where + " (" + line.id + ") names no '" + role + "' file");
       return "";
     }
-    return dataset_dir + "/" + files[role].get<std::string>();
+    return ResolveInside(dataset_dir, f->second, where + " (" + line.id + ")");
   };
   LoadedSample s = LoadFiles(line.id, file("img1", true), file("img2", true), file("flow", true), file("valid", false),
                              file("occ", false), file("hole", false));
-  if (line.json.contains("width") && line.json.contains("height") && line.json["width"].is_number_integer() &&
-      line.json["height"].is_number_integer()) {
-    const cv::Size want(line.json["width"].get<int>(), line.json["height"].get<int>());
+  if (line.record.width > 0 && line.record.height > 0) {
+    const cv::Size want(line.record.width, line.record.height);
     if (want != s.img1.size())
       throw FileError(file("img1", true), "is " + SizeText(s.img1.size()) + " but the manifest says " + SizeText(want));
   }

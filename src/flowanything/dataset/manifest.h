@@ -1,11 +1,16 @@
 #pragma once
 // manifest.jsonl: one JSON object per finished sample, appended only after the sample's files are
 // complete on disk, so the manifest is the record of what is done.
+#include <memory>
 #include <mutex>
 #include <set>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
+
+#include "flowanything/dataset/jsonl.h"
+#include "flowanything/dataset/manifest_record.h"
 
 namespace fa {
 
@@ -16,18 +21,19 @@ class Manifest {
   Manifest(std::string path, bool resume);
   // Appends one line and flushes it; safe from several threads.
   void Append(const nlohmann::json& line);
-  bool Done(const std::string& id) const { return done_.count(id) > 0; }
-  size_t size() const { return done_.size(); }
-  const std::string& path() const { return path_; }
+  bool Done(const std::string& id) const;
+  size_t size() const;
+  const std::string& path() const { return file_->path(); }
 
  private:
-  std::string path_;
+  std::unique_ptr<JsonLinesFile> file_;
   std::set<std::string> done_;
-  std::mutex mutex_;
+  mutable std::mutex mutex_;
 };
 
-// The complete lines of a manifest file (a line cut short is skipped); throws fa::Error naming
-// the file if it cannot be read.
-std::vector<nlohmann::json> ReadManifestFile(const std::string& path);
+// The records of a manifest file. Lenient (resume): a last line cut short is dropped. Strict
+// (readers): errors name the file and line. Either way a line that is not a manifest record (no
+// string id, no files object, a field of the wrong type) is a fa::Error naming file and line.
+std::vector<ManifestRecord> ReadManifestRecords(const std::string& path, JsonLinesMode mode);
 
 }  // namespace fa

@@ -1,6 +1,8 @@
 #include "flowanything/dataset/sample_writer.h"
 
+#include "flowanything/dataset/layout.h"
 #include "flowanything/dataset/manifest.h"
+#include "flowanything/dataset/manifest_record.h"
 
 #include <algorithm>
 #include <cstdio>
@@ -19,31 +21,6 @@ namespace fs = std::filesystem;
 
 namespace fa {
 
-FlowFormat ParseFlowFormat(const std::string& s) {
-  if (s == "flo") return FlowFormat::kFlo;
-  if (s == "kitti") return FlowFormat::kKitti;
-  if (s == "both") return FlowFormat::kBoth;
-  throw Error("--format: unknown format '" + s + "' (flo, kitti, both)");
-}
-
-Layout ParseLayout(const std::string& s) {
-  if (s == "samples") return Layout::kSamples;
-  if (s == "flat") return Layout::kFlat;
-  if (s == "webdataset") return Layout::kWebDataset;
-  throw Error("--layout: unknown layout '" + s + "' (samples, flat, webdataset)");
-}
-
-nlohmann::json MotionJson(const Rigid3& m) {
-  nlohmann::json r = nlohmann::json::array(), t = nlohmann::json::array();
-  for (int i = 0; i < 9; ++i) r.push_back(m.R.val[i]);
-  for (int i = 0; i < 3; ++i) t.push_back(m.t[i]);
-  return {{"R", r}, {"t", t}};
-}
-
-nlohmann::json IntrinsicsJson(const Intrinsics& k) {
-  return {{"fx", k.fx}, {"fy", k.fy}, {"cx", k.cx}, {"cy", k.cy}};
-}
-
 namespace {
 
 struct PendingFile {
@@ -51,42 +28,30 @@ struct PendingFile {
   std::function<std::vector<unsigned char>()> encode;
 };
 
-nlohmann::json MakeManifestLine(const Pair& pair, const SampleInfo& info, const std::vector<EncodedFile>& files) {
-  nlohmann::json file_map = nlohmann::json::object();
-  for (const EncodedFile& f : files) file_map[f.role] = f.rel_path;
-  nlohmann::json segments = nlohmann::json::array();
-  for (const SegmentRecord& r : pair.segments) {
-    nlohmann::json j = MotionJson(r.motion);
-    j["label"] = r.label;
-    j["instance"] = r.instance;
-    j["area"] = r.area;
-    if (r.label > 0) j["own"] = MotionJson(r.own);
-    segments.push_back(j);
+ManifestRecord MakeRecord(const Pair& pair, const SampleInfo& info, const std::vector<EncodedFile>& files) {
+  ManifestRecord r;
+  r.id = info.id;
+  r.source = info.source;
+  r.depth = info.depth_source;
+  r.depth_kind = info.depth_kind;
+  r.seed = info.seed;
+  r.pair = info.pair_index;
+  r.width = pair.img1.cols;
+  r.height = pair.img1.rows;
+  r.intrinsics = info.intrinsics;
+  r.motion = pair.motion;
+  r.planes = info.planes;
+  r.disparity_min = info.p_min;
+  r.disparity_max = info.p_max;
+  for (const EncodedFile& f : files) r.files[f.role] = f.rel_path;
+  r.objects = static_cast<int>(pair.segments.empty() ? 0 : pair.segments.size() - 1);
+  for (const SegmentRecord& sr : pair.segments) {
+    SegmentEntry e{sr.label, sr.instance, sr.area, sr.motion, std::nullopt};
+    if (sr.label > 0) e.own = sr.own;
+    r.segments.push_back(e);
   }
-  nlohmann::json line = {
-      {"id", info.id},
-      {"source", info.source},
-      {"depth", info.depth_source},
-      {"depth_kind", info.depth_kind},
-      {"seed", info.seed},
-      {"pair", info.pair_index},
-      {"width", pair.img1.cols},
-      {"height", pair.img1.rows},
-      {"intrinsics", IntrinsicsJson(info.intrinsics)},
-      {"R", MotionJson(pair.motion)["R"]},
-      {"t", MotionJson(pair.motion)["t"]},
-      {"planes", info.planes},
-      {"disparity_range", {info.p_min, info.p_max}},
-      {"files", file_map},
-      {"objects", static_cast<int>(pair.segments.empty() ? 0 : pair.segments.size() - 1)},
-      {"segments", segments},
-      {"stats",
-       {{"flow_mean", pair.stats.flow_mean},
-        {"flow_max", pair.stats.flow_max},
-        {"occluded_fraction", pair.stats.occluded_fraction},
-        {"hole_fraction", pair.stats.hole_fraction}}},
-  };
-  return line;
+  r.stats = pair.stats;
+  return r;
 }
 
 }  // namespace
@@ -106,41 +71,33 @@ SampleWriter::SampleWriter(std::string out_dir, WriterOptions options) : out_dir
 
 EncodedSample SampleWriter::Encode(const Pair& pair, const SampleInfo& info,
                                    const std::shared_ptr<const std::vector<unsigned char>>& img1_png) {
-  const bool flat = options_.layout == Layout::kFlat;
-  const bool tar = options_.layout == Layout::kWebDataset;
-  auto rel = [&](const std::string& role, const std::string& flat_dir, const std::string& ext) {
-    if (tar) {  // webdataset: KEY.role.ext, the key without dots (the library splits at the first)
-      std::string key = info.id;
-      std::replace(key.begin(), key.end(), '.', '_');
-      return key + "." + role + ext;
-    }
-    return flat ? flat_dir + "/" + info.id + ext : info.id + "/" + role + ext;
-  };
+  const DatasetLayout layout(options_.layout);
+  auto rel = [&](const std::string& role, const std::string& ext) { return layout.RelPath(info.id, role, ext); };
   std::vector<PendingFile> pending;
   auto add = [&](std::string role, std::string path, std::function<std::vector<unsigned char>()> encode) {
     pending.push_back({std::move(role), std::move(path), std::move(encode)});
   };
   // img1 is the same for every pair of an image: encode it once.
   const bool img1_cached = cached_img1_.data == pair.img1.data && cached_img1_.size() == pair.img1.size();
-  add("img1", rel("img1", "image_1", ".png"), [&] {
+  add("img1", rel("img1", ".png"), [&] {
     if (img1_png && !img1_png->empty()) return *img1_png;
     return img1_cached ? cached_img1_png_ : EncodePng(pair.img1);
   });
-  add("img2", rel("img2", "image_2", ".png"), [&] { return EncodePng(pair.img2); });
+  add("img2", rel("img2", ".png"), [&] { return EncodePng(pair.img2); });
   if (options_.format != FlowFormat::kKitti)
-    add("flow", rel("flow", "flow", ".flo"), [&] { return EncodeFlo(pair.flow, pair.valid); });
+    add("flow", rel("flow", ".flo"), [&] { return EncodeFlo(pair.flow, pair.valid); });
   if (options_.format != FlowFormat::kFlo)
-    add(options_.format == FlowFormat::kBoth ? "flow_kitti" : "flow", rel("flow", "flow", ".png"),
+    add(options_.format == FlowFormat::kBoth ? "flow_kitti" : "flow", rel("flow", ".png"),
         [&] { return EncodeKittiFlow(pair.flow, pair.valid); });
-  add("valid", rel("valid", "valid", ".png"), [&] { return EncodePng(pair.valid * 255); });
-  add("occ", rel("occ", "occ", ".png"), [&] { return EncodePng(pair.occ * 255); });
-  add("hole", rel("hole", "hole", ".png"), [&] { return EncodePng(pair.hole * 255); });
+  add("valid", rel("valid", ".png"), [&] { return EncodePng(pair.valid * 255); });
+  add("occ", rel("occ", ".png"), [&] { return EncodePng(pair.occ * 255); });
+  add("hole", rel("hole", ".png"), [&] { return EncodePng(pair.hole * 255); });
   if (options_.save_depth) {
-    add("depth1", rel("depth1", "depth_1", ".pfm"), [&] { return EncodePfm(pair.depth1); });
-    add("depth2", rel("depth2", "depth_2", ".pfm"), [&] { return EncodePfm(pair.depth2); });
+    add("depth1", rel("depth1", ".pfm"), [&] { return EncodePfm(pair.depth1); });
+    add("depth2", rel("depth2", ".pfm"), [&] { return EncodePfm(pair.depth2); });
   }
   if (options_.preview)
-    add("preview", rel("preview", "preview", ".png"),
+    add("preview", rel("preview", ".png"),
         [&] { return EncodePng(SampleSheet(pair.img1, pair.img2, pair.flow, pair.valid, pair.occ, pair.hole)); });
   // Encoding is independent per file and is most of the writer's time.
   EncodedSample out;
@@ -153,7 +110,7 @@ EncodedSample SampleWriter::Encode(const Pair& pair, const SampleInfo& info,
     cached_img1_ = pair.img1;
     cached_img1_png_ = out.files[0].bytes;
   }
-  out.line = MakeManifestLine(pair, info, out.files);
+  out.line = MakeRecord(pair, info, out.files).ToJson();
   return out;
 }
 

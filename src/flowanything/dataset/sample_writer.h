@@ -9,15 +9,13 @@
 
 #include <nlohmann/json.hpp>
 
+#include "flowanything/dataset/layout.h"
+#include "flowanything/dataset/manifest_record.h"
 #include "flowanything/dataset/sample.h"
 #include "flowanything/geometry/intrinsics.h"
 
 namespace fa {
 
-enum class FlowFormat { kFlo, kKitti, kBoth };
-enum class Layout { kSamples, kFlat, kWebDataset };
-FlowFormat ParseFlowFormat(const std::string& s);  // flo | kitti | both
-Layout ParseLayout(const std::string& s);          // samples | flat | webdataset
 
 struct WriterOptions {
   FlowFormat format = FlowFormat::kFlo;
@@ -66,7 +64,7 @@ class SampleWriter {
   nlohmann::json Write(const Pair& pair, const SampleInfo& info, Manifest* manifest = nullptr);
   const std::string& out_dir() const { return out_dir_; }
   const WriterOptions& options() const { return options_; }
-  static std::string ManifestPath(const std::string& out_dir) { return out_dir + "/manifest.jsonl"; }
+  static std::string ManifestPath(const std::string& out_dir) { return out_dir + "/" + ManifestFileName(""); }
 
  private:
   std::string out_dir_;
@@ -75,7 +73,5 @@ class SampleWriter {
   std::vector<unsigned char> cached_img1_png_;
 };
 
-nlohmann::json MotionJson(const Rigid3& m);
-nlohmann::json IntrinsicsJson(const Intrinsics& k);
 
 }  // namespace fa

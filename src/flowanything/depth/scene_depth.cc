@@ -17,7 +17,7 @@ DepthKind ParseDepthKind(const std::string& name) {
   if (name == "depth") return DepthKind::kDepth;
   if (name == "disparity") return DepthKind::kDisparity;
   if (name == "inverse") return DepthKind::kInverse;
-  throw Error("--depth-kind: unknown kind '" + name + "' (depth, disparity, inverse)");
+  throw OptionError("depth_kind", ": unknown kind '" + name + "' (depth, disparity, inverse)");
 }
 
 const char* DepthKindName(DepthKind kind) {
@@ -106,7 +106,7 @@ void FillFromFarthestNeighbour(cv::Mat1f& p, cv::Mat1b& valid) {
 
 SceneDepth MakeSceneDepth(const cv::Mat1f& raw, DepthKind kind, double scale, const std::string& source) {
   if (raw.empty()) throw FileError(source, "empty depth map");
-  if (!(scale > 0) || !std::isfinite(scale)) throw Error("--depth-scale: must be a positive number");
+  if (!(scale > 0) || !std::isfinite(scale)) throw OptionError("depth_scale", ": must be a positive number");
   SceneDepth out;
   out.metric = kind != DepthKind::kInverse;
   cv::Mat1f p(raw.size());

@@ -48,7 +48,7 @@ ImageScene::ImageScene(cv::Mat3b image, SceneDepth depth, const Intrinsics& intr
     const Segmentation s = Pick(0);
     for (const auto& [k, m] : options_.objects.explicit_own)
       if (k < 1 || k > s.count())
-        throw Error("--object-motion " + std::to_string(k) + ": there are " + std::to_string(s.count()) +
+        throw OptionError("object_motion", " " + std::to_string(k) + ": there are " + std::to_string(s.count()) +
                     " chosen objects (numbered from 1)");
     segmented_ = std::make_shared<const Segmented>(Build(s));
   }
@@ -125,7 +125,7 @@ PairMotion ImageScene::MotionFor(uint64_t seed) const {
   const int count = options_.objects.pick.random_order ? Pick(seed).count() : segmented_->segmentation.count();
   const MotionRanges object_ranges = options_.ranges.Scaled(options_.objects.motion_scale);
   for (const auto& [k, own] : options_.objects.explicit_own)
-    if (k > count) throw Error("--object-motion " + std::to_string(k) + ": only " + std::to_string(count) + " objects were chosen");
+    if (k > count) throw OptionError("object_motion", " " + std::to_string(k) + ": only " + std::to_string(count) + " objects were chosen");
   for (int k = 1; k <= count; ++k) {
     const auto e = options_.objects.explicit_own.find(k);
     m.object_own.push_back(e != options_.objects.explicit_own.end() ? e->second : fa::SampleMotion(object_ranges, scale, rng));

@@ -114,7 +114,7 @@ std::unique_ptr<Inpainter> MakeInpainter(const std::string& name) {
   if (name == "pullpush") return std::make_unique<PullPushInpainter>();
   if (name == "depth") return MakeDepthAwareInpainter();
   if (name == "ns") return std::make_unique<OpenCvInpainter>(cv::INPAINT_NS, name);
-  throw Error("--inpaint: unknown inpainter '" + name + "' (pullpush, telea, ns, depth)");
+  throw OptionError("inpaint", ": unknown inpainter '" + name + "' (pullpush, telea, ns, depth)");
 }
 
 }  // namespace fa

@@ -83,10 +83,10 @@ DepthPreset FindDepthPreset(const std::string& kind) {
       int w = 0, h = 0;
       char tail = 0;
       if (std::sscanf(kind.c_str() + at + 1, "%dx%d%c", &w, &h, &tail) != 2 || w < 1 || h < 1 || w > 8192 || h > 8192)
-        throw Error("--depth-model-kind " + kind + ": expected NAME@WxH, e.g. " + name + "@686x518");
+        throw OptionError("depth_model_kind", " " + kind + ": expected NAME@WxH, e.g. " + name + "@686x518");
       const int m = std::max(1, p.input.multiple);
       if (w % m || h % m)
-        throw Error("--depth-model-kind " + kind + ": " + name + " needs sizes that are multiples of " + std::to_string(m));
+        throw OptionError("depth_model_kind", " " + kind + ": " + name + " needs sizes that are multiples of " + std::to_string(m));
       p.input.fit = InputSpec::Fit::kResize;
       p.input.width = w;
       p.input.height = h;
@@ -94,7 +94,7 @@ DepthPreset FindDepthPreset(const std::string& kind) {
     }
     return p;
   }
-  throw Error("--depth-model-kind: unknown kind '" + kind + "' (" + DepthPresetNames() + ")");
+  throw OptionError("depth_model_kind", ": unknown kind '" + kind + "' (" + DepthPresetNames() + ")");
 }
 
 NetworkDepth::NetworkDepth(std::shared_ptr<const InferenceEngine> engine, DepthPreset preset)

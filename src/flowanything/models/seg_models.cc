@@ -76,7 +76,7 @@ std::string SegPresetNames() {
 SegPreset FindSegPreset(const std::string& kind) {
   for (const SegPreset& p : SegPresets())
     if (p.name == kind) return p;
-  throw Error("--seg-model-kind: unknown kind '" + kind + "' (" + SegPresetNames() + ")");
+  throw OptionError("seg_model_kind", ": unknown kind '" + kind + "' (" + SegPresetNames() + ")");
 }
 
 cv::Mat1i InstancesFromMasks(const std::vector<cv::Mat1f>& masks, const std::vector<float>& scores,

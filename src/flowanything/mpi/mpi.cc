@@ -82,7 +82,7 @@ Mpi RestrictToSegment(const Mpi& mpi, const cv::Mat1b& member) {
 }
 
 std::vector<float> PlaneDepthsUniformInDisparity(int planes, double p_min, double p_max) {
-  if (planes < 2) throw Error("--planes: need at least 2 planes");
+  if (planes < 2) throw OptionError("planes", ": need at least 2 planes");
   if (!(p_min > 0 && p_max > p_min)) throw Error("plane range: need 0 < p_min < p_max");
   std::vector<float> d(planes);
   for (int n = 0; n < planes; ++n) {

@@ -25,7 +25,7 @@ MotionRanges MotionRanges::Preset(const std::string& name) {
     const Range a{Range::kSymmetric, 0.0, pi / 36 * 0.4};
     r.c = {t, t, t, a, a, a};
   } else {
-    throw Error("--preset: unknown preset '" + name + "' (driving, general)");
+    throw OptionError("preset", ": unknown preset '" + name + "' (driving, general)");
   }
   return r;
 }
@@ -43,12 +43,12 @@ void MotionRanges::Override(const std::string& component, double lo, double hi) 
   static const char* names[6] = {"tx", "ty", "tz", "ax", "ay", "az"};
   for (int i = 0; i < 6; ++i) {
     if (component == names[i]) {
-      if (!(lo <= hi)) throw Error("--range " + component + ": need lo <= hi");
+      if (!(lo <= hi)) throw OptionError("range", " " + component + ": need lo <= hi");
       c[i] = Range{Range::kUniform, lo, hi};
       return;
     }
   }
-  throw Error("--range: unknown component '" + component + "' (tx ty tz ax ay az)");
+  throw OptionError("range", ": unknown component '" + component + "' (tx ty tz ax ay az)");
 }
 
 double MotionRanges::MaxTranslation() const {

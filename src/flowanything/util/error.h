@@ -12,6 +12,19 @@ class Error : public std::runtime_error {
   explicit Error(const std::string& message) : std::runtime_error(message) {}
 };
 
+// A bad value of an option field: the *where* (the field, e.g. "depth_kind") is kept apart from the
+// message, so the library names its own fields and only the CLI turns them into flags
+// ("--depth-kind"). what() is field + rest, e.g. "planes: need at least 2 planes".
+class OptionError : public Error {
+ public:
+  OptionError(std::string field, std::string rest) : Error(field + rest), field_(std::move(field)), rest_(std::move(rest)) {}
+  const std::string& field() const { return field_; }
+  const std::string& rest() const { return rest_; }  // starts with ": " or " "
+
+ private:
+  std::string field_, rest_;
+};
+
 // "PATH: problem" — the shape of every file error.
 inline Error FileError(const std::string& path, const std::string& problem) {
   return Error(path + ": " + problem);

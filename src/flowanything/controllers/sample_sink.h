@@ -1,0 +1,64 @@
+#pragma once
+// Where encoded samples go, one implementation per layout family: a folder tree (samples, flat)
+// or tar shards (webdataset). A sink appends a sample's manifest line only once the sample is
+// complete on disk.
+#include <map>
+#include <memory>
+#include <mutex>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "flowanything/controllers/run_plan.h"
+#include "flowanything/dataset/manifest.h"
+#include "flowanything/dataset/sample_writer.h"
+
+namespace fa {
+
+class SampleSink {
+ public:
+  virtual ~SampleSink() = default;
+  // Sample number `ordinal` of the run (RunPlan::Ordinal) is encoded: store it.
+  virtual void Put(long ordinal, EncodedSample sample) = 0;
+  // Sample `ordinal` will not come (its input failed).
+  virtual void Fail(long ordinal) = 0;
+};
+
+// samples/flat: files written atomically by SampleWriter, then the manifest line.
+class DirectorySink : public SampleSink {
+ public:
+  DirectorySink(const std::string& out, const WriterOptions& options, Manifest* manifest)
+      : writer_(out, options), manifest_(manifest) {}
+  void Put(long ordinal, EncodedSample sample) override;
+  void Fail(long) override {}
+
+ private:
+  SampleWriter writer_;
+  Manifest* manifest_;
+};
+
+// webdataset: sample ordinal o belongs to tar o / size; a tar is written as NAME.partial while
+// samples arrive, renamed when every ordinal in it is accounted for (written or failed), and only
+// then are its manifest lines appended. A tar with a write error is never renamed: it stays
+// debris that a resume removes and redoes.
+class TarShardSink : public SampleSink {
+ public:
+  TarShardSink(std::string dir, const RunPlan& plan, Manifest* manifest);
+  ~TarShardSink() override;
+  void Put(long ordinal, EncodedSample sample) override;
+  void Fail(long ordinal) override;
+  // A kill between renaming a tar and appending its lines leaves lines missing: take them from
+  // the tar's own json members.
+  void RecoverLines(long tar);
+
+ private:
+  struct State;
+  void Finalize(long t, State& s);
+  std::string dir_;
+  const RunPlan& plan_;
+  Manifest* manifest_;
+  std::mutex mutex_;
+  std::map<long, std::unique_ptr<State>> open_;
+};
+
+}  // namespace fa
