@@ -11,7 +11,9 @@ def decode(name, data):
     if name.endswith(".png") or name.endswith(".jpg"):
         return cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
     if name.endswith(".json") or name.endswith(".jsonl"):
-        return [json.loads(l) for l in data.decode().splitlines() if l.strip()]
+        lines = [json.loads(l) for l in data.decode().splitlines() if l.strip()]
+        # lines arrive in completion order with several workers: compare as a set, by id
+        return sorted(lines, key=lambda j: json.dumps(j, sort_keys=True))
     return data
 
 def entries(root):
