@@ -48,8 +48,18 @@ std::vector<unsigned char> EncodePfmFlow(const cv::Mat2f& flow, const cv::Mat1b&
 cv::Mat2f ReadPfmFlow(const std::string& path);
 
 // Spring .flo5. Without HDF5 in the build both throw a fa::Error saying so.
+// .flo5 is read and written by the HDF5 plugin (libflowanything_hdf5.so), opened on first use.
 bool HaveFlo5();
 cv::Mat2f ReadFlo5(const std::string& path);
 void WriteFlo5(const std::string& path, const cv::Mat2f& flow, const cv::Mat1b& valid = cv::Mat1b());
+
+// The HDF5 plugin's table: `extern "C" const Hdf5PluginApi* fa_hdf5_plugin_api()`. Errors come
+// back as a message naming the file.
+inline constexpr int kHdf5PluginVersion = 1;
+struct Hdf5PluginApi {
+  int version = kHdf5PluginVersion;
+  bool (*read)(const std::string& path, cv::Mat2f* flow, std::string* error) = nullptr;
+  bool (*write)(const std::string& path, const cv::Mat2f& flow_with_nan_unknowns, std::string* error) = nullptr;
+};
 
 }  // namespace fa

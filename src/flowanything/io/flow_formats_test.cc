@@ -31,6 +31,11 @@ void ExpectFileError(const std::string& path, const std::function<void()>& f) {
   }
 }
 
+#ifdef FA_BUILT_WITH_HDF5
+// The .flo5 codec lives in a plugin: a build with HDF5 must find it.
+TEST(FlowFormats, Hdf5PluginIsFound) { EXPECT_TRUE(HaveFlo5()); }
+#endif
+
 TEST(FlowFormats, EveryFormatRoundTripsWithUnknownPixels) {
   const std::string dir = testing::MakeTempDir("formats");
   // Quarter-pixel values survive KITTI's 1/64 px quantisation exactly.
