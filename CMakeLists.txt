@@ -12,7 +12,7 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 option(FLOWANYTHING_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(FLOWANYTHING_BUILD_BENCHMARKS "Build the Google Benchmark binary" ON)
 
-find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs photo dnn)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs photo dnn calib3d xphoto ximgproc)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(Threads REQUIRED)

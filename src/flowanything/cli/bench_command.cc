@@ -11,6 +11,7 @@
 #include "flowanything/dataset/input_list.h"
 #include "flowanything/dataset/pair_generator.h"
 #include "flowanything/dataset/runner.h"
+#include "flowanything/inpaint/inpainter.h"
 #include "flowanything/io/flow_io.h"
 #include "flowanything/io/image_io.h"
 #include "flowanything/dataset/sample_writer.h"
@@ -28,7 +29,7 @@ struct BenchArgs {
   int repeat = 7;
   std::string preset = "driving";
   int objects = 0;
-  std::string inpaint = "pullpush";
+  std::string inpaint = kDefaultInpainter;
   int dataset = 0;  // > 0: end-to-end runs over a folder of this many photos
 };
 
@@ -165,7 +166,7 @@ std::function<int()> AddBenchCommand(CLI::App& app) {
   c->add_option("--repeat", args->repeat, "Runs per row")->capture_default_str();
   c->add_option("--preset", args->preset, "Motion preset")->capture_default_str();
   c->add_option("--objects", args->objects, "Moving objects (the demo scene has 3 boxes)")->capture_default_str();
-  c->add_option("--inpaint", args->inpaint, "Inpainter: pullpush | telea | ns | depth")->capture_default_str();
+  c->add_option("--inpaint", args->inpaint, "Filler: " + InpainterNames())->capture_default_str();
   c->add_option("--dataset", args->dataset, "End-to-end pairs/s over a made folder of N photos per size (0: per-stage timing)")
       ->capture_default_str();
   return [args] { return RunBench(*args); };

@@ -17,6 +17,8 @@ int RunCli(int argc, char** argv) {
   auto viz = AddVizCommand(app);
   auto inspect = AddInspectCommand(app);
   auto merge = AddMergeCommand(app);
+  auto realism = AddRealismCommand(app);
+  auto inpaint = AddInpaintCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -29,6 +31,8 @@ int RunCli(int argc, char** argv) {
     if (app.got_subcommand("viz")) return viz();
     if (app.got_subcommand("inspect")) return inspect();
     if (app.got_subcommand("merge")) return merge();
+    if (app.got_subcommand("realism")) return realism();
+    if (app.got_subcommand("inpaint")) return inpaint();
   } catch (const Error& e) {
     std::cerr << "flowanything: error: " << e.what() << "\n";
     return 1;

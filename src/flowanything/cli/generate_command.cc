@@ -15,7 +15,9 @@
 #include "flowanything/dataset/pair_generator.h"
 #include "flowanything/dataset/runner.h"
 #include "flowanything/dataset/sample_writer.h"
+#include "flowanything/inpaint/inpainter.h"
 #include "flowanything/io/image_io.h"
+#include "flowanything/render/crack_closing.h"
 #include "flowanything/scene/demo_scene.h"
 #include "flowanything/util/error.h"
 #include "flowanything/util/parallel.h"
@@ -41,7 +43,10 @@ struct GenerateArgs {
   int planes = 64;
   int pairs_per_image = 1;
   uint64_t seed = 0;
-  std::string format = "flo", layout = "samples", inpaint = "pullpush";
+  std::string format = "flo", layout = "samples", inpaint = kDefaultInpainter;
+  double max_fill = 0.3;
+  double close_gap = 4.0;
+  int crack_radius = 1;
   bool save_depth = false, preview = false, quiet = false;
   int threads = 0, workers = 0;
   std::string list, shard;
@@ -121,6 +126,13 @@ GeneratorOptions OptionsFor(const GenerateArgs& a) {
   }
   if (!o.objects.explicit_own.empty() && a.objects == 0) throw Error("--object-motion needs --objects K");
   o.inpainter = a.inpaint;
+  MakeInpainter(a.inpaint);  // an unknown name fails now, before anything is loaded
+  o.budget.max_fill = a.max_fill;
+  if (a.close_gap < 0) throw Error("--close-gap: must be >= 0");
+  o.close_gap = a.close_gap;
+  o.crack_radius = a.crack_radius;
+  CrackClosingOptions{a.crack_radius, 0, 0.5f}.Check();
+  o.budget.Check();
   return o;
 }
 
@@ -229,6 +241,14 @@ int RunGenerate(const GenerateArgs& a) {
                    100 * r.render_ms / busy, 100 * r.write_ms / busy);
     std::fprintf(stderr, "\nflowanything: manifest: %s/%s\n", a.out.c_str(), ManifestName(ro.shard).c_str());
     if (r.failed) std::fprintf(stderr, "flowanything: failures: %s/%s\n", a.out.c_str(), FailuresName(ro.shard).c_str());
+    if (r.short_of_objects)
+      std::fprintf(stderr,
+                   "flowanything: note: %ld of %ld samples have fewer moving objects than --objects %d (the manifest "
+                   "records objects_requested and objects_placed)\n",
+                   r.short_of_objects, r.written, a.objects);
+    if (r.fill_adjusted)
+      std::fprintf(stderr, "flowanything: note: %ld samples had their motion redrawn or scaled to fill at most %.2f of img2 (--max-fill)\n",
+                   r.fill_adjusted, a.max_fill);
   }
   if (r.interrupted) {
     std::fprintf(stderr, "flowanything: interrupted; the dataset is consistent: rerun with --resume to finish it\n");
@@ -275,7 +295,20 @@ std::function<int()> AddGenerateCommand(CLI::App& app) {
   c->add_option("--seed", a.seed, "Run seed; each pair's seed derives from it, the image stem and the pair index")->capture_default_str();
   c->add_option("--format", a.format, "Flow file: flo | kitti | both")->capture_default_str();
   c->add_option("--layout", a.layout, "samples (one folder per sample) | flat (image_1/ image_2/ flow/ ...) | webdataset (.tar shards)")->capture_default_str();
-  c->add_option("--inpaint", a.inpaint, "Hole filling: pullpush (fast pyramid fill) | telea | ns | depth (from the far side of each hole only)")->capture_default_str();
+  c->add_option("--inpaint", a.inpaint,
+                "Filler of every pixel the photo does not show (disocclusions, out of frame, holes): layered (far-side Telea for "
+                "disocclusions, NS blended into a smooth fill out of frame) | pullpush | telea | ns | depth | fsr-fast | shiftmap; "
+                "layered:KEY=V;... tunes it (docs/realism.md)")
+      ->capture_default_str();
+  c->add_option("--close-gap", a.close_gap,
+                "No cracks: neighbours at most this many plane steps apart are one surface, closed by walls across the planes "
+                "and by closing the rendered view (0 = off)")
+      ->capture_default_str();
+  c->add_option("--crack-radius", a.crack_radius, "Widest crack closed in the rendered view is 2R px (0 = off)")->capture_default_str();
+  c->add_option("--max-fill", a.max_fill,
+                "Fill budget: a sampled motion filling more than this share of img2 is redrawn (4 times) from the seed, then "
+                "scaled down until it fits (>= 1: off)")
+      ->capture_default_str();
   c->add_flag("--save-depth", a.save_depth, "Also write depth1.pfm and depth2.pfm");
   c->add_flag("--preview", a.preview, "Also write preview.png: img1 | img2 over flow colour | masks (occ red, hole blue)");
   c->add_option("--threads", a.threads, "Threads in all (0 = all cores)")->capture_default_str();

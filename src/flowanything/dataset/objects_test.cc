@@ -104,7 +104,7 @@ TEST(Objects, OccIsExactlyTheBackgroundTheObjectCoversAndHolesOnlyWhereItWas) {
     }
     return q;
   };
-  const auto now = footprint(obj), before = footprint(kCamera);  // where it is, where the scene would put it
+  const auto now = footprint(obj);  // where it is
   int wrong = 0, occluded = 0;
   for (int y = 0; y < kH; ++y)
     for (int x = 0; x < kW; ++x) {
@@ -120,8 +120,9 @@ TEST(Objects, OccIsExactlyTheBackgroundTheObjectCoversAndHolesOnlyWhereItWas) {
     }
   EXPECT_GT(occluded, 300);
   EXPECT_EQ(wrong, 0);
-  // Holes: only where the object was (its camera-moved footprint, minus where it is now) or where
-  // content enters the frame (target pixels whose background preimage lies outside the source).
+  // Holes (fill pixels): only background the source never showed (its preimage on the background
+  // plane lies under the box, and the object is not there now) or content entering the frame
+  // (target pixels whose background preimage lies outside the source). The filler fills both.
   ASSERT_GT(cv::countNonZero(p.hole), 0);
   const cv::Matx33d h_inv = (kK.K() * (kCamera.R + cv::Matx33d(0, 0, kCamera.t[0] / 8, 0, 0, kCamera.t[1] / 8, 0, 0, kCamera.t[2] / 8)) * kK.KInv()).inv();
   int stray = 0;
@@ -129,9 +130,10 @@ TEST(Objects, OccIsExactlyTheBackgroundTheObjectCoversAndHolesOnlyWhereItWas) {
     for (int x = 0; x < kW; ++x) {
       if (!p.hole(y, x)) continue;
       const cv::Point2f q(static_cast<float>(x), static_cast<float>(y));
-      const bool vacated = cv::pointPolygonTest(before, q, true) > -2 && cv::pointPolygonTest(now, q, true) < 2;
       const cv::Vec3d s = h_inv * cv::Vec3d(x, y, 1);
       const double sx = s[0] / s[2], sy = s[1] / s[2];
+      const bool under_box = sx > kBox.x - 2 && sy > kBox.y - 2 && sx < kBox.br().x + 1 && sy < kBox.br().y + 1;
+      const bool vacated = under_box && cv::pointPolygonTest(now, q, true) < 2;
       const bool entering = sx < 1 || sy < 1 || sx > kW - 2 || sy > kH - 2;
       stray += !vacated && !entering;
     }

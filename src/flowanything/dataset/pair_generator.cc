@@ -5,7 +5,10 @@
 
 #include "flowanything/mpi/rgbd_mpi.h"
 #include "flowanything/render/composite.h"
+#include "flowanything/render/crack_closing.h"
+#include "flowanything/render/frame_mask.h"
 #include "flowanything/render/renderer.h"
+#include "flowanything/scene/object_proposals.h"
 #include "flowanything/util/error.h"
 
 namespace fa {
@@ -13,17 +16,6 @@ namespace {
 
 double MsSince(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-}
-
-// The largest translation any segment's motion can have relative to the camera, in scene units.
-double MaxTranslation(const GeneratorOptions& o, double scale) {
-  double t = o.motion ? cv::norm(o.motion->t) : o.ranges.MaxTranslation() * scale;
-  if (o.objects.pick.max_objects > 0) {
-    double own = o.ranges.Scaled(o.objects.motion_scale).MaxTranslation() * scale;
-    for (const auto& [k, m] : o.objects.explicit_own) own = std::max(own, cv::norm(m.t));
-    t += own;
-  }
-  return t;
 }
 
 // An object's own motion about its centroid c, followed by the camera's: X_t = Rc (Ro (X - c) + c + to) + tc.
@@ -39,9 +31,14 @@ ImageScene::ImageScene(cv::Mat3b image, SceneDepth depth, const Intrinsics& intr
       inpainter_(options.inpainter_model ? options.inpainter_model
                                          : std::shared_ptr<const Inpainter>(MakeInpainter(options.inpainter))) {
   if (image_.size() != depth_.disparity.size()) throw Error("image and depth sizes differ");
+  options_.budget.Check();
   cv::divide(1.0, depth_.disparity, source_depth_);
   if (options_.objects.pick.max_objects > 0) {
-    instances_ = instances.empty() ? ProposeObjectsFromDepth(depth_.disparity, depth_.p_min, depth_.p_max) : instances;
+    ObjectProposalOptions po;
+    po.wanted = options_.objects.pick.max_objects;
+    po.min_area = std::max(1e-4, options_.objects.pick.min_area_fraction);
+    po.max_area = std::max(po.max_area, 2 * po.min_area);
+    instances_ = instances.empty() ? ProposeObjects(image_, depth_.disparity, depth_.p_min, depth_.p_max, po) : instances;
     if (instances_.size() != image_.size()) throw Error("instance mask and image sizes differ");
   }
   if (!options_.objects.pick.random_order) {
@@ -69,10 +66,7 @@ ImageScene::Segmented ImageScene::Build(const Segmentation& s) const {
   out.segmentation = s;
   RgbdMpiOptions mo;
   mo.planes = options_.planes;
-  const double focal = std::max(intrinsics_.fx, intrinsics_.fy);
-  const double max_t = MaxTranslation(options_, depth_.NearestDepth());
-  mo.background_band = BackgroundBandFor(focal, max_t, depth_.p_min, depth_.p_max, image_.cols, image_.rows);
-  mo.parallax_per_disparity = focal * max_t;
+  mo.close_gap = options_.close_gap;  // no background completion: the filler fills disocclusions
   if (options_.mpi_model) {
     const Mpi full = options_.mpi_model->Build(
         image_, depth_, PlaneDepthsUniformInDisparity(options_.planes, depth_.p_min, depth_.p_max));
@@ -86,10 +80,8 @@ ImageScene::Segmented ImageScene::Build(const Segmentation& s) const {
   } else if (s.count() == 0) {
     out.mpis.push_back(BuildRgbdMpi(image_, depth_.disparity, depth_.p_min, depth_.p_max, mo));
   } else {
-    // The background also completes what the objects cover, so that moving them uncovers it.
-    RgbdMpiOptions bg = mo;
-    bg.fill_outside_segment = true;
-    out.mpis.push_back(BuildRgbdMpi(image_, depth_.disparity, depth_.p_min, depth_.p_max, bg, s.labels == 0));
+    // What a moving object uncovers is filled like every other disocclusion.
+    out.mpis.push_back(BuildRgbdMpi(image_, depth_.disparity, depth_.p_min, depth_.p_max, mo, s.labels == 0));
     for (int k = 1; k <= s.count(); ++k)
       out.mpis.push_back(BuildRgbdMpi(image_, depth_.disparity, depth_.p_min, depth_.p_max, mo, s.labels == k));
   }
@@ -142,6 +134,66 @@ Pair ImageScene::Render(const Rigid3& camera, StageTimes* times) const {
 
 Pair ImageScene::Render(const PairMotion& motion, StageTimes* times) const {
   const auto t0 = std::chrono::steady_clock::now();
+  Pair pair = RenderUnfilled(motion);
+  const auto t1 = std::chrono::steady_clock::now();
+  FillIn(pair);
+  pair.fill.fill_fraction = pair.stats.hole_fraction;
+  if (times) {
+    times->render_ms = std::chrono::duration<double, std::milli>(t1 - t0).count();
+    times->inpaint_ms = MsSince(t1);
+    times->mpi_ms = mpi_ms_;
+  }
+  return pair;
+}
+
+void ImageScene::FillIn(Pair& pair) const {
+  pair.img2 = inpainter_->FillRegions({pair.img2, pair.hole, pair.depth2, pair.outside});
+  pair.filler = inpainter_->Name();
+}
+
+Pair ImageScene::Sample(uint64_t seed, StageTimes* times) const {
+  const auto t0 = std::chrono::steady_clock::now();
+  const FillBudget& b = options_.budget;
+  PairMotion m = MotionFor(seed);
+  Pair pair = RenderUnfilled(m);
+  FillRecord rec;
+  if (!options_.motion && b.max_fill < 1 && pair.stats.hole_fraction > b.max_fill) {
+    // Redraw from derived seeds (the objects stay those of the pair seed), keep the least filling.
+    PairMotion best = m;
+    double best_fill = pair.stats.hole_fraction;
+    bool fits = false;
+    for (int k = 1; k <= b.max_redraws && !fits; ++k) {
+      PairMotion r = MotionFor(RedrawSeed(seed, k));
+      r.seed = m.seed;
+      Pair p = RenderUnfilled(r);
+      rec.redraws = k;
+      if (p.stats.hole_fraction < best_fill) best = r, best_fill = p.stats.hole_fraction, pair = std::move(p);
+      fits = best_fill <= b.max_fill;
+    }
+    // Then scale the least filling draw down until it fits.
+    for (int k = 1; k <= b.max_scale_steps && !fits; ++k) {
+      const double s = std::pow(b.scale_step, k);
+      PairMotion r = best;
+      r.camera = ScaleMotion(best.camera, s);
+      for (Rigid3& o : r.object_own) o = ScaleMotion(o, s);
+      pair = RenderUnfilled(r);
+      rec.motion_scale = s;
+      fits = pair.stats.hole_fraction <= b.max_fill;
+    }
+  }
+  const auto t1 = std::chrono::steady_clock::now();
+  FillIn(pair);
+  rec.fill_fraction = pair.stats.hole_fraction;
+  pair.fill = rec;
+  if (times) {
+    times->render_ms = std::chrono::duration<double, std::milli>(t1 - t0).count();
+    times->inpaint_ms = MsSince(t1);
+    times->mpi_ms = mpi_ms_;
+  }
+  return pair;
+}
+
+Pair ImageScene::RenderUnfilled(const PairMotion& motion) const {
   const std::shared_ptr<const Segmented> seg = SegmentsFor(motion.seed);
   const Segmentation& s = seg->segmentation;
   if (static_cast<int>(motion.object_own.size()) != s.count())
@@ -152,6 +204,10 @@ Pair ImageScene::Render(const PairMotion& motion, StageTimes* times) const {
   pair.labels = s.labels;
   std::vector<TargetView> targets;
   std::vector<SourceView> sources;
+  CrackClosingOptions cracks;
+  cracks.radius = options_.crack_radius;
+  cracks.max_disparity_gap = options_.close_gap * (depth_.p_max - depth_.p_min) / (options_.planes - 1);
+  cracks.covered = options_.hole_coverage;
   for (int k = 0; k <= s.count(); ++k) {
     SegmentRecord r;
     r.label = k;
@@ -166,6 +222,7 @@ Pair ImageScene::Render(const PairMotion& motion, StageTimes* times) const {
     }
     const ViewPair views = ViewPair::Same(intrinsics_, image_.cols, image_.rows, r.motion);
     targets.push_back(RenderTarget(seg->mpis[k], views));
+    if (!options_.mpi_model) CloseCracks(targets.back(), cracks);
     sources.push_back(RenderSource(seg->mpis[k], views));
     pair.segments.push_back(r);
   }
@@ -181,14 +238,11 @@ Pair ImageScene::Render(const PairMotion& motion, StageTimes* times) const {
   pair.depth2 = target.depth.clone();
   pair.depth2.setTo(0, pair.hole);
   pair.depth1 = source_depth_;
-  const auto t1 = std::chrono::steady_clock::now();
-  pair.img2 = inpainter_->Fill(TargetImage(target), pair.hole, pair.depth2);
+  pair.img2 = TargetImage(target);
+  pair.outside = OutOfFrameFill(ViewPair::Same(intrinsics_, image_.cols, image_.rows, motion.camera), pair.hole,
+                                pair.depth2, image_.cols, image_.rows);
   pair.stats = ComputeStats(pair.flow, pair.valid, pair.occ, pair.hole);
-  if (times) {
-    times->render_ms = std::chrono::duration<double, std::milli>(t1 - t0).count();
-    times->inpaint_ms = MsSince(t1);
-    times->mpi_ms = mpi_ms_;
-  }
+  pair.objects_requested = options_.objects.pick.max_objects;
   return pair;
 }
 

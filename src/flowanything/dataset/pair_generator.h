@@ -16,6 +16,7 @@
 #include "flowanything/inpaint/inpainter.h"
 #include "flowanything/models/providers.h"
 #include "flowanything/mpi/mpi.h"
+#include "flowanything/scene/fill_budget.h"
 #include "flowanything/scene/motion_sampler.h"
 #include "flowanything/scene/segments.h"
 
@@ -32,10 +33,16 @@ struct GeneratorOptions {
   MotionRanges ranges = MotionRanges::Preset("driving");
   std::optional<Rigid3> motion;  // explicit camera motion instead of sampling
   ObjectOptions objects;
-  std::string inpainter = "pullpush";
+  // Fills every img2 pixel the photo does not show (disocclusions, out of frame, holes); see
+  // MakeInpainter. The built-in MPI adds no background of its own behind depth edges: what is
+  // filled is filled by this one policy and marked in the fill mask (hole.png).
+  std::string inpainter = kDefaultInpainter;
   std::shared_ptr<const Inpainter> inpainter_model;  // a network inpainter; replaces `inpainter`
   std::shared_ptr<const MpiProvider> mpi_model;      // a network MPI; replaces the built-in one
-  float hole_coverage = 0.5f;  // target pixels covered less than this are holes
+  float hole_coverage = 0.5f;  // target pixels covered less than this are filled
+  double close_gap = 4.0;      // crack closing of the built-in MPI, plane steps (RgbdMpiOptions::close_gap)
+  int crack_radius = 1;        // and of each rendered segment, px (CrackClosingOptions; same gap)
+  FillBudget budget;           // --max-fill: redraw / scale motions that would fill too much
 };
 
 // What one sample moves: the camera and each chosen object's own motion (rotation about the
@@ -68,12 +75,17 @@ struct StageTimes {
 struct Pair {
   cv::Mat3b img1, img2;
   cv::Mat2f flow;
-  cv::Mat1b valid, occ, hole;
+  cv::Mat1b valid, occ;
+  cv::Mat1b hole;     // the fill mask: img2 pixels whose colour did not come from a pixel visible in img1
+  cv::Mat1b outside;  // the fill pixels no scene depth maps into img1's frame (content entering the frame)
   cv::Mat1f depth1, depth2;  // source depth z_s, rendered target depth D_t (0 in holes)
   cv::Mat1b labels;          // segment of each source pixel
   Rigid3 motion;             // the camera's
   std::vector<SegmentRecord> segments;
   PairStats stats;
+  FillRecord fill;            // what the fill budget did (Sample)
+  int objects_requested = 0;  // --objects K
+  std::string filler;         // the inpainter's name
 };
 
 // Everything that stays the same for all pairs of one image.
@@ -89,6 +101,9 @@ class ImageScene {
   // metric and relative inputs. Throws fa::Error if an explicit object motion names a missing object.
   PairMotion MotionFor(uint64_t seed) const;
   Pair Render(const PairMotion& motion, StageTimes* times = nullptr) const;
+  // The sample of pair seed `seed`: MotionFor(seed) within the fill budget (fill_budget.h);
+  // explicit --motion values are never changed. pair.fill records what was done.
+  Pair Sample(uint64_t seed, StageTimes* times = nullptr) const;
   // Camera motion only (objects, if any, get no own motion).
   Pair Render(const Rigid3& camera, StageTimes* times = nullptr) const;
 
@@ -105,6 +120,9 @@ class ImageScene {
   Segmented Build(const Segmentation& s) const;
   std::shared_ptr<const Segmented> SegmentsFor(uint64_t seed) const;
   Segmentation Pick(uint64_t seed) const;
+  // Everything but the fill: img2 holds the rendered colour with fill pixels unfilled.
+  Pair RenderUnfilled(const PairMotion& motion) const;
+  void FillIn(Pair& pair) const;
 
   cv::Mat3b image_;
   SceneDepth depth_;

@@ -367,7 +367,7 @@ RunSummary RunDataset(const std::vector<InputItem>& all_items, const SceneLoader
     std::fflush(failures);
   }
   std::mutex failures_mutex;
-  std::atomic<long> written{0}, failed{kept_count};
+  std::atomic<long> written{0}, failed{kept_count}, short_objects{0}, fill_adjusted{0};
   std::atomic<bool> abort{false};
   std::atomic<size_t> next{0};
   std::mutex time_mutex;
@@ -424,8 +424,10 @@ RunSummary RunDataset(const std::vector<InputItem>& all_items, const SceneLoader
           info.p_max = scene.scene->depth().p_max;
           stage = "render";
           ts = Clock::now();
-          const Pair pair = scene.scene->Render(scene.scene->MotionFor(info.seed));
+          const Pair pair = scene.scene->Sample(info.seed);
           render_ms += MsSince(ts);
+          if (static_cast<int>(pair.segments.size()) - 1 < pair.objects_requested) ++short_objects;
+          if (pair.fill.redraws > 0 || pair.fill.motion_scale < 1) ++fill_adjusted;
           stage = "write";
           ts = Clock::now();
           EncodedSample sample = writer.Encode(pair, info, scene.img1_png);
@@ -468,6 +470,8 @@ RunSummary RunDataset(const std::vector<InputItem>& all_items, const SceneLoader
   if (fatal) std::rethrow_exception(fatal);
   summary.written = written;
   summary.failed = failed;
+  summary.short_of_objects = short_objects;
+  summary.fill_adjusted = fill_adjusted;
   summary.interrupted = g_stop;
   summary.aborted = abort;
   summary.seconds = std::chrono::duration<double>(Clock::now() - t0).count();

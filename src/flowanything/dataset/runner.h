@@ -53,6 +53,8 @@ struct RunSummary {
   bool interrupted = false, aborted = false;
   // Summed over workers, in ms: loading (photo, depth, models, MPI), rendering, writing.
   double load_ms = 0, render_ms = 0, write_ms = 0;
+  long short_of_objects = 0;  // samples with fewer moving objects placed than requested
+  long fill_adjusted = 0;     // samples whose motion the fill budget redrew or scaled
   double PairsPerSecond() const { return seconds > 0 ? written / seconds : 0; }
 };
 

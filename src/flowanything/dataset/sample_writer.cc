@@ -80,12 +80,19 @@ nlohmann::json MakeManifestLine(const Pair& pair, const SampleInfo& info, const 
       {"disparity_range", {info.p_min, info.p_max}},
       {"files", file_map},
       {"objects", static_cast<int>(pair.segments.empty() ? 0 : pair.segments.size() - 1)},
+      {"objects_requested", pair.objects_requested},
+      {"objects_placed", static_cast<int>(pair.segments.empty() ? 0 : pair.segments.size() - 1)},
+      {"filler", pair.filler},
+      {"fill_fraction", pair.fill.fill_fraction},
+      {"motion_redraws", pair.fill.redraws},
+      {"motion_scale", pair.fill.motion_scale},
       {"segments", segments},
       {"stats",
        {{"flow_mean", pair.stats.flow_mean},
         {"flow_max", pair.stats.flow_max},
         {"occluded_fraction", pair.stats.occluded_fraction},
-        {"hole_fraction", pair.stats.hole_fraction}}},
+        {"hole_fraction", pair.stats.hole_fraction},
+        {"out_of_frame_fraction", pair.outside.empty() ? 0.0 : cv::countNonZero(pair.outside) / double(pair.outside.total())}}},
   };
   return line;
 }

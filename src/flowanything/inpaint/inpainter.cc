@@ -6,6 +6,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/photo.hpp>
 
+#include "flowanything/inpaint/layered_fill.h"
 #include "flowanything/util/error.h"
 
 namespace fa {
@@ -15,18 +16,7 @@ class OpenCvInpainter : public Inpainter {
  public:
   OpenCvInpainter(int method, std::string name) : method_(method), name_(std::move(name)) {}
   cv::Mat3b Fill(const cv::Mat3b& image, const cv::Mat1b& hole, const cv::Mat1f&) const override {
-    if (cv::countNonZero(hole) == 0) return image.clone();
-    // OpenCV's methods leave holes at the image corners partly unfilled; a 2-pixel margin marked
-    // as hole makes every real pixel interior.
-    constexpr int kPad = 2;
-    cv::Mat3b padded, filled;
-    cv::Mat1b mask;
-    cv::copyMakeBorder(image, padded, kPad, kPad, kPad, kPad, cv::BORDER_REPLICATE);
-    cv::copyMakeBorder(hole, mask, kPad, kPad, kPad, kPad, cv::BORDER_CONSTANT, cv::Scalar(1));
-    cv::inpaint(padded, mask, filled, 3.0, method_);
-    cv::Mat3b out = image.clone();
-    filled(cv::Rect(kPad, kPad, image.cols, image.rows)).copyTo(out, hole);
-    return out;
+    return OpenCvFill(image, hole, method_);
   }
   std::string Name() const override { return name_; }
 
@@ -48,6 +38,21 @@ class PullPushInpainter : public Inpainter {
 };
 
 }  // namespace
+
+cv::Mat3b OpenCvFill(const cv::Mat3b& image, const cv::Mat1b& hole, int method, double radius) {
+  if (cv::countNonZero(hole) == 0) return image.clone();
+  // OpenCV's methods leave holes at the image corners partly unfilled; a 2-pixel margin marked
+  // as hole makes every real pixel interior.
+  constexpr int kPad = 2;
+  cv::Mat3b padded, filled;
+  cv::Mat1b mask;
+  cv::copyMakeBorder(image, padded, kPad, kPad, kPad, kPad, cv::BORDER_REPLICATE);
+  cv::copyMakeBorder(hole != 0, mask, kPad, kPad, kPad, kPad, cv::BORDER_CONSTANT, cv::Scalar(255));
+  cv::inpaint(padded, mask, filled, radius, method);
+  cv::Mat3b out = image.clone();
+  filled(cv::Rect(kPad, kPad, image.cols, image.rows)).copyTo(out, hole);
+  return out;
+}
 
 cv::Mat3b PullPushFill(const cv::Mat3b& image, const cv::Mat1b& known) {
   // Level 0: premultiplied colour and weight (1 where known).
@@ -109,12 +114,16 @@ cv::Mat3b PullPushFill(const cv::Mat3b& image, const cv::Mat1b& known) {
   return out;
 }
 
+std::string InpainterNames() { return "layered, pullpush, telea, ns, depth, fsr-fast, shiftmap"; }
+
 std::unique_ptr<Inpainter> MakeInpainter(const std::string& name) {
+  if (name == "layered" || name.starts_with("layered:")) return MakeLayeredInpainter(LayeredFillOptions::Parse(name), name);
   if (name == "telea") return std::make_unique<OpenCvInpainter>(cv::INPAINT_TELEA, name);
   if (name == "pullpush") return std::make_unique<PullPushInpainter>();
   if (name == "depth") return MakeDepthAwareInpainter();
   if (name == "ns") return std::make_unique<OpenCvInpainter>(cv::INPAINT_NS, name);
-  throw Error("--inpaint: unknown inpainter '" + name + "' (pullpush, telea, ns, depth)");
+  if (name == "fsr-fast" || name == "shiftmap") return MakeXphotoInpainter(name);
+  throw Error("--inpaint: unknown inpainter '" + name + "' (" + InpainterNames() + ")");
 }
 
 }  // namespace fa

@@ -8,18 +8,42 @@
 
 namespace fa {
 
+// What a filler is told about the pixels to fill (every img2 pixel whose colour did not come from a
+// pixel visible in img1: disocclusions behind depth edges, regions that entered the frame, holes).
+struct FillInput {
+  const cv::Mat3b& image;  // 8-bit BGR; fill pixels hold anything
+  const cv::Mat1b& fill;   // nonzero: to fill
+  const cv::Mat1f& depth;  // rendered target depth, 0 in fill pixels
+  const cv::Mat1b& outside;  // nonzero: a fill pixel no scene depth maps into the source frame; may be empty
+};
+
 class Inpainter {
  public:
   virtual ~Inpainter() = default;
   // image: 8-bit BGR; hole: 1 where to fill; target_depth: the rendered depth (0 in holes).
   virtual cv::Mat3b Fill(const cv::Mat3b& image, const cv::Mat1b& hole, const cv::Mat1f& target_depth) const = 0;
+  // The same, told which fill pixels lie outside the source frame; by default that is ignored.
+  virtual cv::Mat3b FillRegions(const FillInput& in) const { return Fill(in.image, in.fill, in.depth); }
   virtual std::string Name() const = 0;
 };
+
+// The default filler's name ("layered", inpaint/layered_fill.cc).
+inline constexpr const char* kDefaultInpainter = "layered";
+// The names MakeInpainter accepts, for help texts and errors.
+std::string InpainterNames();
 
 // "pullpush" (fast pyramid fill, the default) | "telea" | "ns" (OpenCV's Telea and Navier-Stokes) |
 // "depth" (pull-push from the far side of each hole's border only).
 std::unique_ptr<Inpainter> MakeInpainter(const std::string& name);
 std::unique_ptr<Inpainter> MakeDepthAwareInpainter();
+// OpenCV contrib's xphoto::inpaint: "fsr-fast" (frequency-selective reconstruction) or "shiftmap"
+// (patch offsets); slow, kept for comparison (docs/realism.md).
+std::unique_ptr<Inpainter> MakeXphotoInpainter(const std::string& name);
+
+// OpenCV's cv::inpaint (method cv::INPAINT_TELEA or cv::INPAINT_NS, radius in px) with a 2-pixel
+// replicated margin marked as hole, so that holes at the image corners are filled too. Only hole
+// pixels change.
+cv::Mat3b OpenCvFill(const cv::Mat3b& image, const cv::Mat1b& hole, int method, double radius = 3.0);
 
 // Pull-push (Gortler et al. 1996): every pixel where known == 0 gets a smooth fill from the
 // known pixels, coarse to fine. Known pixels come back unchanged.

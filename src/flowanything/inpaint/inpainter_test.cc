@@ -4,7 +4,9 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "flowanything/inpaint/layered_fill.h"
 #include "flowanything/scene/demo_scene.h"
+#include "flowanything/util/error.h"
 
 namespace fa {
 namespace {
@@ -20,7 +22,7 @@ TEST(Inpainter, EachFillsEveryHolePixelAndChangesNoOther) {
   cv::Mat3b input = truth.clone();
   input.setTo(cv::Scalar(255, 0, 255), hole);
   const cv::Mat1f depth(truth.size(), 5.f);
-  for (const std::string name : {"pullpush", "telea", "ns", "depth"}) {
+  for (const std::string name : {"layered", "pullpush", "telea", "ns", "depth"}) {
     const cv::Mat3b out = MakeInpainter(name)->Fill(input, hole, depth);
     cv::Mat1b changed;
     cv::Mat diff;
@@ -51,6 +53,9 @@ TEST(Inpainter, DepthAwareFillTakesColourOnlyFromTheFarSide) {
   cv::Mat1b hole(img.size(), uchar(0));
   hole(cv::Rect(40, 10, 15, 40)).setTo(1);
   depth.setTo(0, hole);
+  const cv::Mat3b layered = MakeInpainter("layered")->Fill(img, hole, depth);
+  for (int y = 10; y < 50; ++y)
+    for (int x = 40; x < 55; ++x) EXPECT_LT(layered(y, x)[2], 20) << "layered took near colour at " << x << "," << y;
   const cv::Mat3b far = MakeInpainter("depth")->Fill(img, hole, depth);
   const cv::Mat3b plain = MakeInpainter("pullpush")->Fill(img, hole, depth);
   for (int y = 10; y < 50; ++y)
@@ -58,6 +63,45 @@ TEST(Inpainter, DepthAwareFillTakesColourOnlyFromTheFarSide) {
       EXPECT_EQ(far(y, x), cv::Vec3b(255, 0, 0)) << x << "," << y;  // pure far colour
     }
   EXPECT_GT(plain(30, 41)[2], 50) << "a plain fill mixes the near colour in (the property above is not trivial)";
+}
+
+TEST(Inpainter, LayeredFillsOutOfFrameSmoothlyAndOnlyFillPixels) {
+  // A wide band that entered the frame on the right, beside a horizontal colour ramp.
+  cv::Mat3b truth(100, 200);
+  for (int y = 0; y < truth.rows; ++y)
+    for (int x = 0; x < truth.cols; ++x) truth(y, x) = cv::Vec3b(40 + y, 100, 200 - y);
+  cv::Mat1b fill(truth.size(), uchar(0)), outside(truth.size(), uchar(0));
+  fill(cv::Rect(120, 0, 80, 100)).setTo(1);
+  fill(cv::Rect(120, 0, 80, 100)).copyTo(outside(cv::Rect(120, 0, 80, 100)));
+  cv::Mat3b input = truth.clone();
+  input.setTo(cv::Scalar(0, 0, 255), fill);
+  const cv::Mat1f depth(truth.size(), 4.f);
+  const cv::Mat3b out = MakeInpainter("layered")->FillRegions({input, fill, depth, outside});
+  cv::Mat diff;
+  cv::absdiff(out, input, diff);
+  cv::Mat1b changed;
+  cv::cvtColor(diff, changed, cv::COLOR_BGR2GRAY);
+  EXPECT_EQ(cv::countNonZero(changed & (fill == 0)), 0);
+  // Far from the frame's pixels the fill continues the rows (each row keeps its colour), smoothly.
+  double worst = 0, step = 0;
+  for (int y = 5; y < 95; ++y)
+    for (int x = 121; x < 200; ++x) {
+      worst = std::max(worst, cv::norm(cv::Vec3d(out(y, x)) - cv::Vec3d(truth(y, x))));
+      step = std::max(step, cv::norm(cv::Vec3d(out(y, x)) - cv::Vec3d(out(y, x - 1))));
+    }
+  EXPECT_LT(worst, 30) << "largest colour error";
+  EXPECT_LT(step, 8) << "largest jump between neighbours (blocky or streaky fills jump)";
+}
+
+TEST(Inpainter, LayeredOptionsParseAndCheck) {
+  const LayeredFillOptions o = LayeredFillOptions::Parse("layered:r=3;b0=4;b1=20;ons=0");
+  EXPECT_EQ(o.telea_radius, 3);
+  EXPECT_EQ(o.blend_begin, 4);
+  EXPECT_EQ(o.blend_end, 20);
+  EXPECT_FALSE(o.outside_ns);
+  EXPECT_THROW(LayeredFillOptions::Parse("layered:b0=9;b1=2"), Error);
+  EXPECT_THROW(LayeredFillOptions::Parse("layered:zz=1"), Error);
+  EXPECT_THROW(MakeInpainter("nonsense"), Error);
 }
 
 }  // namespace

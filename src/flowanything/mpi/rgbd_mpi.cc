@@ -144,13 +144,14 @@ Mpi BuildRgbdMpi(const cv::Mat3b& image, const cv::Mat1f& disparity, double p_mi
   struct PixelPlanes {
     int n0, g0;
     float frac, gfrac;
+    int wall_end;  // planes n0 + 2 .. wall_end - 1 hold the pixel's colour, opaque (close_gap)
   };
   std::vector<PixelPlanes> px(static_cast<size_t>(w) * h);
   ParallelFor(h, 16, [&](int y0, int y1) {
     for (int y = y0; y < y1; ++y)
       for (int x = 0; x < w; ++x) {
         PixelPlanes& p = px[static_cast<size_t>(y) * w + x];
-        p = {-1, -1, 0.f, 0.f};
+        p = {-1, -1, 0.f, 0.f, 0};
         const bool has_bg = !bg.disparity.empty() && bg.disparity(y, x) > 0;
         const Bracket g = has_bg ? PlaneBracket(bg.disparity(y, x), p_min, p_max, planes) : Bracket{-1, 0.f};
         if (member.empty() || member(y, x)) {
@@ -158,6 +159,23 @@ Mpi BuildRgbdMpi(const cv::Mat3b& image, const cv::Mat1f& disparity, double p_mi
           p.n0 = s.n0;
           p.frac = s.frac;
           if (has_bg && g.n0 > s.n0 + 1) p.g0 = g.n0, p.gfrac = g.frac;  // else it would share a plane
+          if (options.close_gap > 0) {
+            // The farthest continuous 8-neighbour behind this pixel: the wall reaches its back plane.
+            const float limit = static_cast<float>(disparity(y, x) - options.close_gap * step);
+            float far = disparity(y, x);
+            for (int dy = -1; dy <= 1; ++dy)
+              for (int dx = -1; dx <= 1; ++dx) {
+                const int xx = x + dx, yy = y + dy;
+                if (xx < 0 || yy < 0 || xx >= w || yy >= h || (!member.empty() && !member(yy, xx))) continue;
+                const float q = disparity(yy, xx);
+                if (q < far && q >= limit) far = q;
+              }
+            if (far < disparity(y, x)) {
+              int end = PlaneBracket(far, p_min, p_max, planes).n0 + 2;
+              if (p.g0 >= 0) end = std::min(end, p.g0);
+              if (end > s.n0 + 2) p.wall_end = end;
+            }
+          }
         } else if (has_bg) {
           p.g0 = g.n0, p.gfrac = g.frac;  // the vacated region: the background is all there is
         }
@@ -172,6 +190,7 @@ Mpi BuildRgbdMpi(const cv::Mat3b& image, const cv::Mat1f& disparity, double p_mi
         if (p.n0 >= 0) {
           if (p.frac < 1.f) b.Mark(p.n0, x, y);
           b.Mark(p.n0 + 1, x, y);
+          for (int n = p.n0 + 2; n < p.wall_end; ++n) b.Mark(n, x, y);
         }
         if (p.g0 >= 0) {
           if (p.gfrac < 1.f) b.Mark(p.g0, x, y);
@@ -188,6 +207,7 @@ Mpi BuildRgbdMpi(const cv::Mat3b& image, const cv::Mat1f& disparity, double p_mi
         if (p.n0 >= 0) {
           if (p.frac < 1.f) b.Set(p.n0, x, y, c, 1.f - p.frac);
           b.Set(p.n0 + 1, x, y, c, 1.f);
+          for (int n = p.n0 + 2; n < p.wall_end; ++n) b.Set(n, x, y, c, 1.f);
         }
         if (p.g0 >= 0) {
           const cv::Vec3f g = bg.colour(y, x);

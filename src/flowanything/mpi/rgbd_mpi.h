@@ -17,6 +17,12 @@ struct RgbdMpiOptions {
   // With a segment mask: also complete the background into the pixels outside the segment (for
   // the background segment, whose objects move away and uncover what lay behind them).
   bool fill_outside_segment = false;
+  // Closes slanted surfaces: a pixel whose 8-neighbour lies behind it by at most this many plane
+  // steps (depth continuous there) also puts its colour, opaque, on every plane between its back
+  // plane and that neighbour's back plane, so that the surface has no cracks when the view
+  // stretches it. Invisible in the source view (behind the pixel's opaque back plane), so flow and
+  // the source image are unchanged. 0 turns it off; larger gaps are depth edges.
+  double close_gap = 0;
 };
 
 // A second surface behind the visible one: where the camera uncovers the far side of a depth

@@ -5,6 +5,8 @@
 #include <fstream>
 #include <map>
 
+#include <nlohmann/json.hpp>
+
 #include <opencv2/imgproc.hpp>
 
 #include "flowanything/dataset/pair_generator.h"
@@ -13,7 +15,9 @@
 #include "flowanything/io/flow_io.h"
 #include "flowanything/io/image_io.h"
 #include "flowanything/mpi/rgbd_mpi.h"
+#include "flowanything/inpaint/inpainter.h"
 #include "flowanything/render/forward_splat.h"
+#include "flowanything/render/realism.h"
 #include "flowanything/render/renderer.h"
 #include "flowanything/testing/test_data.h"
 
@@ -133,6 +137,42 @@ TEST(Agreement, RealPhotoWithSyntheticDepth) {
               << " px, occluded " << p.stats.occluded_fraction << ", holes " << p.stats.hole_fraction << "\n";
     EXPECT_GE(psnr, 30.0);
   }
+}
+
+TEST(Realism, DefaultFillBeatsForwardSplatTeleaOnDisoccludedAndOutOfFramePixels) {
+  FA_REQUIRE_SHARED_DATA(data);
+  const StereoPair pair = ReadStereoPair(data + "/stereo/middlebury_motorcycle");
+  RealismRegions regions;
+  const RealismReport r = EvaluateStereoRealism(pair, {kDefaultInpainter, "mpi"}, RealismOptions{}, &regions);
+  std::cout << r.Table();
+  ASSERT_EQ(r.rows.size(), 3u);
+  const RealismRow &splat = r.rows[0], &ours = r.rows[1], &completion = r.rows[2];
+  EXPECT_GT(splat.disoccluded.pixels, 5000);
+  EXPECT_GT(splat.out_of_frame.pixels, 5000);
+  EXPECT_EQ(cv::countNonZero(regions.covered & regions.disoccluded), 0);
+  EXPECT_EQ(cv::countNonZero(regions.out_of_frame & regions.disoccluded), 0);
+  EXPECT_GT(ours.disoccluded.psnr, splat.disoccluded.psnr + 0.5);
+  EXPECT_GT(ours.disoccluded.ssim, splat.disoccluded.ssim);
+  EXPECT_GT(ours.out_of_frame.psnr, splat.out_of_frame.psnr);
+  EXPECT_GT(ours.out_of_frame.ssim, splat.out_of_frame.ssim);
+  EXPECT_GT(ours.covered.psnr, splat.covered.psnr);
+  // ... and beats the MPI's own background completion it replaces.
+  EXPECT_GT(ours.disoccluded.psnr, completion.disoccluded.psnr);
+}
+
+TEST(Realism, CliWritesTheTableAndJson) {
+  FA_REQUIRE_SHARED_DATA(data);
+  const std::string dir = testing::MakeTempDir("realism");
+  std::string err;
+  ASSERT_EQ(testing::RunCliBinary("realism " + data + "/stereo/middlebury_motorcycle --inpaint layered,telea --json " + dir + "/r.json", &err), 0) << err;
+  std::ifstream f(dir + "/r.json");
+  const nlohmann::json j = nlohmann::json::parse(f);
+  ASSERT_EQ(j["rows"].size(), 3u);
+  EXPECT_EQ(j["rows"][0]["method"], "forward-splat+telea");
+  EXPECT_EQ(j["rows"][2]["method"], "mpi+telea");
+  EXPECT_GT(j["rows"][1]["disoccluded"]["psnr"].get<double>(), 10.0);
+  EXPECT_EQ(testing::RunCliBinary("realism " + dir + "/nowhere", &err), 1);
+  EXPECT_NE(err.find(dir + "/nowhere"), std::string::npos) << err;
 }
 
 }  // namespace

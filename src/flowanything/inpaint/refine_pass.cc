@@ -1,0 +1,194 @@
+#include "flowanything/inpaint/refine_pass.h"
+
+#include <sys/wait.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <set>
+#include <vector>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "flowanything/dataset/manifest.h"
+#include "flowanything/io/file.h"
+#include "flowanything/io/image_io.h"
+#include "flowanything/util/error.h"
+
+namespace fs = std::filesystem;
+
+namespace fa {
+namespace {
+
+std::string ShellQuote(const std::string& s) {
+  std::string q = "'";
+  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+
+std::string Replace(std::string s, const std::string& key, const std::string& value) {
+  for (size_t p = s.find(key); p != std::string::npos; p = s.find(key, p + value.size())) s.replace(p, key.size(), value);
+  return s;
+}
+
+void RunShell(const std::string& cmd, const std::string& what) {
+  const int status = std::system(cmd.c_str());
+  if (status == -1 || !WIFEXITED(status) || WEXITSTATUS(status) != 0)
+    throw Error("--inpaint-command failed for " + what + " (exit status " +
+                std::to_string(WIFEXITED(status) ? WEXITSTATUS(status) : -1) + "): " + cmd);
+}
+
+struct Job {
+  std::string id, img2_path, hole_path;
+  cv::Mat3b img2;
+  cv::Mat1b hole;
+  std::string image, mask, out;  // exchange files
+};
+
+}  // namespace
+
+void RefinePassOptions::Check() const {
+  if (command.empty() == !model) throw Error("inpaint: give exactly one of --inpaint-command and --inpaint-model");
+  if (!command.empty()) {
+    const bool list = command.find("{list}") != std::string::npos;
+    if (!list && (command.find("{image}") == std::string::npos || command.find("{mask}") == std::string::npos ||
+                  command.find("{out}") == std::string::npos))
+      throw Error("--inpaint-command: needs {image}, {mask} and {out} (or {list} for batches), got '" + command + "'");
+  }
+  if (batch < 1) throw Error("--batch: must be at least 1");
+  if (exchange_ext != "png" && exchange_ext != "ppm") throw Error("--exchange-format: png or ppm");
+}
+
+std::string RefineRecordPath(const std::string& dataset) { return dataset + "/inpaint-done.txt"; }
+
+RefineSummary RefineDataset(const std::string& dataset, const RefinePassOptions& o) {
+  o.Check();
+  const std::string manifest = dataset + "/manifest.jsonl";
+  if (!fs::exists(manifest)) throw FileError(manifest, "missing: not a generated dataset (sharded runs: flowanything merge first)");
+  const std::vector<nlohmann::json> lines = ReadManifestFile(manifest);
+  // Complete lines of the record only: a line cut short by a kill does not count.
+  std::set<std::string> done;
+  const std::string record_path = RefineRecordPath(dataset);
+  if (fs::exists(record_path)) {
+    const std::vector<unsigned char> bytes = ReadFileBytes(record_path);
+    std::string line;
+    for (unsigned char c : bytes) {
+      if (c == '\n') {
+        if (!line.empty()) done.insert(line);
+        line.clear();
+      } else {
+        line.push_back(static_cast<char>(c));
+      }
+    }
+    if (!line.empty()) {  // drop the cut-short tail so that appends start on a fresh line
+      std::string kept;
+      for (const std::string& d : done) kept += d + "\n";
+      WriteFileBytes(record_path, kept.data(), kept.size());
+    }
+  }
+  // Leftovers of a killed run (exchange files, half-written images) go.
+  const std::string work = dataset + "/.inpaint-work";
+  std::error_code ec;
+  fs::remove_all(work, ec);
+  fs::create_directories(work);
+  std::FILE* record = std::fopen(record_path.c_str(), "ab");
+  if (!record) throw FileError(record_path, "cannot write");
+  RefineSummary summary;
+  std::vector<Job> jobs;
+  const std::string img_ext = "." + o.exchange_ext, mask_ext = o.exchange_ext == "ppm" ? ".pgm" : ".png";
+
+  auto finish = [&](Job& j, const cv::Mat3b& result) {
+    if (result.size() != j.img2.size())
+      throw Error("inpaint: result for sample " + j.id + " is " + std::to_string(result.cols) + "x" +
+                  std::to_string(result.rows) + ", img2 is " + std::to_string(j.img2.cols) + "x" + std::to_string(j.img2.rows));
+    cv::Mat3b refined = j.img2.clone();
+    result.copyTo(refined, j.hole);  // only fill pixels change
+    const std::vector<unsigned char> png = EncodePng(refined);
+    const std::string tmp = j.img2_path + ".inpaint-partial";
+    WriteFileBytes(tmp, png);
+    fs::rename(tmp, j.img2_path);
+    std::fprintf(record, "%s\n", j.id.c_str());
+    std::fflush(record);
+    ++summary.refined;
+  };
+  auto run_batch = [&]() {
+    if (jobs.empty()) return;
+    if (o.command.find("{list}") != std::string::npos) {
+      const std::string list = work + "/batch.txt";
+      std::string text;
+      for (const Job& j : jobs) text += j.image + "\t" + j.mask + "\t" + j.out + "\n";
+      WriteFileBytes(list, text.data(), text.size());
+      RunShell(Replace(o.command, "{list}", ShellQuote(list)), "the batch from sample " + jobs.front().id);
+    }
+    for (Job& j : jobs) {
+      if (o.command.find("{list}") == std::string::npos)
+        RunShell(Replace(Replace(Replace(o.command, "{image}", ShellQuote(j.image)), "{mask}", ShellQuote(j.mask)), "{out}",
+                         ShellQuote(j.out)),
+                 "sample " + j.id);
+      if (!fs::exists(j.out)) throw Error("--inpaint-command wrote no " + j.out + " for sample " + j.id);
+      cv::Mat out = cv::imread(j.out, cv::IMREAD_COLOR);
+      if (out.empty()) throw FileError(j.out, "cannot read the command's result for sample " + j.id);
+      finish(j, out);
+      fs::remove(j.image, ec);
+      fs::remove(j.mask, ec);
+      fs::remove(j.out, ec);
+    }
+    jobs.clear();
+  };
+
+  try {
+    for (const nlohmann::json& line : lines) {
+      if (o.limit >= 0 && summary.refined + static_cast<long>(jobs.size()) >= o.limit) break;
+      const std::string id = line.at("id").get<std::string>();
+      if (line.contains("shard")) throw FileError(manifest, "webdataset layout: the inpaint pass needs --layout samples or flat");
+      if (done.count(id)) {
+        ++summary.skipped;
+        continue;
+      }
+      const nlohmann::json& files = line.at("files");
+      if (!files.contains("img2") || !files.contains("hole"))
+        throw FileError(manifest, "sample " + id + " lists no img2 or hole file");
+      Job j;
+      j.id = id;
+      j.img2_path = dataset + "/" + files["img2"].get<std::string>();
+      j.hole_path = dataset + "/" + files["hole"].get<std::string>();
+      j.img2 = ReadPhoto(j.img2_path);
+      cv::Mat h = cv::imread(j.hole_path, cv::IMREAD_GRAYSCALE);
+      if (h.empty()) throw FileError(j.hole_path, "cannot read the fill mask");
+      if (h.size() != j.img2.size()) throw FileError(j.hole_path, "fill mask and img2 sizes differ");
+      j.hole = h != 0;
+      if (cv::countNonZero(j.hole) == 0) {
+        ++summary.empty;
+        std::fprintf(record, "%s\n", id.c_str());
+        std::fflush(record);
+        continue;
+      }
+      cv::Mat3b input = j.img2.clone();
+      input.setTo(cv::Scalar(0, 0, 0), j.hole);  // the inpainter never sees earlier fills
+      if (o.model) {
+        finish(j, o.model->Fill(input, j.hole / 255, cv::Mat1f(input.size(), 0.f)));
+        continue;
+      }
+      std::string stem = id;
+      for (char& c : stem)
+        if (c == '/') c = '_';
+      j.image = work + "/" + stem + ".image" + img_ext;
+      j.mask = work + "/" + stem + ".mask" + mask_ext;
+      j.out = work + "/" + stem + ".out" + img_ext;
+      if (!cv::imwrite(j.image, input) || !cv::imwrite(j.mask, j.hole)) throw FileError(work, "cannot write exchange files");
+      jobs.push_back(std::move(j));
+      if (o.command.find("{list}") == std::string::npos || static_cast<int>(jobs.size()) >= o.batch) run_batch();
+    }
+    run_batch();
+  } catch (...) {
+    std::fclose(record);
+    throw;
+  }
+  std::fclose(record);
+  fs::remove_all(work, ec);
+  return summary;
+}
+
+}  // namespace fa

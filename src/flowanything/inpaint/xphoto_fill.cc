@@ -1,0 +1,40 @@
+// OpenCV contrib's xphoto inpainting methods behind the Inpainter interface, for comparison.
+#include <opencv2/imgproc.hpp>
+#include <opencv2/xphoto/inpainting.hpp>
+
+#include "flowanything/inpaint/inpainter.h"
+#include "flowanything/util/error.h"
+
+namespace fa {
+namespace {
+
+class XphotoInpainter : public Inpainter {
+ public:
+  XphotoInpainter(int method, std::string name) : method_(method), name_(std::move(name)) {}
+  cv::Mat3b Fill(const cv::Mat3b& image, const cv::Mat1b& hole, const cv::Mat1f&) const override {
+    if (cv::countNonZero(hole) == 0) return image.clone();
+    const cv::Mat1b valid = hole == 0;  // xphoto: nonzero = known
+    cv::Mat3b src = image, filled;
+    if (method_ == cv::xphoto::INPAINT_SHIFTMAP) cv::cvtColor(image, src, cv::COLOR_BGR2Lab);
+    cv::xphoto::inpaint(src, valid, filled, method_);
+    if (method_ == cv::xphoto::INPAINT_SHIFTMAP) cv::cvtColor(filled, filled, cv::COLOR_Lab2BGR);
+    cv::Mat3b out = image.clone();
+    filled.copyTo(out, hole);
+    return out;
+  }
+  std::string Name() const override { return name_; }
+
+ private:
+  int method_;
+  std::string name_;
+};
+
+}  // namespace
+
+std::unique_ptr<Inpainter> MakeXphotoInpainter(const std::string& name) {
+  if (name == "fsr-fast") return std::make_unique<XphotoInpainter>(cv::xphoto::INPAINT_FSR_FAST, name);
+  if (name == "shiftmap") return std::make_unique<XphotoInpainter>(cv::xphoto::INPAINT_SHIFTMAP, name);
+  throw Error("--inpaint: unknown xphoto method '" + name + "' (fsr-fast, shiftmap)");
+}
+
+}  // namespace fa

@@ -1,0 +1,123 @@
+// No cracks: surfaces continuous in the depth map stay closed in the rendered view, while flow
+// stays exact and agreement does not drop. "Thin hole": a fill pixel that a 3x3 morphological
+// opening of the fill mask removes (a gap at most 2 px wide).
+#include "flowanything/render/crack_closing.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include <opencv2/imgproc.hpp>
+
+#include "flowanything/dataset/pair_generator.h"
+#include "flowanything/depth/scene_depth.h"
+#include "flowanything/flow/agreement.h"
+#include "flowanything/io/image_io.h"
+#include "flowanything/models/network_models.h"
+#include "flowanything/mpi/rgbd_mpi.h"
+#include "flowanything/scene/demo_scene.h"
+#include "flowanything/testing/test_data.h"
+
+namespace fa {
+namespace {
+
+double ThinHoleFraction(const cv::Mat1b& hole) {
+  cv::Mat1b h = hole != 0, opened;
+  cv::morphologyEx(h, opened, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_RECT, {3, 3}));
+  return cv::countNonZero(h & ~opened) / static_cast<double>(h.total());
+}
+
+// A far wall, a steep continuous ramp (1.5 plane steps per row) and a near floor.
+struct Slanted {
+  cv::Mat3b image;
+  cv::Mat1f depth;
+};
+Slanted MakeSlanted(int w, int h) {
+  Slanted s{MakeTexture(w, h, 21), cv::Mat1f(h, w)};
+  for (int y = 0; y < h; ++y) {
+    const double a = std::clamp((y - 90) / 40.0, 0.0, 1.0);
+    for (int x = 0; x < w; ++x) s.depth(y, x) = static_cast<float>(1.0 / (0.05 + 0.95 * a));
+  }
+  return s;
+}
+
+TEST(Cracks, SlantedSurfaceStaysClosedAndFlowIsExactAndUnchanged) {
+  constexpr int kW = 320, kH = 240;
+  const Slanted s = MakeSlanted(kW, kH);
+  const Intrinsics k = Intrinsics::FromHorizontalFov(kW, kH, 60);
+  const SceneDepth sd = MakeSceneDepth(s.depth, DepthKind::kDepth, 1.0, "slanted");
+  // Lateral motion: flow is linear in disparity, so the MPI's two-plane blend is exact.
+  const Rigid3 m = Rigid3::FromEuler(0.0, 0.3, 0, 0, 0, 0);  // the ramp stretches 3x
+  const ViewPair v = ViewPair::Same(k, kW, kH, m);
+  RgbdMpiOptions plain, walls;
+  walls.close_gap = 4;
+  const Mpi a = BuildRgbdMpi(s.image, sd.disparity, sd.p_min, sd.p_max, plain);
+  const Mpi b = BuildRgbdMpi(s.image, sd.disparity, sd.p_min, sd.p_max, walls);
+  const TargetView ta = RenderTarget(a, v);
+  TargetView tb = RenderTarget(b, v);
+  CrackClosingOptions cc;
+  cc.max_disparity_gap = 4 * (sd.p_max - sd.p_min) / 63;
+  CloseCracks(tb, cc);
+  const cv::Rect inner(4, 4, kW - 8, kH - 8);  // the band entering at the top is thick, not thin
+  const double thin_before = ThinHoleFraction(cv::Mat1b(ta.coverage < 0.5)(inner));
+  const double thin_after = ThinHoleFraction(cv::Mat1b(tb.coverage < 0.5)(inner));
+  std::cout << "[ figure ] slanted surface thin holes: " << 100 * thin_before << " % without closing, " << 100 * thin_after
+            << " % with\n";
+  EXPECT_GT(thin_before, 0.01) << "the scene must crack without closing, or the test shows nothing";
+  EXPECT_EQ(thin_after, 0.0);
+  // Flow: identical with and without walls (they sit behind each pixel's opaque back plane), and exact.
+  const SourceView fa = RenderSource(a, v), fb = RenderSource(b, v);
+  EXPECT_EQ(cv::norm(fa.flow, fb.flow, cv::NORM_INF), 0.0);
+  double worst = 0;
+  for (int y = 0; y < kH; ++y)
+    for (int x = 0; x < kW; ++x) {
+      if (!fb.valid(y, x)) continue;
+      const double z = s.depth(y, x);
+      const cv::Vec3d X = m.Apply(k.KInv() * cv::Vec3d(x, y, 1) * z);
+      worst = std::max({worst, std::abs(x + fb.flow(y, x)[0] - (k.fx * X[0] / X[2] + k.cx)),
+                        std::abs(y + fb.flow(y, x)[1] - (k.fy * X[1] / X[2] + k.cy))});
+    }
+  EXPECT_LT(worst, 0.01) << "largest flow error in px";
+  // The source view renders back exactly: walls are invisible from the source camera.
+  const TargetView same = RenderTarget(b, ViewPair::Same(k, kW, kH, Rigid3::Identity()));
+  EXPECT_GT(MaskedPsnr(TargetImage(same), s.image, cv::Mat1b(kH, kW, uchar(1))), 50.0);
+}
+
+TEST(Cracks, ThinHolesOnTheSharedPhotosWithTcMonoDepthBelowFiveHundredthsOfAPercent) {
+  FA_REQUIRE_SHARED_DATA(data);
+  const NetworkDepth model(std::shared_ptr<const InferenceEngine>(LoadEngine(data + "/models/tcmonodepth_tcsmallnet_192x320.onnx", 2)),
+                           FindDepthPreset("tcmonodepth"));
+  double thin_before = 0, thin_after = 0, agree_before = 0, agree_after = 0;
+  int n = 0;
+  for (const auto& e : std::filesystem::directory_iterator(data + "/photos")) {
+    const std::string path = e.path().string();
+    if (!(path.ends_with(".png") || path.ends_with(".jpg"))) continue;
+    const cv::Mat3b photo = ReadPhoto(path);
+    const SceneDepth depth = model.Estimate(photo, path);
+    const Intrinsics k = Intrinsics::FromHorizontalFov(photo.cols, photo.rows, 60);
+    GeneratorOptions off, on;  // the default preset (driving), camera motion only
+    off.close_gap = 0;
+    off.crack_radius = 0;
+    const ImageScene a(photo, depth, k, off), b(photo, depth, k, on);
+    for (uint64_t seed : {1, 2}) {
+      const Pair pa = a.Render(a.MotionFor(seed)), pb = b.Render(b.MotionFor(seed));
+      thin_before += ThinHoleFraction(pa.hole);
+      thin_after += ThinHoleFraction(pb.hole);
+      agree_before += AgreementPsnr(pa.img1, pa.img2, pa.flow, pa.valid, pa.occ);
+      agree_after += AgreementPsnr(pb.img1, pb.img2, pb.flow, pb.valid, pb.occ);
+      EXPECT_EQ(cv::norm(pa.flow, pb.flow, cv::NORM_INF), 0.0) << path << ": closing cracks must not change the flow";
+      ++n;
+    }
+  }
+  ASSERT_EQ(n, 16);
+  thin_before /= n, thin_after /= n, agree_before /= n, agree_after /= n;
+  std::cout << "[ figure ] thin holes (3x3 opening residue) on 8 photos x 2 motions, tcmonodepth: " << 100 * thin_before
+            << " % without closing, " << 100 * thin_after << " % with; agreement " << agree_before << " -> " << agree_after
+            << " dB\n";
+  EXPECT_LT(thin_after, 0.0005);
+  EXPECT_GT(thin_before, 0.002);
+  EXPECT_GE(agree_after, agree_before);
+}
+
+}  // namespace
+}  // namespace fa
