@@ -12,6 +12,8 @@ namespace fa {
 
 void LayeredFillOptions::Check() const {
   if (!(telea_radius >= 1 && telea_radius <= 50)) throw Error("layered fill: telea_radius must be in [1, 50] px");
+  if (!(inside_sigma > 0 && inside_sigma <= 50)) throw Error("layered fill: inside_sigma must be in (0, 50] px");
+  if (side_radius < 1 || side_radius > 200) throw Error("layered fill: side_radius must be in 1..200 px");
   if (!(outside_radius >= 1 && outside_radius <= 50)) throw Error("layered fill: outside_radius must be in [1, 50] px");
   if (!(blend_begin >= 0 && blend_end > blend_begin)) throw Error("layered fill: need 0 <= blend_begin < blend_end");
   if (!(inside_blend_begin >= 0 && (inside_blend_end == 0 || inside_blend_end > inside_blend_begin)))
@@ -45,7 +47,9 @@ LayeredFillOptions LayeredFillOptions::Parse(const std::string& spec) {
     else if (k == "ib1") o.inside_blend_end = v;
     else if (k == "ins") o.inside_ns = v != 0;
     else if (k == "ons") o.outside_ns = v != 0;
-    else throw Error("--inpaint " + spec + ": unknown key '" + k + "' (r, or, b0, b1, ib0, ib1, ins, ons)");
+    else if (k == "sr") o.side_radius = static_cast<int>(v);
+    else if (k == "is") o.inside_sigma = v;
+    else throw Error("--inpaint " + spec + ": unknown key '" + k + "' (r, or, b0, b1, ib0, ib1, is, ins, ons, sr)");
     pos = end + 1;
   }
   o.Check();
@@ -103,7 +107,54 @@ cv::Mat3b SmoothPyramidFill(const cv::Mat3b& image, const cv::Mat1b& known) {
   return out;
 }
 
+cv::Mat1b LocalFarSideSources(const cv::Mat1b& fill_in, const cv::Mat1f& depth, int radius) {
+  const cv::Mat1b fill = fill_in != 0;
+  cv::Mat1b known = fill == 0;
+  if (cv::countNonZero(fill) == 0) return known;
+  cv::Mat1b grown, band;
+  cv::dilate(fill, grown, cv::getStructuringElement(cv::MORPH_RECT, {3, 3}));
+  const cv::Mat1b border = grown & known & (depth > 0);
+  // Disparity of the border pixels: the nearest (largest) and farthest (smallest) within the window.
+  cv::Mat1f near(depth.size(), 0.f), far(depth.size(), 1e30f);
+  for (int y = 0; y < depth.rows; ++y)
+    for (int x = 0; x < depth.cols; ++x)
+      if (border(y, x)) near(y, x) = far(y, x) = 1.f / depth(y, x);
+  const cv::Mat k = cv::getStructuringElement(cv::MORPH_RECT, {2 * radius + 1, 2 * radius + 1});
+  cv::dilate(near, near, k);
+  cv::erode(far, far, k, {-1, -1}, 1, cv::BORDER_CONSTANT, cv::Scalar(1e30f));
+  cv::dilate(fill, band, k);
+  for (int y = 0; y < depth.rows; ++y)
+    for (int x = 0; x < depth.cols; ++x) {
+      if (!known(y, x) || !band(y, x) || !(depth(y, x) > 0) || !(far(y, x) < 1e29f)) continue;
+      const float pn = near(y, x), pf = far(y, x);
+      if (pn < 1.1f * pf) continue;  // no depth step nearby
+      if (1.f / depth(y, x) > 0.5f * (pn + pf)) known(y, x) = 0;
+    }
+  return known;
+}
+
 namespace {
+
+// Gaussian blur of image over the pixels of `region` only (normalised convolution).
+cv::Mat3b MaskedGaussian(const cv::Mat3b& image, const cv::Mat1b& region, double sigma) {
+  cv::Mat3f c;
+  cv::Mat1f w;
+  image.convertTo(c, CV_32F);
+  region.convertTo(w, CV_32F, 1.0 / 255);
+  cv::Mat3f cw;
+  cv::merge(std::vector<cv::Mat>{w, w, w}, cw);
+  c = c.mul(cw);
+  cv::GaussianBlur(c, c, {0, 0}, sigma, sigma, cv::BORDER_CONSTANT);
+  cv::GaussianBlur(w, w, {0, 0}, sigma, sigma, cv::BORDER_CONSTANT);
+  cv::Mat3b out = image.clone();
+  for (int y = 0; y < out.rows; ++y)
+    for (int x = 0; x < out.cols; ++x)
+      if (region(y, x) && w(y, x) > 1e-6f) {
+        const cv::Vec3f v = c(y, x) / w(y, x);
+        out(y, x) = cv::Vec3b(cv::saturate_cast<uchar>(v[0]), cv::saturate_cast<uchar>(v[1]), cv::saturate_cast<uchar>(v[2]));
+      }
+  return out;
+}
 
 // near * (1 - a) + far * a with a linear in the distance from the pixels outside `region`:
 // 0 up to `begin` px, 1 from `end` px.
@@ -147,10 +198,11 @@ cv::Mat3b LayeredFill(const FillInput& in, const LayeredFillOptions& o) {
   //    (FarSideSources) count as unknown, so Telea (or NS) marches in from the far side; the
   //    out-of-frame fills are not sources.
   if (cv::countNonZero(inside) > 0) {
-    const cv::Mat1b sources = FarSideSources(inside / 255, in.depth) & ~outside;
+    const cv::Mat1b sources = LocalFarSideSources(inside, in.depth, o.side_radius) & ~outside;
     const cv::Mat3b filled = OpenCvFill(out, sources == 0, o.inside_ns ? cv::INPAINT_NS : cv::INPAINT_TELEA, o.telea_radius);
     if (o.inside_blend_end > 0) {
-      const cv::Mat3b smooth = SmoothPyramidFill(out, sources);
+      // Smoothing over the disocclusion's own pixels only: no colour from outside it comes in.
+      const cv::Mat3b smooth = MaskedGaussian(filled, inside, o.inside_sigma);
       Blend(filled, smooth, sources == 0, o.inside_blend_begin, o.inside_blend_end).copyTo(out, inside);
     } else {
       filled.copyTo(out, inside);
