@@ -297,7 +297,7 @@ std::function<int()> AddGenerateCommand(CLI::App& app) {
   c->add_option("--layout", a.layout, "samples (one folder per sample) | flat (image_1/ image_2/ flow/ ...) | webdataset (.tar shards)")->capture_default_str();
   c->add_option("--inpaint", a.inpaint,
                 "Filler of every pixel the photo does not show (disocclusions, out of frame, holes): layered (far-side Telea for "
-                "disocclusions, NS blended into a smooth fill out of frame) | pullpush | telea | ns | depth | fsr-fast | shiftmap; "
+                "disocclusions, NS blended into a smooth fill out of frame) | pullpush | telea | ns | depth | fsr-fast; "
                 "layered:KEY=V;... tunes it (docs/realism.md)")
       ->capture_default_str();
   c->add_option("--close-gap", a.close_gap,

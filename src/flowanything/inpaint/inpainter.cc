@@ -114,7 +114,7 @@ cv::Mat3b PullPushFill(const cv::Mat3b& image, const cv::Mat1b& known) {
   return out;
 }
 
-std::string InpainterNames() { return "layered, pullpush, telea, ns, depth, fsr-fast, shiftmap"; }
+std::string InpainterNames() { return "layered, pullpush, telea, ns, depth, fsr-fast"; }
 
 std::unique_ptr<Inpainter> MakeInpainter(const std::string& name) {
   if (name == "layered" || name.starts_with("layered:")) return MakeLayeredInpainter(LayeredFillOptions::Parse(name), name);
@@ -122,7 +122,7 @@ std::unique_ptr<Inpainter> MakeInpainter(const std::string& name) {
   if (name == "pullpush") return std::make_unique<PullPushInpainter>();
   if (name == "depth") return MakeDepthAwareInpainter();
   if (name == "ns") return std::make_unique<OpenCvInpainter>(cv::INPAINT_NS, name);
-  if (name == "fsr-fast" || name == "shiftmap") return MakeXphotoInpainter(name);
+  if (name == "fsr-fast") return MakeXphotoInpainter(name);
   throw Error("--inpaint: unknown inpainter '" + name + "' (" + InpainterNames() + ")");
 }
 

@@ -36,8 +36,8 @@ std::string InpainterNames();
 // "depth" (pull-push from the far side of each hole's border only).
 std::unique_ptr<Inpainter> MakeInpainter(const std::string& name);
 std::unique_ptr<Inpainter> MakeDepthAwareInpainter();
-// OpenCV contrib's xphoto::inpaint: "fsr-fast" (frequency-selective reconstruction) or "shiftmap"
-// (patch offsets); slow, kept for comparison (docs/realism.md).
+// OpenCV contrib's xphoto::inpaint "fsr-fast" (frequency-selective reconstruction); slow, kept
+// for comparison (docs/realism.md).
 std::unique_ptr<Inpainter> MakeXphotoInpainter(const std::string& name);
 
 // OpenCV's cv::inpaint (method cv::INPAINT_TELEA or cv::INPAINT_NS, radius in px) with a 2-pixel

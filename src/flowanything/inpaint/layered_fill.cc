@@ -49,7 +49,8 @@ LayeredFillOptions LayeredFillOptions::Parse(const std::string& spec) {
     else if (k == "ons") o.outside_ns = v != 0;
     else if (k == "sr") o.side_radius = static_cast<int>(v);
     else if (k == "is") o.inside_sigma = v;
-    else throw Error("--inpaint " + spec + ": unknown key '" + k + "' (r, or, b0, b1, ib0, ib1, is, ins, ons, sr)");
+    else if (k == "ohr") o.outside_half_res = v != 0;
+    else throw Error("--inpaint " + spec + ": unknown key '" + k + "' (r, or, ohr, b0, b1, ib0, ib1, is, ins, ons, sr)");
     pos = end + 1;
   }
   o.Check();
@@ -135,6 +136,29 @@ cv::Mat1b LocalFarSideSources(const cv::Mat1b& fill_in, const cv::Mat1f& depth, 
 
 namespace {
 
+// OpenCV's fill of radius r at half resolution (a quarter of the pixels, radius r/2), upsampled,
+// with the pixels within 3 px of the known ones refilled at full resolution (radius 3).
+cv::Mat3b HalfResolutionFill(const cv::Mat3b& image, const cv::Mat1b& hole, int method, double radius) {
+  if (image.cols < 16 || image.rows < 16) return OpenCvFill(image, hole, method, radius);
+  const cv::Size half((image.cols + 1) / 2, (image.rows + 1) / 2);
+  cv::Mat3b small;
+  cv::Mat1f hole_f;
+  cv::resize(image, small, half, 0, 0, cv::INTER_AREA);
+  cv::Mat1b h = hole != 0;
+  h.convertTo(hole_f, CV_32F, 1.0 / 255);
+  cv::resize(hole_f, hole_f, half, 0, 0, cv::INTER_AREA);
+  const cv::Mat1b small_hole = hole_f > 0;  // any unknown pixel makes the cell unknown
+  const cv::Mat3b small_filled = OpenCvFill(small, small_hole, method, std::max(1.0, radius / 2));
+  cv::Mat3b up;
+  cv::resize(small_filled, up, image.size(), 0, 0, cv::INTER_LINEAR);
+  cv::Mat3b guess = image.clone();
+  up.copyTo(guess, h);
+  cv::Mat1f dist;
+  cv::distanceTransform(h, dist, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+  const cv::Mat1b band = h & (dist <= 3.f);
+  return OpenCvFill(guess, band, method, 3.0);
+}
+
 // Gaussian blur of image over the pixels of `region` only (normalised convolution).
 cv::Mat3b MaskedGaussian(const cv::Mat3b& image, const cv::Mat1b& region, double sigma) {
   cv::Mat3f c;
@@ -190,7 +214,8 @@ cv::Mat3b LayeredFill(const FillInput& in, const LayeredFillOptions& o) {
       guess = out.clone();
       PullPushFill(out, fill == 0).copyTo(guess, inside);
     }
-    const cv::Mat3b near = OpenCvFill(guess, outside, o.outside_ns ? cv::INPAINT_NS : cv::INPAINT_TELEA, o.outside_radius);
+    const cv::Mat3b near = o.outside_half_res ? HalfResolutionFill(guess, outside, o.outside_ns ? cv::INPAINT_NS : cv::INPAINT_TELEA, o.outside_radius)
+                                              : OpenCvFill(guess, outside, o.outside_ns ? cv::INPAINT_NS : cv::INPAINT_TELEA, o.outside_radius);
     const cv::Mat3b smooth = SmoothPyramidFill(out, fill == 0);
     Blend(near, smooth, outside, o.blend_begin, o.blend_end).copyTo(out, outside);
   }

@@ -19,6 +19,7 @@ struct LayeredFillOptions {
   // Defaults chosen on the Middlebury motorcycle pair (docs/realism.md).
   double telea_radius = 5.0;        // OpenCV Telea / NS neighbourhood radius for disocclusions, px
   double outside_radius = 8.0;      // the same for out-of-frame pixels, px
+  bool outside_half_res = true;     // out-of-frame fill at half resolution (radius / 2) but for a 3 px band
   double blend_begin = 32.0;        // out-of-frame pixels nearer than this to a rendered pixel: OpenCV's fill only (px)
   double blend_end = 128.0;         // farther than this: the smooth fill only (px); linear in between
   double inside_blend_begin = 2.0;  // disocclusions: OpenCV's fill cross-faded from this distance to their
@@ -28,7 +29,7 @@ struct LayeredFillOptions {
   bool outside_ns = true;           // out-of-frame pixels by OpenCV Navier-Stokes instead of Telea
   int side_radius = 24;             // near/far side of a disocclusion judged over border pixels this close, px
   void Check() const;         // throws fa::Error on a bad value
-  // "layered" or "layered:KEY=V,..." with KEY in r (telea_radius), or (outside_radius), b0, b1, ib0, ib1, is (inside_sigma), ins, ons (0/1), sr (side_radius).
+  // "layered" or "layered:KEY=V,..." with KEY in r (telea_radius), or (outside_radius), ohr (0/1), b0, b1, ib0, ib1, is (inside_sigma), ins, ons (0/1), sr (side_radius).
   static LayeredFillOptions Parse(const std::string& spec);
 };
 

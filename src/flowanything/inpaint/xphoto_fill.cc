@@ -1,4 +1,6 @@
-// OpenCV contrib's xphoto inpainting methods behind the Inpainter interface, for comparison.
+// OpenCV contrib's xphoto frequency-selective reconstruction behind the Inpainter interface, for
+// comparison (docs/realism.md: slower and worse than "layered" here; xphoto's shift-map method took
+// 27 s per view and damaged the view, so it is not offered).
 #include <opencv2/imgproc.hpp>
 #include <opencv2/xphoto/inpainting.hpp>
 
@@ -14,10 +16,8 @@ class XphotoInpainter : public Inpainter {
   cv::Mat3b Fill(const cv::Mat3b& image, const cv::Mat1b& hole, const cv::Mat1f&) const override {
     if (cv::countNonZero(hole) == 0) return image.clone();
     const cv::Mat1b valid = hole == 0;  // xphoto: nonzero = known
-    cv::Mat3b src = image, filled;
-    if (method_ == cv::xphoto::INPAINT_SHIFTMAP) cv::cvtColor(image, src, cv::COLOR_BGR2Lab);
-    cv::xphoto::inpaint(src, valid, filled, method_);
-    if (method_ == cv::xphoto::INPAINT_SHIFTMAP) cv::cvtColor(filled, filled, cv::COLOR_Lab2BGR);
+    cv::Mat3b filled;
+    cv::xphoto::inpaint(image, valid, filled, method_);
     cv::Mat3b out = image.clone();
     filled.copyTo(out, hole);
     return out;
@@ -33,8 +33,7 @@ class XphotoInpainter : public Inpainter {
 
 std::unique_ptr<Inpainter> MakeXphotoInpainter(const std::string& name) {
   if (name == "fsr-fast") return std::make_unique<XphotoInpainter>(cv::xphoto::INPAINT_FSR_FAST, name);
-  if (name == "shiftmap") return std::make_unique<XphotoInpainter>(cv::xphoto::INPAINT_SHIFTMAP, name);
-  throw Error("--inpaint: unknown xphoto method '" + name + "' (fsr-fast, shiftmap)");
+  throw Error("--inpaint: unknown xphoto method '" + name + "' (fsr-fast)");
 }
 
 }  // namespace fa
