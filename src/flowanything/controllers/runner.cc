@@ -85,7 +85,7 @@ RunSummary RunDataset(const std::vector<InputItem>& inputs, const SceneLoader& l
   FailureLog failures(out + "/" + FailuresName(o.shard), plan.kept_failures);
   summary.skipped = plan.skipped;
 
-  std::atomic<long> written{0};
+  std::atomic<long> written{0}, short_objects{0}, fill_adjusted{0};
   std::atomic<bool> abort{false};
   std::atomic<size_t> next{0};
   std::mutex mutex;  // summary times, fatal
@@ -115,8 +115,10 @@ RunSummary RunDataset(const std::vector<InputItem>& inputs, const SceneLoader& l
             const SampleInfo info = InfoFor(scene, o.seed, p);
             stage = "render";
             ts = Clock::now();
-            const Pair pair = scene.scene->Render(scene.scene->MotionFor(info.seed));
+            const Pair pair = scene.scene->Sample(info.seed);
             render_ms += MsSince(ts);
+            if (static_cast<int>(pair.segments.size()) - 1 < pair.objects_requested) ++short_objects;
+            if (pair.fill.redraws > 0 || pair.fill.motion_scale < 1) ++fill_adjusted;
             stage = "write";
             ts = Clock::now();
             sink->Put(plan.Ordinal(t.index, p), writer.Encode(pair, info, scene.img1_png));
@@ -149,6 +151,8 @@ RunSummary RunDataset(const std::vector<InputItem>& inputs, const SceneLoader& l
   if (fatal) std::rethrow_exception(fatal);
   summary.written = written;
   summary.failed = failures.count();
+  summary.short_of_objects = short_objects;
+  summary.fill_adjusted = fill_adjusted;
   summary.interrupted = stop();
   summary.aborted = abort;
   summary.seconds = std::chrono::duration<double>(Clock::now() - t0).count();

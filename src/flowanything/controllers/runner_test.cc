@@ -29,14 +29,6 @@
 
 namespace fs = std::filesystem;
 
-namespace {
-std::vector<nlohmann::json> ReadManifestFile(const std::string& path) {
-  std::vector<nlohmann::json> v;
-  for (const fa::JsonLine& l : fa::ReadJsonLines(path, fa::JsonLinesMode::kStrict)) v.push_back(l.value);
-  return v;
-}
-}  // namespace
-
 namespace fa {
 namespace {
 

@@ -13,6 +13,12 @@ std::vector<ManifestRecord> ReadManifestRecords(const std::string& path, JsonLin
   return records;
 }
 
+std::vector<nlohmann::json> ReadManifestFile(const std::string& path) {
+  std::vector<nlohmann::json> lines;
+  for (JsonLine& l : ReadJsonLines(path, JsonLinesMode::kLenient)) lines.push_back(std::move(l.value));
+  return lines;
+}
+
 Manifest::Manifest(std::string path, bool resume) {
   std::vector<nlohmann::json> keep;
   if (resume && std::filesystem::exists(path)) {

@@ -35,5 +35,7 @@ class Manifest {
 // (readers): errors name the file and line. Either way a line that is not a manifest record (no
 // string id, no files object, a field of the wrong type) is a fa::Error naming file and line.
 std::vector<ManifestRecord> ReadManifestRecords(const std::string& path, JsonLinesMode mode);
+// The lines of a manifest file as JSON, read leniently (a last line cut short is dropped).
+std::vector<nlohmann::json> ReadManifestFile(const std::string& path);
 
 }  // namespace fa

@@ -56,7 +56,8 @@ class Fields {
 const std::set<std::string>& KnownFields() {
   static const std::set<std::string> k = {"id", "source", "depth", "depth_kind", "seed", "pair", "width", "height",
                                           "intrinsics", "R", "t", "planes", "disparity_range", "files", "objects",
-                                          "segments", "stats", "shard"};
+                                          "objects_requested", "objects_placed", "filler", "fill_fraction",
+                                          "motion_redraws", "motion_scale", "segments", "stats", "shard"};
   return k;
 }
 
@@ -101,12 +102,19 @@ Json ManifestRecord::ToJson() const {
       {"disparity_range", {disparity_min, disparity_max}},
       {"files", file_map},
       {"objects", objects},
+      {"objects_requested", objects_requested},
+      {"objects_placed", objects},
+      {"filler", filler},
+      {"fill_fraction", fill.fill_fraction},
+      {"motion_redraws", fill.redraws},
+      {"motion_scale", fill.motion_scale},
       {"segments", segs},
       {"stats",
        {{"flow_mean", stats.flow_mean},
         {"flow_max", stats.flow_max},
         {"occluded_fraction", stats.occluded_fraction},
-        {"hole_fraction", stats.hole_fraction}}},
+        {"hole_fraction", stats.hole_fraction},
+        {"out_of_frame_fraction", out_of_frame_fraction}}},
   });
   if (!shard.empty()) line["shard"] = shard;
   return line;
@@ -134,6 +142,11 @@ ManifestRecord ManifestRecord::FromJson(const Json& j, const std::string& where)
   r.height = f.Integer<int>("height");
   r.planes = f.Integer<int>("planes");
   r.objects = f.Integer<int>("objects");
+  r.objects_requested = f.Integer<int>("objects_requested");
+  r.fill.redraws = f.Integer<int>("motion_redraws");
+  r.filler = f.String("filler");
+  if (f.Has("fill_fraction")) r.fill.fill_fraction = f.Number(j["fill_fraction"], "fill_fraction");
+  if (f.Has("motion_scale")) r.fill.motion_scale = f.Number(j["motion_scale"], "motion_scale");
   if (r.width < 0 || r.height < 0) f.Fail(r.width < 0 ? "width" : "height", "non-negative");
   if (f.Has("intrinsics")) {
     const Json& k = j["intrinsics"];
@@ -184,6 +197,7 @@ ManifestRecord ManifestRecord::FromJson(const Json& j, const std::string& where)
     number("flow_max", &r.stats.flow_max);
     number("occluded_fraction", &r.stats.occluded_fraction);
     number("hole_fraction", &r.stats.hole_fraction);
+    number("out_of_frame_fraction", &r.out_of_frame_fraction);
   }
   for (const auto& [k, v] : j.items())
     if (!KnownFields().count(k)) r.extra[k] = v;

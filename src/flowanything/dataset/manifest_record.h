@@ -37,9 +37,13 @@ struct ManifestRecord {
   int planes = 0;
   double disparity_min = 0, disparity_max = 0;
   std::map<std::string, std::string> files;  // role -> path relative to the dataset folder (or tar member)
-  int objects = 0;
+  int objects = 0;            // objects placed (also written as objects_placed)
+  int objects_requested = 0;  // objects asked for; fewer are placed when the photo has fewer
   std::vector<SegmentEntry> segments;
   PairStats stats;
+  double out_of_frame_fraction = 0;  // stats: filled img2 pixels that entered the frame
+  std::string filler;         // the inpainter that filled `hole` pixels
+  FillRecord fill;            // fill_fraction, motion_redraws, motion_scale
   std::string shard;     // webdataset: the tar holding the sample; "" otherwise
   nlohmann::json extra = nlohmann::json::object();  // unknown fields, kept
 

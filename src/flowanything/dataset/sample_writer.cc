@@ -51,6 +51,10 @@ ManifestRecord MakeRecord(const Pair& pair, const SampleInfo& info, const std::v
     r.segments.push_back(e);
   }
   r.stats = pair.stats;
+  r.objects_requested = pair.objects_requested;
+  r.filler = pair.filler;
+  r.fill = pair.fill;
+  r.out_of_frame_fraction = pair.outside.empty() ? 0.0 : cv::countNonZero(pair.outside) / double(pair.outside.total());
   return r;
 }
 
