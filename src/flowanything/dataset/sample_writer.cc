@@ -93,9 +93,9 @@ EncodedSample SampleWriter::Encode(const Pair& pair, const SampleInfo& info,
   if (options_.format != FlowFormat::kFlo)
     add(options_.format == FlowFormat::kBoth ? "flow_kitti" : "flow", rel("flow", ".png"),
         [&] { return EncodeKittiFlow(pair.flow, pair.valid); });
-  add("valid", rel("valid", ".png"), [&] { return EncodePng(pair.valid * 255); });
-  add("occ", rel("occ", ".png"), [&] { return EncodePng(pair.occ * 255); });
-  add("hole", rel("hole", ".png"), [&] { return EncodePng(pair.hole * 255); });
+  add("valid", rel("valid", ".png"), [&] { return EncodeMaskPng(pair.valid * 255); });
+  add("occ", rel("occ", ".png"), [&] { return EncodeMaskPng(pair.occ * 255); });
+  add("hole", rel("hole", ".png"), [&] { return EncodeMaskPng(pair.hole * 255); });
   if (options_.save_depth) {
     add("depth1", rel("depth1", ".pfm"), [&] { return EncodePfm(pair.depth1); });
     add("depth2", rel("depth2", ".pfm"), [&] { return EncodePfm(pair.depth2); });

@@ -154,7 +154,7 @@ cv::Mat DecodeImage(const std::vector<unsigned char>& bytes, const std::string& 
   return m;
 }
 
-std::vector<unsigned char> EncodePngBytes(const cv::Mat& image) {
+std::vector<unsigned char> EncodePngBytes(const cv::Mat& image, PngContent content) {
   const int ch = image.channels();
   if (image.empty() || (image.depth() != CV_8U && image.depth() != CV_16U) || (ch != 1 && ch != 3 && ch != 4))
     throw Error("PNG encoding: unsupported image (" + std::to_string(image.cols) + "x" + std::to_string(image.rows) + ", type " +
@@ -170,7 +170,9 @@ std::vector<unsigned char> EncodePngBytes(const cv::Mat& image) {
   if (!c.ctx) throw Error("out of memory");
   spng_set_option(c.ctx, SPNG_ENCODE_TO_BUFFER, 1);
   spng_set_option(c.ctx, SPNG_IMG_COMPRESSION_LEVEL, 1);
-  spng_set_option(c.ctx, SPNG_IMG_COMPRESSION_STRATEGY, 2);  // Z_HUFFMAN_ONLY
+  const bool mask = content == PngContent::kMask;
+  spng_set_option(c.ctx, SPNG_IMG_COMPRESSION_STRATEGY, mask ? 0 : 2);  // Z_DEFAULT_STRATEGY : Z_HUFFMAN_ONLY
+  spng_set_option(c.ctx, SPNG_FILTER_CHOICE, mask ? SPNG_FILTER_CHOICE_NONE : SPNG_FILTER_CHOICE_PAETH);
   spng_ihdr ihdr{};
   ihdr.width = static_cast<uint32_t>(image.cols);
   ihdr.height = static_cast<uint32_t>(image.rows);

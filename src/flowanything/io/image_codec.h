@@ -26,9 +26,15 @@ bool PeekImageHeader(const unsigned char* data, size_t size, ImageHeader* header
 // data is not a readable image.
 cv::Mat DecodeImage(const std::vector<unsigned char>& bytes, const std::string& what);
 
-// PNG of an 8- or 16-bit image with 1, 3 (BGR) or 4 (BGRA) channels: zlib level 1, Huffman-only,
-// which on photos is both faster and smaller than LZ77 at level 1.
-std::vector<unsigned char> EncodePngBytes(const cv::Mat& image);
+// How a PNG is compressed; the decoded pixels are the same either way.
+enum class PngContent {
+  kPhoto,  // Paeth filter + Huffman-only zlib level 1: 40% faster than libpng's adaptive
+           // filters at the same level, 0.5% larger (measured on a 640x480 photo, tools/check)
+  kMask,   // few distinct values (0/255 masks): no filter, LZ77 at level 1: 8x faster and 13x
+           // smaller than the photo setting
+};
+// PNG of an 8- or 16-bit image with 1, 3 (BGR) or 4 (BGRA) channels.
+std::vector<unsigned char> EncodePngBytes(const cv::Mat& image, PngContent content = PngContent::kPhoto);
 // JPEG of an 8-bit grey or BGR image at `quality` (1..100), 4:2:0 chroma.
 std::vector<unsigned char> EncodeJpegBytes(const cv::Mat& image, int quality);
 

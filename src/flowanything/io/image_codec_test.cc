@@ -37,6 +37,9 @@ TEST(ImageCodec, PngDecodesAsOpenCv) {
     // Ours decodes back to the same pixels, and OpenCV reads ours the same.
     const std::vector<unsigned char> ours = EncodePngBytes(m);
     ExpectSame(DecodeImage(ours, "ours.png"), m, "round trip type " + std::to_string(type));
+    const std::vector<unsigned char> as_mask = EncodePngBytes(m, PngContent::kMask);
+    ExpectSame(DecodeImage(as_mask, "mask.png"), m, "mask setting, type " + std::to_string(type));
+    ExpectSame(cv::imdecode(as_mask, cv::IMREAD_UNCHANGED), m, "OpenCV reading a mask PNG, type " + std::to_string(type));
     ExpectSame(cv::imdecode(ours, cv::IMREAD_UNCHANGED), m, "OpenCV reading ours, type " + std::to_string(type));
     ImageHeader h;
     ASSERT_TRUE(PeekImageHeader(ours.data(), ours.size(), &h));

@@ -74,7 +74,8 @@ cv::Mat3b ReadPhoto(const std::string& path, std::string* note, std::vector<unsi
   return out;
 }
 
-std::vector<unsigned char> EncodePng(const cv::Mat& image) { return EncodePngBytes(image); }
+std::vector<unsigned char> EncodePng(const cv::Mat& image) { return EncodePngBytes(image, PngContent::kPhoto); }
+std::vector<unsigned char> EncodeMaskPng(const cv::Mat& mask) { return EncodePngBytes(mask, PngContent::kMask); }
 
 void WritePng(const std::string& path, const cv::Mat& image) {
   std::vector<unsigned char> buf;

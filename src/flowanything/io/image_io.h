@@ -23,6 +23,8 @@ void WritePng(const std::string& path, const cv::Mat& image);
 // The PNG bytes of an image (lossless; zlib level 1 with Huffman-only coding, which on photos is
 // both faster and smaller than the default LZ77 strategy at level 1).
 std::vector<unsigned char> EncodePng(const cv::Mat& image);
+// The same for masks and label images (few distinct values): much faster and smaller.
+std::vector<unsigned char> EncodeMaskPng(const cv::Mat& mask);
 
 // Largest accepted image side, to refuse absurd headers before allocating.
 inline constexpr int kMaxImageSide = 16384;
