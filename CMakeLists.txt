@@ -113,15 +113,18 @@ if(FLOWANYTHING_BUILD_TESTS)
     target_compile_definitions(fa_io_test PRIVATE FA_BUILT_WITH_HDF5=1)
   endif()
   fa_module_test(depth)
-  fa_module_test(scene DEPS fa_generator fa_controllers)
+  fa_module_test(scene DEPS fa_generator fa_controllers SPLIT "ObjectProposals.*:FillBudget.*" slow)
   fa_module_test(inpaint)
-  fa_module_test(render DEPS fa_generator fa_eval fa_controllers)
-  fa_module_test(generator DEPS fa_eval)
+  # Real-data measurements (seconds each) and CLI end-to-end runs are labelled slow / cli; the
+  # fast label is the edit-compile-test loop (ctest -L fast).
+  fa_module_test(render DEPS fa_generator fa_eval fa_controllers
+                 SPLIT "Cracks.ThinHoles*:Agreement.Motorcycle*:Realism.*" slow)
+  fa_module_test(generator DEPS fa_eval SPLIT "*ThroughTheCli" cli)
   fa_module_test(eval)
   fa_module_test(dataset)
   fa_module_test(viz)
-  fa_module_test(models EXCLUDE torchscript_engine_test.cc)
-  fa_module_test(controllers LABELS slow)
+  fa_module_test(models EXCLUDE torchscript_engine_test.cc SPLIT "ModelCli.*" cli)
+  fa_module_test(controllers SPLIT "Runner.*:InpaintPass.*" slow)
   fa_module_test(cli LABELS cli DEPS fa_viz)
   if(FLOWANYTHING_WITH_TORCH)
     # Tests that need LibTorch run in their own process (LibTorch takes ~1 s to load).
