@@ -24,6 +24,7 @@ int RunCli(int argc, char** argv) {
   auto viz = AddVizCommand(app);
   auto inspect = AddInspectCommand(app);
   auto merge = AddMergeCommand(app);
+  auto flow = AddFlowCommand(app);
   auto realism = AddRealismCommand(app);
   auto inpaint = AddInpaintCommand(app);
   try {
@@ -38,6 +39,7 @@ int RunCli(int argc, char** argv) {
     if (app.got_subcommand("viz")) return viz();
     if (app.got_subcommand("inspect")) return inspect();
     if (app.got_subcommand("merge")) return merge();
+    if (app.got_subcommand("flow")) return flow();
     if (app.got_subcommand("realism")) return realism();
     if (app.got_subcommand("inpaint")) return inpaint();
   } catch (const OptionError& e) {

@@ -13,6 +13,7 @@ std::function<int()> AddEvalCommand(CLI::App& app);
 std::function<int()> AddVizCommand(CLI::App& app);
 std::function<int()> AddInspectCommand(CLI::App& app);
 std::function<int()> AddMergeCommand(CLI::App& app);
+std::function<int()> AddFlowCommand(CLI::App& app);
 std::function<int()> AddRealismCommand(CLI::App& app);
 std::function<int()> AddInpaintCommand(CLI::App& app);
 

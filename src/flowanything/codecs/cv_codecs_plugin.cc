@@ -2,6 +2,8 @@
 // itself (io/image_codec.h). Kept out of the program so that GDAL and its hundred libraries load
 // only when such a file is actually read.
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/optflow.hpp>
+#include <opencv2/videoio.hpp>
 
 #include "flowanything/io/image_codec.h"
 
@@ -27,6 +29,38 @@ bool Encode(const std::string& ext, const cv::Mat& image, std::vector<unsigned c
   return false;
 }
 
+bool ReadVideo(const std::string& path, std::vector<cv::Mat>* frames, size_t max_frames, std::string* error) {
+  try {
+    cv::VideoCapture cap(path);
+    if (!cap.isOpened()) {
+      *error = "cannot open the video (OpenCV VideoCapture)";
+      return false;
+    }
+    cv::Mat f;
+    while (frames->size() < max_frames && cap.read(f)) {
+      if (f.type() != CV_8UC3) {
+        *error = "video frames are not 8-bit colour";
+        return false;
+      }
+      frames->push_back(f.clone());
+    }
+    return true;
+  } catch (const cv::Exception& e) {
+    *error = e.err;
+    return false;
+  }
+}
+
+bool DeepFlow(const cv::Mat& grey1, const cv::Mat& grey2, cv::Mat* flow, std::string* error) {
+  try {
+    cv::optflow::createOptFlow_DeepFlow()->calc(grey1, grey2, *flow);
+    return true;
+  } catch (const cv::Exception& e) {
+    *error = e.err;
+    return false;
+  }
+}
+
 }  // namespace
 
 extern "C" __attribute__((visibility("default"))) const fa::CvCodecsPluginApi* fa_cvcodecs_plugin_api() {
@@ -34,6 +68,8 @@ extern "C" __attribute__((visibility("default"))) const fa::CvCodecsPluginApi* f
     fa::CvCodecsPluginApi a;
     a.decode = &Decode;
     a.encode = &Encode;
+    a.read_video = &ReadVideo;
+    a.deepflow = &DeepFlow;
     return a;
   }();
   return &api;

@@ -107,7 +107,9 @@ cv::Mat DecodeJpeg(const std::vector<unsigned char>& bytes, const std::string& w
   return m;
 }
 
-const CvCodecsPluginApi* CvCodecs(std::string* why) {
+}  // namespace
+
+const CvCodecsPluginApi* CvCodecsPlugin(std::string* why) {
   using Entry = const CvCodecsPluginApi* (*)();
   auto entry = reinterpret_cast<Entry>(
       OpenPluginSymbol("libflowanything_cvcodecs.so", "fa_cvcodecs_plugin_api", "FLOWANYTHING_PLUGIN_DIR", why));
@@ -119,6 +121,8 @@ const CvCodecsPluginApi* CvCodecs(std::string* why) {
   return api;
 }
 
+namespace {
+const CvCodecsPluginApi* CvCodecs(std::string* why) { return CvCodecsPlugin(why); }
 }  // namespace
 
 bool PeekImageHeader(const unsigned char* data, size_t size, ImageHeader* header) {

@@ -43,12 +43,19 @@ std::vector<unsigned char> EncodeJpegBytes(const cv::Mat& image, int quality);
 std::vector<unsigned char> EncodeWithPlugin(const cv::Mat& image, const std::string& ext);
 
 // The plugin's table: `extern "C" const CvCodecsPluginApi* fa_cvcodecs_plugin_api()`.
-inline constexpr int kCvCodecsPluginVersion = 1;
+inline constexpr int kCvCodecsPluginVersion = 2;
 struct CvCodecsPluginApi {
   int version = kCvCodecsPluginVersion;
   // Returns false (and leaves *out empty) when OpenCV cannot decode the bytes; *error gets its message.
   bool (*decode)(const std::vector<unsigned char>& bytes, cv::Mat* out, std::string* error) = nullptr;
   bool (*encode)(const std::string& ext, const cv::Mat& image, std::vector<unsigned char>* out, std::string* error) = nullptr;
+  // The other GDAL-linked OpenCV parts: video files (videoio) and DeepFlow (optflow, contrib).
+  // Every frame of a video as 8-bit BGR; false with *error when it cannot be opened.
+  bool (*read_video)(const std::string& path, std::vector<cv::Mat>* frames, size_t max_frames, std::string* error) = nullptr;
+  bool (*deepflow)(const cv::Mat& grey1, const cv::Mat& grey2, cv::Mat* flow, std::string* error) = nullptr;
 };
+
+// The plugin's table, or nullptr with *why set.
+const CvCodecsPluginApi* CvCodecsPlugin(std::string* why);
 
 }  // namespace fa

@@ -9,14 +9,31 @@
 
 namespace fa {
 
+// A flow network (RAFT, SEA-RAFT) made by the plugin; see estimation/flow_method.h for the options.
+struct FlowNetworkOptions {
+  std::string model, weights;
+  int iters = 0, threads = 1;
+  bool on_demand_corr = false, kitti_padding = false;
+};
+class FlowNetwork {
+ public:
+  virtual ~FlowNetwork() = default;
+  // 8-bit BGR images of one size -> flow (u, v) and, for SEA-RAFT, info (w0, w1, beta0, beta1).
+  // Throws fa::Error for bad input.
+  virtual void Estimate(const cv::Mat3b& img1, const cv::Mat3b& img2, cv::Mat2f* flow, cv::Mat4f* info) const = 0;
+  virtual std::string name() const = 0;
+};
+
 // The table the plugin exports through `extern "C" const TorchPluginApi* fa_torch_plugin_api()`.
 // Bump kTorchPluginVersion when the table or any type it passes changes.
-inline constexpr int kTorchPluginVersion = 1;
+inline constexpr int kTorchPluginVersion = 2;
 struct TorchPluginApi {
   int version = kTorchPluginVersion;
   const char* torch_version = "";
   std::unique_ptr<InferenceEngine> (*load_torchscript)(const std::string& path, int threads) = nullptr;
   void (*save_torchscript)(const std::string& source, const std::string& path) = nullptr;
+  // Builds the network and loads its weights; throws fa::Error naming the file or the model.
+  std::unique_ptr<FlowNetwork> (*make_flow_network)(const FlowNetworkOptions& options) = nullptr;
 };
 
 // The plugin's table, or nullptr when it is not available (not built, or LibTorch missing);
