@@ -22,6 +22,9 @@ file(GLOB_RECURSE FA_SOURCES CONFIGURE_DEPENDS src/flowanything/*.cc)
 file(GLOB_RECURSE FA_TESTS CONFIGURE_DEPENDS src/flowanything/*_test.cc)
 list(REMOVE_ITEM FA_SOURCES ${FA_TESTS})
 list(FILTER FA_SOURCES EXCLUDE REGEX "/testing/")
+# src/flowanything/nets/ is its own library (fa_nets, LibTorch only), built by its own CMakeLists.
+list(FILTER FA_SOURCES EXCLUDE REGEX "/nets/")
+list(FILTER FA_TESTS EXCLUDE REGEX "/nets/")
 
 # LibTorch (Debian: libtorch-dev) runs TorchScript models. On by default when found; without it
 # everything but the TorchScript engine builds and its tests skip. Only torchscript_engine.cc
@@ -52,6 +55,10 @@ if(HDF5_FOUND)
   target_include_directories(flowanything_lib PRIVATE ${HDF5_INCLUDE_DIRS})
   target_link_libraries(flowanything_lib PUBLIC ${HDF5_C_LIBRARIES})
   target_compile_definitions(flowanything_lib PRIVATE FA_HAVE_HDF5=1)
+endif()
+
+if(FLOWANYTHING_WITH_TORCH)
+  add_subdirectory(src/flowanything/nets)
 endif()
 
 add_executable(flowanything cmd/flowanything.cc)

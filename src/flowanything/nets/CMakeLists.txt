@@ -1,0 +1,44 @@
+# fa_nets: native LibTorch RAFT / RAFT-small / SEA-RAFT (S, M, L) and our own checkpoint reader and
+# writer (torch .pth zip+pickle, .safetensors). Depends on LibTorch, zlib and the header-only
+# nlohmann-json only: no OpenCV and nothing else from FlowAnything, so the folder can be dropped
+# into another layout. Included from the top-level CMakeLists.txt when FLOWANYTHING_WITH_TORCH.
+
+if(NOT Torch_FOUND)
+  find_package(Torch REQUIRED)
+endif()
+find_package(Threads REQUIRED)
+find_package(ZLIB REQUIRED)
+if(NOT TARGET nlohmann_json::nlohmann_json)
+  find_package(nlohmann_json 3 REQUIRED)
+endif()
+
+file(GLOB FA_NETS_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
+list(FILTER FA_NETS_SOURCES EXCLUDE REGEX "_test[.]cc$")
+file(GLOB FA_NETS_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cc)
+
+add_library(fa_nets STATIC ${FA_NETS_SOURCES})
+target_include_directories(fa_nets PUBLIC ${PROJECT_SOURCE_DIR}/src)
+target_compile_options(fa_nets PRIVATE -Wall -Wextra)
+target_link_libraries(fa_nets PUBLIC ${TORCH_LIBRARIES} Threads::Threads ZLIB::ZLIB
+                              PRIVATE nlohmann_json::nlohmann_json)
+
+if(FLOWANYTHING_BUILD_TESTS OR NOT DEFINED FLOWANYTHING_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  if(NOT OpenCV_FOUND)
+    find_package(OpenCV 4 REQUIRED COMPONENTS core imgcodecs imgproc)
+  endif()
+  add_executable(fa_nets_test ${FA_NETS_TESTS})
+  target_compile_options(fa_nets_test PRIVATE -Wall -Wextra)
+  target_link_libraries(fa_nets_test PRIVATE fa_nets nlohmann_json::nlohmann_json ${OpenCV_LIBS}
+                                             GTest::gtest GTest::gtest_main)
+  # Tests read the reference fixtures from FA_SOURCE_DIR "/../shared/data/reference" (skip if absent).
+  target_compile_definitions(fa_nets_test PRIVATE FA_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  # One process for all tests (the fixtures are decompressed once per process).
+  add_test(NAME fa_nets_test COMMAND fa_nets_test)
+endif()
+
+# Speed figures (plain main): ms per pair and peak RSS, random weights; checkpoint load time.
+add_executable(fa_nets_bench ${CMAKE_CURRENT_SOURCE_DIR}/bench/fa_nets_bench.cc)
+target_compile_options(fa_nets_bench PRIVATE -Wall -Wextra)
+target_link_libraries(fa_nets_bench PRIVATE fa_nets)

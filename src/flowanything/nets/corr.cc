@@ -1,0 +1,169 @@
+#include "flowanything/nets/corr.h"
+
+#include <torch/nn/functional/pooling.h>
+#include <torch/nn/functional/upsampling.h>
+#include <torch/nn/functional/vision.h>
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+namespace fa::nets {
+
+namespace F = torch::nn::functional;
+
+namespace {
+
+torch::Tensor Half(const torch::Tensor& fmap, CorrPyramid pyramid) {
+  if (pyramid == CorrPyramid::kDownsampleFmap2) {
+    return F::interpolate(fmap, F::InterpolateFuncOptions()
+                                    .scale_factor(std::vector<double>{0.5, 0.5})
+                                    .mode(torch::kBilinear)
+                                    .align_corners(false)
+                                    .recompute_scale_factor(false));
+  }
+  return F::avg_pool2d(fmap, F::AvgPool2dFuncOptions(2).stride(2));
+}
+
+torch::Tensor InvSqrtDim(int64_t dim, const torch::Tensor& like) {
+  // torch.sqrt(torch.tensor(dim).float()) as the official code divides by it
+  return torch::sqrt(torch::scalar_tensor(dim, like.options().dtype(torch::kFloat32)));
+}
+
+}  // namespace
+
+CorrBlock::CorrBlock(const torch::Tensor& fmap1, const torch::Tensor& fmap2, int levels, int radius,
+                     CorrPyramid pyramid, CorrImpl impl)
+    : levels_(levels), radius_(radius), impl_(impl) {
+  if (fmap1.dim() != 4 || fmap1.sizes() != fmap2.sizes()) {
+    throw std::invalid_argument("CorrBlock: fmap1 and fmap2 must be (N, C, H, W) of the same shape");
+  }
+  n_ = fmap1.size(0);
+  const int64_t c = fmap1.size(1);
+  h_ = fmap1.size(2);
+  w_ = fmap1.size(3);
+  if (impl_ == CorrImpl::kAllPairs) {
+    if (pyramid == CorrPyramid::kPoolVolume) {
+      // RAFT: one volume, then pooled over fmap2's axes.
+      auto f1 = fmap1.view({n_, c, h_ * w_});
+      auto f2 = fmap2.view({n_, c, h_ * w_});
+      auto corr = torch::matmul(f1.transpose(1, 2), f2);
+      corr = corr.view({n_, h_, w_, 1, h_, w_}) / InvSqrtDim(c, corr);
+      corr = corr.reshape({n_ * h_ * w_, 1, h_, w_});
+      volumes_.push_back(corr);
+      for (int l = 1; l < levels_; ++l) {
+        corr = F::avg_pool2d(corr, F::AvgPool2dFuncOptions(2).stride(2));
+        volumes_.push_back(corr);
+      }
+    } else {
+      // SEA-RAFT: fmap1 against a shrinking fmap2.
+      torch::Tensor f2l = fmap2;
+      for (int l = 0; l < levels_; ++l) {
+        const int64_t h2 = f2l.size(2), w2 = f2l.size(3);
+        auto a = fmap1.view({n_, 1, c, h_ * w_});
+        auto b = f2l.view({n_, 1, c, h2 * w2});
+        auto corr = torch::matmul(a.transpose(2, 3), b);
+        corr = corr.reshape({n_, 1, h_, w_, h2, w2}).permute({0, 2, 3, 1, 4, 5});
+        corr = corr / InvSqrtDim(c, corr);
+        volumes_.push_back(corr.reshape({n_ * h_ * w_, 1, h2, w2}));
+        f2l = Half(f2l, pyramid);
+      }
+    }
+  } else {
+    fmap1_ = fmap1.flatten(2).transpose(1, 2);  // (N, HW, C)
+    torch::Tensor f2l = fmap2;
+    for (int l = 0; l < levels_; ++l) {
+      fmap2_.push_back(f2l);
+      if (l + 1 < levels_) f2l = Half(f2l, pyramid);
+    }
+  }
+}
+
+torch::Tensor CorrBlock::operator()(const torch::Tensor& coords) const {
+  if (coords.dim() != 4 || coords.size(0) != n_ || coords.size(1) != 2 || coords.size(2) != h_ ||
+      coords.size(3) != w_) {
+    throw std::invalid_argument("CorrBlock: coords must be (N, 2, H, W) matching the feature maps");
+  }
+  return impl_ == CorrImpl::kAllPairs ? LookupAllPairs(coords) : LookupOnDemand(coords);
+}
+
+torch::Tensor CorrBlock::LookupAllPairs(const torch::Tensor& coords_nchw) const {
+  const int64_t r = radius_;
+  const auto coords = coords_nchw.permute({0, 2, 3, 1});
+  const int64_t batch = coords.size(0), h1 = coords.size(1), w1 = coords.size(2);
+  const auto opts = coords.options();
+  // Window offsets: delta[a][b] = (-r + a, -r + b) added to (x, y), so a moves x.
+  const auto d = torch::linspace(-r, r, 2 * r + 1, opts);
+  const auto mesh = torch::meshgrid({d, d}, "ij");
+  const auto delta = torch::stack({mesh[0], mesh[1]}, -1).view({1, 2 * r + 1, 2 * r + 1, 2});
+  std::vector<torch::Tensor> out;
+  for (int l = 0; l < levels_; ++l) {
+    const auto& corr = volumes_[l];
+    const auto centroid = coords.reshape({batch * h1 * w1, 1, 1, 2}) / static_cast<int64_t>(1 << l);
+    const auto pos = centroid + delta;
+    // bilinear_sampler: pixel coordinates normalised by (W-1), (H-1); align_corners=True, zeros.
+    const int64_t hh = corr.size(-2), ww = corr.size(-1);
+    auto xy = pos.split({1, 1}, -1);
+    auto xg = 2 * xy[0] / (ww - 1) - 1;
+    auto yg = 2 * xy[1] / (hh - 1) - 1;
+    auto grid = torch::cat({xg, yg}, -1);
+    auto sampled = F::grid_sample(corr, grid, F::GridSampleFuncOptions().align_corners(true));
+    out.push_back(sampled.view({batch, h1, w1, -1}));
+  }
+  return torch::cat(out, -1).permute({0, 3, 1, 2}).contiguous().to(torch::kFloat32);
+}
+
+torch::Tensor CorrBlock::LookupOnDemand(const torch::Tensor& coords_nchw) const {
+  const int64_t r = radius_;
+  const int64_t k = 2 * r + 2;  // integer taps per axis under a (2r+1)-wide window plus 1
+  const int64_t n = n_, p_total = h_ * w_;
+  const int64_t c = fmap1_.size(2);
+  const auto coords = coords_nchw.permute({0, 2, 3, 1}).reshape({n, p_total, 2});
+  const auto inv = InvSqrtDim(c, fmap1_);
+  // Query pixels per chunk: keep the gathered (chunk, k*k, C) block near 32 MB.
+  const int64_t chunk = std::max<int64_t>(1, (int64_t{8} << 20) / (k * k * c));
+  const auto taps = torch::arange(k, coords.options()) - static_cast<double>(r);
+  std::vector<torch::Tensor> levels_out;
+  for (int l = 0; l < levels_; ++l) {
+    const auto& f2 = fmap2_[l];
+    const int64_t hl = f2.size(2), wl = f2.size(3), area = hl * wl;
+    // Row table with one zero row per batch item for taps outside the map.
+    auto table = torch::cat({f2.flatten(2).transpose(1, 2),
+                             torch::zeros({n, 1, c}, f2.options())}, 1)
+                     .reshape({n * (area + 1), c});
+    auto cl = coords / static_cast<int64_t>(1 << l);
+    // Non-finite positions read zeros (they are far outside after this).
+    cl = torch::nan_to_num(cl, -1e6, -1e6, -1e6).clamp(-1e6, 1e6);
+    std::vector<torch::Tensor> chunks;
+    for (int64_t p0 = 0; p0 < p_total; p0 += chunk) {
+      const int64_t pc = std::min(chunk, p_total - p0);
+      auto cc = cl.narrow(1, p0, pc);
+      auto x = cc.select(2, 0), y = cc.select(2, 1);  // (N, pc)
+      auto x0 = torch::floor(x), y0 = torch::floor(y);
+      auto fx = (x - x0).view({n, pc, 1, 1});
+      auto fy = (y - y0).view({n, pc, 1, 1});
+      auto xs = x0.unsqueeze(-1) + taps;  // (N, pc, k)
+      auto ys = y0.unsqueeze(-1) + taps;
+      auto vx = (xs >= 0) & (xs <= wl - 1);
+      auto vy = (ys >= 0) & (ys <= hl - 1);
+      auto xi = xs.clamp(0, wl - 1).to(torch::kLong);
+      auto yi = ys.clamp(0, hl - 1).to(torch::kLong);
+      // (N, pc, k[x], k[y]) row indices; x-tap major like the output channels.
+      auto lin = yi.unsqueeze(2) * wl + xi.unsqueeze(3);
+      auto valid = vx.unsqueeze(3) & vy.unsqueeze(2);
+      lin = torch::where(valid, lin, torch::full_like(lin, area));
+      lin = lin + (torch::arange(n, lin.options()) * (area + 1)).view({n, 1, 1, 1});
+      auto g = table.index_select(0, lin.flatten()).view({n, pc, k * k, c});
+      auto f1 = fmap1_.narrow(1, p0, pc).unsqueeze(-1);  // (N, pc, C, 1)
+      auto v = torch::matmul(g, f1).view({n, pc, k, k}) / inv;
+      auto lo = v.narrow(2, 0, k - 1), hi = v.narrow(2, 1, k - 1);
+      auto out = (1 - fx) * (1 - fy) * lo.narrow(3, 0, k - 1) + fx * (1 - fy) * hi.narrow(3, 0, k - 1) +
+                 (1 - fx) * fy * lo.narrow(3, 1, k - 1) + fx * fy * hi.narrow(3, 1, k - 1);
+      chunks.push_back(out.reshape({n, pc, (k - 1) * (k - 1)}));
+    }
+    levels_out.push_back(torch::cat(chunks, 1));
+  }
+  return torch::cat(levels_out, -1).view({n, h_, w_, -1}).permute({0, 3, 1, 2}).contiguous();
+}
+
+}  // namespace fa::nets

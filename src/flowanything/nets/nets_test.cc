@@ -1,0 +1,387 @@
+// RAFT, RAFT-small and SEA-RAFT-S against the reference outputs of the official PyTorch code
+// (shared/data/reference/<model>/forward_index.json), plus structure and API checks.
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include <nlohmann/json.hpp>
+
+#include <cstdio>
+#include <fstream>
+#include <map>
+#include <sstream>
+
+#include "flowanything/nets/checkpoint.h"
+#include "flowanything/nets/flow_net.h"
+#include "flowanything/nets/raft.h"
+#include "flowanything/nets/sea_raft.h"
+#include "flowanything/nets/test_support.h"
+
+namespace fa::nets {
+namespace {
+
+using testing::MaxAbsDiff;
+using testing::RefDir;
+using testing::RefImage;
+using testing::RefWeights;
+
+nlohmann::json ForwardIndex(const std::string& model) {
+  return nlohmann::json::parse(testing::ReadText(RefDir() + "/" + model + "/forward_index.json"));
+}
+
+struct KeyRow {
+  std::string name;
+  std::vector<int64_t> shape;
+};
+std::vector<KeyRow> ReadKeys(const std::string& model) {
+  std::ifstream in(RefDir() + "/" + model + "/keys.tsv");
+  std::vector<KeyRow> rows;
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    std::stringstream ss(line);
+    std::string name, shape;
+    std::getline(ss, name, '\t');
+    std::getline(ss, shape, '\t');
+    KeyRow r{name, {}};
+    if (shape != "scalar") {
+      std::stringstream sh(shape);
+      std::string d;
+      while (std::getline(sh, d, 'x')) r.shape.push_back(std::stoll(d));
+    }
+    rows.push_back(r);
+  }
+  return rows;
+}
+
+// Names, shapes and order of our module's state dict == keys.tsv (minus `prefix`).
+void ExpectKeysMatch(FlowNet& net, const std::string& model, const std::string& prefix) {
+  const auto rows = ReadKeys(model);
+  const StateDict sd = ModuleStateDict(net);
+  ASSERT_EQ(sd.entries.size(), rows.size()) << model;
+  for (size_t i = 0; i < rows.size(); ++i) {
+    EXPECT_EQ(prefix + sd.entries[i].first, rows[i].name) << "entry " << i;
+    EXPECT_EQ(sd.entries[i].second.sizes().vec(), rows[i].shape) << rows[i].name;
+  }
+}
+
+double FlowTolerance(int iterations) { return iterations <= 4 ? 5e-5 : 1e-4; }
+constexpr double kInfoTolerance = 5e-6;
+
+void Report(const std::string& model, const std::string& entry, double diff, double tol) {
+  std::printf("[ref] %-16s %-52s max|diff| %.3g (tol %.0e)\n", model.c_str(), entry.c_str(), diff, tol);
+}
+
+// Intermediates (hook recordings): loose check, printed for debugging.
+void CheckIntermediate(const std::string& model, const std::string& name, const torch::Tensor& ours,
+                       const std::string& file) {
+  const torch::Tensor ref = testing::LoadNpy(RefDir() + "/" + model + "/" + file);
+  ASSERT_TRUE(ours.defined()) << name;
+  const double diff = MaxAbsDiff(ours, ref);
+  const double scale = std::max(1.0, ref.abs().max().item<double>());
+  Report(model, name + " (intermediate)", diff, 1e-4 * scale);
+  EXPECT_LE(diff, 1e-4 * scale) << name;
+}
+
+// ------------------------------------------------------------------------------------------------
+// RAFT
+
+void RunRaftReference(const std::string& model, bool small) {
+  torch::set_num_threads(1);
+  RaftConfig cfg;
+  cfg.small = small;
+  auto net = std::make_shared<Raft>(cfg);
+  ExpectKeysMatch(*net, model, "module.");
+  LoadWeights(*net, RefWeights(model + ".pth"));
+  net->eval();
+  torch::NoGradGuard no_grad;
+
+  const auto index = ForwardIndex(model);
+  std::map<std::string, FlowOutput> runs;  // "<input>/<fn>/<iters>" -> output
+  ForwardTrace trace;
+  auto run = [&](const std::string& input, const std::string& fn, int iters) -> const FlowOutput& {
+    const std::string key = input + "/" + fn + "/" + std::to_string(iters);
+    auto it = runs.find(key);
+    if (it != runs.end()) return it->second;
+    const auto i1 = RefImage(input, 1), i2 = RefImage(input, 2);
+    FlowOutput out;
+    if (fn == "raft_padded") {
+      EstimateOptions eo;
+      eo.iters = iters;
+      out = Estimate(*net, i1, i2, eo);
+    } else {
+      ForwardOptions fo;
+      fo.iters = iters;
+      if (input == "sintel_alley_128x160" && iters == 12) fo.trace = &trace;
+      out = net->Forward(i1, i2, fo);
+    }
+    return runs.emplace(key, out).first->second;
+  };
+
+  int checked = 0;
+  for (const auto& e : index["entries"]) {
+    if (e["recipe"].is_null()) continue;
+    const auto& r = e["recipe"];
+    const std::string fn = r["fn"];
+    const int iters = r["iters"];
+    const FlowOutput& out = run(e["input"], fn, iters);
+    torch::Tensor ours;
+    int n_iter = iters;
+    if (r.contains("index")) {
+      const int k = r["index"];
+      ASSERT_LT(k, static_cast<int>(out.flow_predictions.size()));
+      ours = out.flow_predictions[k];
+      n_iter = k + 1;
+    } else if (r["output"] == "flow_low") {
+      ours = out.flow_low;
+    } else {
+      ours = out.flow;  // flow_up / unpadded flow
+    }
+    const torch::Tensor ref = testing::LoadNpy(RefDir() + "/" + model + "/" + e["file"].get<std::string>());
+    ASSERT_EQ(ours.sizes(), ref.sizes()) << e["name"];
+    const double diff = MaxAbsDiff(ours, ref);
+    const double tol = FlowTolerance(n_iter);
+    Report(model, e["name"], diff, tol);
+    EXPECT_LE(diff, tol) << e["name"];
+    ++checked;
+  }
+  EXPECT_GE(checked, 20);
+
+  // Intermediates of the traced 12-iteration sintel run.
+  run("sintel_alley_128x160", "raft", 12);
+  const std::string dir = "forward/sintel_alley_128x160/";
+  CheckIntermediate(model, "fnet_fmap1", trace.fnet_fmap1, dir + "fnet_fmap1.npy");
+  CheckIntermediate(model, "cnet_out", trace.cnet_out, dir + "cnet_out.npy");
+  CheckIntermediate(model, "corr_itr01", trace.corr.at(1), dir + "corr_itr01.npy");
+  for (int k : {0, 3, 11}) {
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "iters12_delta_flow_itr%02d", k);
+    CheckIntermediate(model, buf, trace.delta_flow.at(k), dir + buf + ".npy");
+    std::snprintf(buf, sizeof buf, "iters12_flow_low_itr%02d", k);
+    CheckIntermediate(model, buf, trace.flow_low.at(k), dir + buf + ".npy");
+  }
+}
+
+TEST(RaftReference, Small) {
+  FA_REQUIRE_REF();
+  RunRaftReference("raft_small_seed0", true);
+}
+
+TEST(RaftReference, Full) {
+  FA_REQUIRE_REF();
+  RunRaftReference("raft_full_seed0", false);
+}
+
+// ------------------------------------------------------------------------------------------------
+// SEA-RAFT
+
+void RunSeaRaftReference(const std::string& weights_file) {
+  torch::set_num_threads(1);
+  const std::string model = "sea_raft_S_seed0";
+  auto net = std::make_shared<SeaRaft>(SeaRaftConfig::Preset("S"));
+  ExpectKeysMatch(*net, model, "");
+  LoadWeights(*net, RefWeights(weights_file));
+  net->eval();
+  torch::NoGradGuard no_grad;
+
+  const auto index = ForwardIndex(model);
+  std::map<std::string, FlowOutput> runs;
+  ForwardTrace trace;
+  auto run = [&](const std::string& input, const std::string& fn, int iters) -> const FlowOutput& {
+    const std::string key = input + "/" + fn + "/" + std::to_string(iters);
+    auto it = runs.find(key);
+    if (it != runs.end()) return it->second;
+    const auto i1 = RefImage(input, 1), i2 = RefImage(input, 2);
+    FlowOutput out;
+    if (fn == "sea_calc_flow") {
+      out = Estimate(*net, i1, i2);  // spring-S: scale -1, iters 4
+    } else {
+      ForwardOptions fo;
+      fo.iters = iters;
+      if (input == "sintel_alley_128x160" && iters == 4) fo.trace = &trace;
+      out = net->Forward(i1, i2, fo);
+    }
+    return runs.emplace(key, out).first->second;
+  };
+
+  int checked = 0;
+  for (const auto& e : index["entries"]) {
+    if (e["recipe"].is_null()) continue;
+    const auto& r = e["recipe"];
+    const std::string fn = r["fn"];
+    const int iters = r.contains("iters") ? r["iters"].get<int>() : net->DefaultIters();
+    const FlowOutput& out = run(e["input"], fn, iters);
+    const std::string output = r["output"];
+    torch::Tensor ours;
+    int n_iter = iters;
+    bool is_info = false;
+    if (output == "final" || fn == "sea_calc_flow") {
+      ours = out.flow;
+    } else {
+      const int k = r["index"];
+      const auto& list = output == "info" ? out.info_predictions : out.flow_predictions;
+      ASSERT_EQ(static_cast<int>(list.size()), iters + 1);
+      ours = k < 0 ? list.back() : list.at(k);
+      if (k >= 0) n_iter = k;
+      is_info = output == "info";
+    }
+    const torch::Tensor ref = testing::LoadNpy(RefDir() + "/" + model + "/" + e["file"].get<std::string>());
+    ASSERT_EQ(ours.sizes(), ref.sizes()) << e["name"];
+    const double diff = MaxAbsDiff(ours, ref);
+    const double tol = is_info ? kInfoTolerance : FlowTolerance(n_iter);
+    Report(model + (weights_file.find("safetensors") != std::string::npos ? "/st" : "/pth"), e["name"], diff, tol);
+    EXPECT_LE(diff, tol) << e["name"];
+    ++checked;
+  }
+  EXPECT_GE(checked, 15);
+
+  run("sintel_alley_128x160", "sea", 4);
+  const std::string dir = "forward/sintel_alley_128x160/";
+  CheckIntermediate(model, "cnet_out", trace.cnet_out, dir + "cnet_out.npy");
+  CheckIntermediate(model, "fnet_fmap1", trace.fnet_fmap1, dir + "fnet_fmap1.npy");
+  CheckIntermediate(model, "corr_itr00", trace.corr.at(0), dir + "corr_itr00.npy");
+  for (int k = 0; k <= 4; ++k) {
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "iters4_flow8x_itr%02d", k);
+    CheckIntermediate(model, buf, trace.flow8x.at(k), dir + buf + ".npy");
+    std::snprintf(buf, sizeof buf, "iters4_flow_head_itr%02d", k);
+    CheckIntermediate(model, buf, trace.flow_head.at(k), dir + buf + ".npy");
+  }
+}
+
+TEST(SeaRaftReference, SFromPth) {
+  FA_REQUIRE_REF();
+  RunSeaRaftReference("sea_raft_S_seed0.pth");
+}
+
+TEST(SeaRaftReference, SFromSafetensors) {
+  FA_REQUIRE_REF();
+  RunSeaRaftReference("sea_raft_S_seed0.safetensors");
+}
+
+// ------------------------------------------------------------------------------------------------
+// On-demand correlation == all-pairs
+
+void ExpectOnDemandMatches(FlowNet& net, const std::string& model) {
+  torch::set_num_threads(1);
+  net.eval();
+  torch::NoGradGuard no_grad;
+  const auto i1 = RefImage("sintel_alley_128x160", 1), i2 = RefImage("sintel_alley_128x160", 2);
+  ForwardTrace ta, tb;
+  ForwardOptions a, b;
+  a.trace = &ta;
+  b.trace = &tb;
+  b.corr = CorrImpl::kOnDemand;
+  const FlowOutput oa = net.Forward(i1, i2, a);
+  const FlowOutput ob = net.Forward(i1, i2, b);
+  // The first lookup sees identical inputs: the correlation features themselves must agree.
+  const double corr_diff = MaxAbsDiff(ta.corr.at(0), tb.corr.at(0));
+  const double flow_diff = MaxAbsDiff(oa.flow, ob.flow);
+  std::printf("[on-demand] %-16s corr(first lookup) max|diff| %.3g, final flow max|diff| %.3g\n", model.c_str(),
+              corr_diff, flow_diff);
+  EXPECT_LE(corr_diff, 1e-5);
+  EXPECT_LE(flow_diff, FlowTolerance(net.DefaultIters()));
+}
+
+TEST(OnDemandCorr, MatchesAllPairsRaft) {
+  FA_REQUIRE_REF();
+  auto net = MakeFlowNet("raft");
+  LoadWeights(*net, RefWeights("raft_full_seed0.pth"));
+  ExpectOnDemandMatches(*net, "raft_full_seed0");
+}
+
+TEST(OnDemandCorr, MatchesAllPairsRaftSmall) {
+  FA_REQUIRE_REF();
+  auto net = MakeFlowNet("raft-small");
+  LoadWeights(*net, RefWeights("raft_small_seed0.pth"));
+  ExpectOnDemandMatches(*net, "raft_small_seed0");
+}
+
+TEST(OnDemandCorr, MatchesAllPairsSeaRaft) {
+  FA_REQUIRE_REF();
+  auto net = MakeFlowNet("sea-raft-s");
+  LoadWeights(*net, RefWeights("sea_raft_S_seed0.pth"));
+  ExpectOnDemandMatches(*net, "sea_raft_S_seed0");
+}
+
+// ------------------------------------------------------------------------------------------------
+// Structure, presets, API
+
+TEST(Structure, ParameterCountsAndPresets) {
+  // Official counts (TRAINING.md / config.json): RAFT 5,257,536; RAFT-small 990,162;
+  // SEA-RAFT S 8,883,460; M and L 19,663,876 with 472 state-dict entries.
+  EXPECT_EQ(MakeFlowNet("raft")->ParameterCount(), 5257536);
+  EXPECT_EQ(MakeFlowNet("raft-small")->ParameterCount(), 990162);
+  auto s = MakeFlowNet("sea-raft-s");
+  EXPECT_EQ(s->ParameterCount(), 8883460);
+  EXPECT_EQ(ModuleStateDict(*s).entries.size(), 276u);
+  for (const char* name : {"sea-raft-m", "sea-raft-l"}) {
+    auto net = MakeFlowNet(name);
+    EXPECT_EQ(net->ParameterCount(), 19663876) << name;
+    EXPECT_EQ(ModuleStateDict(*net).entries.size(), 472u) << name;
+  }
+  EXPECT_EQ(MakeFlowNet("sea-raft-l")->DefaultIters(), 12);
+  EXPECT_EQ(MakeFlowNet("sea-raft-m")->DefaultIters(), 4);
+  EXPECT_EQ(MakeFlowNet("sea-raft-s")->EvalScale(), -1);
+  EXPECT_THROW(MakeFlowNet("flownet2"), std::invalid_argument);
+}
+
+TEST(Structure, AliasedBatchNormSharesTensors) {
+  auto net = MakeFlowNet("raft");
+  const StateDict sd = ModuleStateDict(*net);
+  const torch::Tensor* a = sd.Find("cnet.layer2.0.norm3.weight");
+  const torch::Tensor* b = sd.Find("cnet.layer2.0.downsample.1.weight");
+  ASSERT_TRUE(a && b);
+  EXPECT_TRUE(a->is_same(*b));
+  // UniqueParameters drops the alias duplicates that named_parameters() lists.
+  EXPECT_LT(net->UniqueParameters().size(), net->parameters().size());
+}
+
+TEST(Structure, ConfigFromJson) {
+  const auto c = SeaRaftConfig::FromJsonString(
+      R"({"name": "sintel-M", "pretrain": "resnet34", "initial_dim": 64, "block_dims": [64, 128, 256],
+          "radius": 4, "dim": 128, "num_blocks": 2, "iters": 4, "scale": 0, "use_var": true,
+          "var_min": 0, "var_max": 10, "gpus": [0, 1]})");
+  EXPECT_EQ(c.pretrain, "resnet34");
+  EXPECT_EQ(c.scale, 0);
+  EXPECT_EQ(c.Blocks(), (std::vector<int>{3, 4, 6}));
+  EXPECT_THROW(SeaRaftConfig::FromJsonString(R"({"pretrain": "resnet50"})"), std::invalid_argument);
+  EXPECT_THROW(SeaRaftConfig::FromJsonString("{not json"), std::invalid_argument);
+}
+
+TEST(Api, RejectsInputsUnder128Px) {
+  auto raft = MakeFlowNet("raft-small");
+  auto sea = MakeFlowNet("sea-raft-s");
+  const auto a = torch::rand({1, 3, 96, 128}) * 255;
+  EXPECT_THROW(Estimate(*raft, a, a), std::invalid_argument);
+  EstimateOptions eo;
+  eo.scale = 0;
+  EXPECT_THROW(Estimate(*sea, a, a, eo), std::invalid_argument);
+  // SEA-RAFT's spring presets halve the input: 200x200 runs at 100x100.
+  const auto b = torch::rand({1, 3, 200, 200}) * 255;
+  EXPECT_THROW(Estimate(*sea, b, b), std::invalid_argument);
+  // RAFT's raw Forward wants multiples of 8.
+  const auto c = torch::rand({1, 3, 131, 165}) * 255;
+  EXPECT_THROW(raft->Forward(c, c), std::invalid_argument);
+}
+
+TEST(Api, TrainModeForwardBackwardAndFreezeBn) {
+  torch::set_num_threads(2);
+  for (const char* name : {"raft", "sea-raft-s"}) {
+    auto net = MakeFlowNet(name);
+    net->train();
+    net->FreezeBn();
+    const auto i1 = torch::rand({1, 3, 128, 128}) * 255, i2 = torch::rand({1, 3, 128, 128}) * 255;
+    ForwardOptions fo;
+    fo.iters = 2;
+    const FlowOutput out = net->Forward(i1, i2, fo);
+    torch::Tensor loss = torch::zeros({});
+    for (const auto& f : out.flow_predictions) loss = loss + f.abs().mean();
+    loss.backward();
+    int with_grad = 0;
+    for (const auto& p : net->UniqueParameters()) with_grad += p.grad().defined();
+    EXPECT_GT(with_grad, 0) << name;
+  }
+}
+
+}  // namespace
+}  // namespace fa::nets
