@@ -102,8 +102,8 @@ StateDict MixedDict() {
   sd.entries.emplace_back("a.alias", w);  // shares storage
   sd.entries.emplace_back("b.half", torch::randn({5}).to(torch::kFloat16));
   sd.entries.emplace_back("b.double", torch::randn({2, 2}, torch::kFloat64));
-  sd.entries.emplace_back("c.count", torch::scalar_tensor(123456789012LL, torch::kInt64));
-  sd.entries.emplace_back("c.neg", torch::tensor({-5, 70000, -2147483649LL}, torch::kInt64));
+  sd.entries.emplace_back("c.count", torch::scalar_tensor(static_cast<int64_t>(123456789012), torch::kInt64));
+  sd.entries.emplace_back("c.neg", torch::tensor(std::vector<int64_t>{-5, 70000, -2147483649}));
   sd.entries.emplace_back("d.int", torch::arange(6, torch::kInt32).view({2, 3}));
   sd.entries.emplace_back("d.bool", torch::tensor({true, false, true}));
   sd.entries.emplace_back("e.view", w.select(1, 1));  // non-contiguous view of the same storage

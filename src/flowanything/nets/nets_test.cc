@@ -273,13 +273,20 @@ void ExpectOnDemandMatches(FlowNet& net, const std::string& model) {
   b.corr = CorrImpl::kOnDemand;
   const FlowOutput oa = net.Forward(i1, i2, a);
   const FlowOutput ob = net.Forward(i1, i2, b);
-  // The first lookup sees identical inputs: the correlation features themselves must agree.
+  // The first lookup sees identical inputs: the correlation features themselves agree up to float
+  // rounding (different summation order and bilinear-weight arithmetic; the features reach
+  // |corr| ~ 100-200, so compare relative to their magnitude).
   const double corr_diff = MaxAbsDiff(ta.corr.at(0), tb.corr.at(0));
-  const double flow_diff = MaxAbsDiff(oa.flow, ob.flow);
-  std::printf("[on-demand] %-16s corr(first lookup) max|diff| %.3g, final flow max|diff| %.3g\n", model.c_str(),
-              corr_diff, flow_diff);
-  EXPECT_LE(corr_diff, 1e-5);
-  EXPECT_LE(flow_diff, FlowTolerance(net.DefaultIters()));
+  const double corr_max = ta.corr.at(0).abs().max().item<double>();
+  double flow_diff = 0;
+  for (size_t i = 0; i < oa.flow_predictions.size(); ++i) {
+    flow_diff = std::max(flow_diff, MaxAbsDiff(oa.flow_predictions[i], ob.flow_predictions[i]));
+  }
+  std::printf("[on-demand] %-16s corr(first lookup) max|diff| %.3g (max|corr| %.3g, rel %.2g); "
+              "flow, all %zu predictions: max|diff| %.3g px\n",
+              model.c_str(), corr_diff, corr_max, corr_diff / corr_max, oa.flow_predictions.size(), flow_diff);
+  EXPECT_LE(corr_diff, 2e-6 * corr_max);
+  EXPECT_LE(flow_diff, 3e-5);
 }
 
 TEST(OnDemandCorr, MatchesAllPairsRaft) {
@@ -381,6 +388,100 @@ TEST(Api, TrainModeForwardBackwardAndFreezeBn) {
     for (const auto& p : net->UniqueParameters()) with_grad += p.grad().defined();
     EXPECT_GT(with_grad, 0) << name;
   }
+}
+
+// ------------------------------------------------------------------------------------------------
+// Train-mode forward: the step-0 losses of the official one-step training references
+// (batch = sintel_alley_128x160 + rubberwhale_128x160, fp32, no augmentation).
+
+struct TrainBatch {
+  torch::Tensor image1, image2, flow, valid;
+};
+TrainBatch ReferenceBatch() {
+  TrainBatch b;
+  std::vector<torch::Tensor> i1, i2, fl, va;
+  for (const char* name : {"sintel_alley_128x160", "rubberwhale_128x160"}) {
+    i1.push_back(RefImage(name, 1));
+    i2.push_back(RefImage(name, 2));
+    fl.push_back(testing::LoadNpy(RefDir() + "/inputs/" + name + "_flow_gt.npy").permute({2, 0, 1}).unsqueeze(0));
+    va.push_back(testing::LoadNpy(RefDir() + "/inputs/" + name + "_valid.npy").unsqueeze(0));
+  }
+  b.image1 = torch::cat(i1, 0);
+  b.image2 = torch::cat(i2, 0);
+  b.flow = torch::cat(fl, 0).contiguous();
+  b.valid = torch::cat(va, 0);
+  return b;
+}
+
+double JsonLoss(const std::string& file) {
+  return nlohmann::json::parse(testing::ReadText(RefDir() + "/" + file))["loss_step0"].get<double>();
+}
+
+// RAFT sequence_loss: sum_i gamma^(n-1-i) * mean over (N,2,H,W) of mask * |pred_i - gt|.
+void ExpectRaftTrainLoss(const std::string& model, bool small, bool freeze_bn, const std::string& json) {
+  torch::set_num_threads(1);
+  RaftConfig cfg;
+  cfg.small = small;
+  auto net = std::make_shared<Raft>(cfg);
+  LoadWeights(*net, RefWeights(model + ".pth"));
+  net->train();
+  if (freeze_bn) net->FreezeBn();
+  const TrainBatch b = ReferenceBatch();
+  ForwardOptions fo;
+  fo.iters = 12;
+  const FlowOutput out = net->Forward(b.image1, b.image2, fo);
+  const auto mag = torch::sum(b.flow * b.flow, 1).sqrt();
+  const auto mask = ((b.valid >= 0.5) & (mag < 400)).unsqueeze(1);
+  torch::Tensor loss = torch::zeros({});
+  const int n = static_cast<int>(out.flow_predictions.size());
+  for (int i = 0; i < n; ++i) {
+    loss = loss + std::pow(0.8, n - i - 1) * (mask * (out.flow_predictions[i] - b.flow).abs()).mean();
+  }
+  const double ref = JsonLoss(model + "/" + json);
+  const double rel = std::abs(loss.item<double>() - ref) / ref;
+  std::printf("[train] %-16s %-24s loss_step0 %.9g vs %.9g (rel %.2g)\n", model.c_str(), json.c_str(),
+              loss.item<double>(), ref, rel);
+  EXPECT_LE(rel, 1e-5);
+}
+
+TEST(TrainReference, RaftSmallChairsLoss) {
+  FA_REQUIRE_REF();
+  ExpectRaftTrainLoss("raft_small_seed0", true, false, "train_step_chairs.json");
+}
+TEST(TrainReference, RaftChairsLossTrainModeBn) {
+  FA_REQUIRE_REF();
+  ExpectRaftTrainLoss("raft_full_seed0", false, false, "train_step_chairs.json");
+}
+TEST(TrainReference, RaftThingsLossFrozenBn) {
+  FA_REQUIRE_REF();
+  ExpectRaftTrainLoss("raft_full_seed0", false, true, "train_step_things.json");
+}
+
+// SEA-RAFT sequence_loss over iters+1 predictions of the mixture-of-Laplace NLL, averaged over
+// the valid finite entries; BN in train mode (fnet called per image).
+TEST(TrainReference, SeaRaftSLoss) {
+  FA_REQUIRE_REF();
+  torch::set_num_threads(1);
+  auto net = std::make_shared<SeaRaft>(SeaRaftConfig::Preset("S"));
+  LoadWeights(*net, RefWeights("sea_raft_S_seed0.pth"));
+  net->train();
+  const TrainBatch b = ReferenceBatch();
+  const FlowOutput out = net->Forward(b.image1, b.image2);
+  const auto mag = torch::sum(b.flow * b.flow, 1).sqrt();
+  const auto valid = ((b.valid >= 0.5) & (mag < 400)).unsqueeze(1);
+  torch::Tensor loss = torch::zeros({});
+  const int n = static_cast<int>(out.flow_predictions.size());
+  ASSERT_EQ(n, 5);
+  for (int i = 0; i < n; ++i) {
+    const auto nll = SeaRaftMixtureNll(out.flow_predictions[i], out.info_predictions[i], b.flow, net->config());
+    const auto mask = (~torch::isnan(nll.detach())) & (~torch::isinf(nll.detach())) & valid;
+    loss = loss + std::pow(0.85, n - i - 1) * ((mask * nll).sum() / mask.sum());
+  }
+  const double ref = JsonLoss("sea_raft_S_seed0/train_step.json");
+  const double rel = std::abs(loss.item<double>() - ref) / ref;
+  std::printf("[train] %-16s %-24s loss_step0 %.9g vs %.9g (rel %.2g)\n", "sea_raft_S_seed0", "train_step.json",
+              loss.item<double>(), ref, rel);
+  EXPECT_LE(rel, 1e-5);
 }
 
 }  // namespace

@@ -3,6 +3,8 @@
 //
 //   fa_nets_bench [--models raft,raft-small,sea-raft-s] [--sizes 368x496,440x1024] [--threads 1,2]
 //                 [--runs 3] [--on-demand] [--checkpoint FILE ...]
+//   fa_nets_bench --save-dir DIR [--models ...]   saves each model's random weights (.pth + .safetensors)
+//   fa_nets_bench --convert IN OUT                 reads a checkpoint and writes it (.pth or .safetensors)
 #include <sys/resource.h>
 #include <torch/torch.h>
 
@@ -59,6 +61,7 @@ int main(int argc, char** argv) {
   std::vector<std::string> checkpoints;
   int runs = 3;
   bool on_demand = false;
+  std::string save_dir;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto next = [&]() -> std::string {
@@ -81,6 +84,18 @@ int main(int argc, char** argv) {
       on_demand = true;
     } else if (a == "--checkpoint") {
       checkpoints.push_back(next());
+    } else if (a == "--save-dir") {
+      save_dir = next();
+    } else if (a == "--convert") {
+      const std::string in = next(), out = next();
+      const auto sd = fa::nets::ReadCheckpoint(in);
+      if (out.size() > 12 && out.compare(out.size() - 12, 12, ".safetensors") == 0) {
+        fa::nets::WriteSafetensors(sd, out);
+      } else {
+        fa::nets::WritePth(sd, out);
+      }
+      std::printf("converted %s (%zu tensors) -> %s\n", in.c_str(), sd.entries.size(), out.c_str());
+      return 0;
     } else {
       std::fprintf(stderr, "usage: %s [--models a,b] [--sizes HxW,..] [--threads 1,2] [--runs N] [--on-demand] "
                            "[--checkpoint FILE]...\n", argv[0]);
@@ -88,6 +103,17 @@ int main(int argc, char** argv) {
     }
   }
   torch::manual_seed(0);
+  if (!save_dir.empty()) {
+    for (const auto& model : models) {
+      auto net = fa::nets::MakeFlowNet(model);
+      for (const char* ext : {".pth", ".safetensors"}) {
+        const std::string path = save_dir + "/" + model + ext;
+        fa::nets::SaveWeights(*net, path);
+        std::printf("saved %s\n", path.c_str());
+      }
+    }
+    return 0;
+  }
   std::printf("# fa_nets_bench: libtorch %s, random weights, eval mode, no grad; SEA-RAFT at scale 0\n",
               TORCH_VERSION);
   for (const auto& model : models) {
