@@ -7,6 +7,8 @@
 #include <fstream>
 #include <random>
 
+#include <zlib.h>
+
 #include "flowanything/nets/checkpoint.h"
 #include "flowanything/nets/flow_net.h"
 #include "flowanything/nets/test_support.h"
@@ -92,6 +94,56 @@ TEST(Checkpoint, RewritingReferenceFilesIsByteIdentical) {
   const std::string out = (TempDir() / "rewritten.safetensors").string();
   WriteSafetensors(ReadSafetensors(st), out);
   EXPECT_TRUE(ReadFileBytes(out) == ReadFileBytes(st)) << "rewritten safetensors differ";
+}
+
+// A zip with deflate-compressed entries and a classic (non-ZIP64) end record, as other writers
+// (Python's zipfile, `zip`) produce: the reader must give the same state dict.
+std::vector<uint8_t> DeflatedCopy(const std::vector<uint8_t>& original, const std::string& path) {
+  const ZipReader in(original, path);
+  std::vector<uint8_t> out, central;
+  auto put = [](std::vector<uint8_t>& o, uint64_t v, int n) {
+    for (int i = 0; i < n; ++i) o.push_back(static_cast<uint8_t>(v >> (8 * i)));
+  };
+  for (const auto& e : in.entries()) {
+    const std::vector<uint8_t> data = in.Read(e);
+    z_stream s{};
+    EXPECT_EQ(deflateInit2(&s, 6, Z_DEFLATED, -MAX_WBITS, 8, Z_DEFAULT_STRATEGY), Z_OK);
+    std::vector<uint8_t> comp(deflateBound(&s, data.size()) + 16);
+    s.next_in = const_cast<Bytef*>(data.data());
+    s.avail_in = static_cast<uInt>(data.size());
+    s.next_out = comp.data();
+    s.avail_out = static_cast<uInt>(comp.size());
+    EXPECT_EQ(deflate(&s, Z_FINISH), Z_STREAM_END);
+    comp.resize(s.total_out);
+    deflateEnd(&s);
+    const uint32_t crc = static_cast<uint32_t>(crc32(0, data.data(), static_cast<uInt>(data.size())));
+    const uint64_t offset = out.size();
+    put(out, 0x04034b50, 4); put(out, 20, 2); put(out, 0, 2); put(out, 8, 2); put(out, 0, 4);
+    put(out, crc, 4); put(out, comp.size(), 4); put(out, data.size(), 4);
+    put(out, e.name.size(), 2); put(out, 0, 2);
+    out.insert(out.end(), e.name.begin(), e.name.end());
+    out.insert(out.end(), comp.begin(), comp.end());
+    put(central, 0x02014b50, 4); put(central, 20, 2); put(central, 20, 2); put(central, 0, 2); put(central, 8, 2);
+    put(central, 0, 4); put(central, crc, 4); put(central, comp.size(), 4); put(central, data.size(), 4);
+    put(central, e.name.size(), 2); put(central, 0, 2); put(central, 0, 2); put(central, 0, 2); put(central, 0, 2);
+    put(central, 0, 4); put(central, offset, 4);
+    central.insert(central.end(), e.name.begin(), e.name.end());
+  }
+  const uint64_t cd_offset = out.size();
+  out.insert(out.end(), central.begin(), central.end());
+  put(out, 0x06054b50, 4); put(out, 0, 2); put(out, 0, 2);
+  put(out, in.entries().size(), 2); put(out, in.entries().size(), 2);
+  put(out, central.size(), 4); put(out, cd_offset, 4); put(out, 0, 2);
+  return out;
+}
+
+TEST(Checkpoint, ReadsDeflatedZip) {
+  FA_REQUIRE_REF();
+  const std::string src = RefWeights("raft_small_seed0.pth");
+  const std::string path = (TempDir() / "deflated.pth").string();
+  WriteBytes(path, DeflatedCopy(ReadFileBytes(src), src));
+  EXPECT_LT(std::filesystem::file_size(path), std::filesystem::file_size(src));
+  ExpectSameDicts(ReadPth(src), ReadCheckpoint(path));
 }
 
 StateDict MixedDict() {

@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "flowanything/nets/checkpoint.h"
+#include "flowanything/nets/flow_estimator.h"
 #include "flowanything/nets/flow_net.h"
 #include "flowanything/nets/raft.h"
 #include "flowanything/nets/sea_raft.h"
@@ -369,6 +370,50 @@ TEST(Api, RejectsInputsUnder128Px) {
   // RAFT's raw Forward wants multiples of 8.
   const auto c = torch::rand({1, 3, 131, 165}) * 255;
   EXPECT_THROW(raft->Forward(c, c), std::invalid_argument);
+}
+
+// The torch-free wrapper on 8-bit RGB buffers: same numbers as the reference (131x165: padding).
+TEST(Api, FlowEstimatorOnRgbBuffers) {
+  FA_REQUIRE_REF();
+  const std::string input = "rubberwhale_131x165";
+  cv::Mat a = cv::imread(RefDir() + "/inputs/" + input + "_img1.png"), b;
+  cv::Mat c = cv::imread(RefDir() + "/inputs/" + input + "_img2.png"), d;
+  cv::cvtColor(a, b, cv::COLOR_BGR2RGB);
+  cv::cvtColor(c, d, cv::COLOR_BGR2RGB);
+  const RgbImage im1{b.data, b.cols, b.rows, b.step[0]}, im2{d.data, d.cols, d.rows, d.step[0]};
+  struct Case {
+    std::string model, weights, ref_flow, ref_info;
+    int iters;
+  };
+  const Case cases[] = {
+      {"raft-small", "raft_small_seed0.pth", "raft_small_seed0/forward/" + input + "/padded_sintel_iters12_flow_unpadded.npy",
+       "", 12},
+      {"sea-raft-s", "sea_raft_S_seed0.safetensors", "sea_raft_S_seed0/forward/" + input + "/iters4_final_flow.npy",
+       "sea_raft_S_seed0/forward/" + input + "/iters4_final_info.npy", 4},
+  };
+  for (const auto& cs : cases) {
+    EstimatorOptions o;
+    o.model = cs.model;
+    o.weights = RefWeights(cs.weights);
+    o.iters = cs.iters;
+    o.threads = 1;
+    o.scale = 0;
+    const FlowEstimator est(o);
+    const FlowField f = est.Estimate(im1, im2);
+    ASSERT_EQ(f.width, 165);
+    ASSERT_EQ(f.height, 131);
+    const auto ref = testing::LoadNpy(RefDir() + "/" + cs.ref_flow);  // (1, 2, H, W)
+    const auto ours = torch::from_blob(const_cast<float*>(f.flow.data()), {131, 165, 2}).permute({2, 0, 1}).unsqueeze(0);
+    EXPECT_LE(MaxAbsDiff(ours, ref), 1e-4) << cs.model;
+    if (!cs.ref_info.empty()) {
+      ASSERT_EQ(f.info.size(), 131u * 165u * 4u);
+      const auto ri = testing::LoadNpy(RefDir() + "/" + cs.ref_info);
+      const auto oi = torch::from_blob(const_cast<float*>(f.info.data()), {131, 165, 4}).permute({2, 0, 1}).unsqueeze(0);
+      EXPECT_LE(MaxAbsDiff(oi, ri), kInfoTolerance) << cs.model;
+    } else {
+      EXPECT_TRUE(f.info.empty());
+    }
+  }
 }
 
 TEST(Api, TrainModeForwardBackwardAndFreezeBn) {
