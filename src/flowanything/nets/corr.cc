@@ -1,5 +1,7 @@
 #include "flowanything/nets/corr.h"
 
+#include <ATen/Parallel.h>
+#include <c10/core/GradMode.h>
 #include <torch/nn/functional/pooling.h>
 #include <torch/nn/functional/upsampling.h>
 #include <torch/nn/functional/vision.h>
@@ -70,10 +72,15 @@ CorrBlock::CorrBlock(const torch::Tensor& fmap1, const torch::Tensor& fmap2, int
       }
     }
   } else {
-    fmap1_ = fmap1.flatten(2).transpose(1, 2);  // (N, HW, C)
+    fmap1_ = fmap1.flatten(2).transpose(1, 2).contiguous();  // (N, HW, C)
     torch::Tensor f2l = fmap2;
     for (int l = 0; l < levels_; ++l) {
-      fmap2_.push_back(f2l);
+      // Row table (N * (H_l * W_l + 1), C): each batch item's pixels, then one zero row that
+      // taps outside the map read.
+      const int64_t area = f2l.size(2) * f2l.size(3);
+      fmap2_.push_back(torch::cat({f2l.flatten(2).transpose(1, 2), torch::zeros({n_, 1, c}, f2l.options())}, 1)
+                           .reshape({n_ * (area + 1), c}));
+      sizes_.push_back({f2l.size(2), f2l.size(3)});
       if (l + 1 < levels_) f2l = Half(f2l, pyramid);
     }
   }
@@ -113,6 +120,38 @@ torch::Tensor CorrBlock::LookupAllPairs(const torch::Tensor& coords_nchw) const 
   return torch::cat(out, -1).permute({0, 3, 1, 2}).contiguous().to(torch::kFloat32);
 }
 
+namespace {
+
+// v[q][t] = <f1[q], table[idx[q][t]]> for q < rows, t < taps: f1 (rows, C), idx (rows, taps) int64,
+// table (R, C). A direct loop that never materialises the gathered (rows, taps, C) block.
+torch::Tensor TapDots(const torch::Tensor& f1, const torch::Tensor& table, const torch::Tensor& idx) {
+  const int64_t rows = idx.size(0), taps = idx.size(1), c = f1.size(1);
+  torch::Tensor out = torch::empty({rows, taps}, f1.options());
+  const float* fp = f1.data_ptr<float>();
+  const float* tp = table.data_ptr<float>();
+  const int64_t* ip = idx.data_ptr<int64_t>();
+  float* op = out.data_ptr<float>();
+  at::parallel_for(0, rows, 64, [&](int64_t begin, int64_t end) {
+    for (int64_t q = begin; q < end; ++q) {
+      const float* a = fp + q * c;
+      for (int64_t t = 0; t < taps; ++t) {
+        const float* b = tp + ip[q * taps + t] * c;
+        float acc[8] = {0, 0, 0, 0, 0, 0, 0, 0};  // 8 lanes: lets the compiler vectorise
+        int64_t ch = 0;
+        for (; ch + 8 <= c; ch += 8) {
+          for (int j = 0; j < 8; ++j) acc[j] += a[ch + j] * b[ch + j];
+        }
+        float sum = ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]));
+        for (; ch < c; ++ch) sum += a[ch] * b[ch];
+        op[q * taps + t] = sum;
+      }
+    }
+  });
+  return out;
+}
+
+}  // namespace
+
 torch::Tensor CorrBlock::LookupOnDemand(const torch::Tensor& coords_nchw) const {
   const int64_t r = radius_;
   const int64_t k = 2 * r + 2;  // integer taps per axis under a (2r+1)-wide window plus 1
@@ -120,17 +159,17 @@ torch::Tensor CorrBlock::LookupOnDemand(const torch::Tensor& coords_nchw) const 
   const int64_t c = fmap1_.size(2);
   const auto coords = coords_nchw.permute({0, 2, 3, 1}).reshape({n, p_total, 2});
   const auto inv = InvSqrtDim(c, fmap1_);
-  // Query pixels per chunk: keep the gathered (chunk, k*k, C) block near 32 MB.
-  const int64_t chunk = std::max<int64_t>(1, (int64_t{8} << 20) / (k * k * c));
+  // With autograd (training) the dot products use differentiable gathers, in chunks that keep
+  // the gathered (chunk, k*k, C) block near 32 MB; without it a direct loop (much faster).
+  const bool differentiable = c10::GradMode::is_enabled() &&
+                              (fmap1_.requires_grad() || fmap2_[0].requires_grad() || coords.requires_grad());
+  const bool fast = !differentiable && fmap1_.scalar_type() == torch::kFloat32 && fmap1_.device().is_cpu();
+  const int64_t chunk = fast ? p_total : std::max<int64_t>(1, (int64_t{8} << 20) / (k * k * c));
   const auto taps = torch::arange(k, coords.options()) - static_cast<double>(r);
   std::vector<torch::Tensor> levels_out;
   for (int l = 0; l < levels_; ++l) {
-    const auto& f2 = fmap2_[l];
-    const int64_t hl = f2.size(2), wl = f2.size(3), area = hl * wl;
-    // Row table with one zero row per batch item for taps outside the map.
-    auto table = torch::cat({f2.flatten(2).transpose(1, 2),
-                             torch::zeros({n, 1, c}, f2.options())}, 1)
-                     .reshape({n * (area + 1), c});
+    const auto& table = fmap2_[l];
+    const int64_t hl = sizes_[l][0], wl = sizes_[l][1], area = hl * wl;
     auto cl = coords / static_cast<int64_t>(1 << l);
     // Non-finite positions read zeros (they are far outside after this).
     cl = torch::nan_to_num(cl, -1e6, -1e6, -1e6).clamp(-1e6, 1e6);
@@ -153,9 +192,15 @@ torch::Tensor CorrBlock::LookupOnDemand(const torch::Tensor& coords_nchw) const 
       auto valid = vx.unsqueeze(3) & vy.unsqueeze(2);
       lin = torch::where(valid, lin, torch::full_like(lin, area));
       lin = lin + (torch::arange(n, lin.options()) * (area + 1)).view({n, 1, 1, 1});
-      auto g = table.index_select(0, lin.flatten()).view({n, pc, k * k, c});
-      auto f1 = fmap1_.narrow(1, p0, pc).unsqueeze(-1);  // (N, pc, C, 1)
-      auto v = torch::matmul(g, f1).view({n, pc, k, k}) / inv;
+      torch::Tensor v;
+      if (fast) {
+        v = TapDots(fmap1_.narrow(1, p0, pc).reshape({n * pc, c}).contiguous(), table,
+                    lin.reshape({n * pc, k * k}).contiguous());
+      } else {
+        auto g = table.index_select(0, lin.flatten()).view({n, pc, k * k, c});
+        v = torch::matmul(g, fmap1_.narrow(1, p0, pc).unsqueeze(-1));
+      }
+      v = v.view({n, pc, k, k}) / inv;
       auto lo = v.narrow(2, 0, k - 1), hi = v.narrow(2, 1, k - 1);
       auto out = (1 - fx) * (1 - fy) * lo.narrow(3, 0, k - 1) + fx * (1 - fy) * hi.narrow(3, 0, k - 1) +
                  (1 - fx) * fy * lo.narrow(3, 1, k - 1) + fx * fy * hi.narrow(3, 1, k - 1);

@@ -7,6 +7,7 @@
 
 #include <torch/types.h>
 
+#include <array>
 #include <cstdint>
 #include <vector>
 
@@ -47,8 +48,9 @@ class CorrBlock {
   int levels_, radius_;
   CorrImpl impl_;
   std::vector<torch::Tensor> volumes_;  // kAllPairs: (N*H*W, 1, H_l, W_l)
-  torch::Tensor fmap1_;                 // kOnDemand: (N, H*W, C), pre-divided by sqrt(C)
-  std::vector<torch::Tensor> fmap2_;    // kOnDemand: per level (N, C, H_l, W_l)
+  torch::Tensor fmap1_;                 // kOnDemand: (N, H*W, C)
+  std::vector<torch::Tensor> fmap2_;    // kOnDemand: per level, rows (N * (H_l*W_l + 1), C)
+  std::vector<std::array<int64_t, 2>> sizes_;  // kOnDemand: per level (H_l, W_l)
   int64_t n_ = 0, h_ = 0, w_ = 0;
 };
 

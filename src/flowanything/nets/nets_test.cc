@@ -287,7 +287,24 @@ void ExpectOnDemandMatches(FlowNet& net, const std::string& model) {
               "flow, all %zu predictions: max|diff| %.3g px\n",
               model.c_str(), corr_diff, corr_max, corr_diff / corr_max, oa.flow_predictions.size(), flow_diff);
   EXPECT_LE(corr_diff, 2e-6 * corr_max);
-  EXPECT_LE(flow_diff, 3e-5);
+  // Within the implementation variation the official code itself shows (README: up to 4.4e-5 px
+  // for RAFT-small with oneDNN off, 2.3e-5 with 2 threads).
+  EXPECT_LE(flow_diff, 5e-5);
+  // With autograd on, the on-demand lookup takes its differentiable (gather) path instead.
+  torch::Tensor grad_corr;
+  {
+    torch::AutoGradMode grad(true);
+    ForwardTrace tc;
+    ForwardOptions c = b;
+    c.trace = &tc;
+    c.iters = 1;
+    net.Forward(i1, i2, c);
+    ASSERT_TRUE(tc.corr.at(0).requires_grad());
+    grad_corr = tc.corr.at(0).detach();
+  }
+  const double path_diff = MaxAbsDiff(grad_corr, tb.corr.at(0));
+  std::printf("[on-demand] %-16s differentiable vs direct lookup: max|diff| %.3g\n", model.c_str(), path_diff);
+  EXPECT_LE(path_diff, 2e-6 * corr_max);
 }
 
 TEST(OnDemandCorr, MatchesAllPairsRaft) {
@@ -425,6 +442,7 @@ TEST(Api, TrainModeForwardBackwardAndFreezeBn) {
     const auto i1 = torch::rand({1, 3, 128, 128}) * 255, i2 = torch::rand({1, 3, 128, 128}) * 255;
     ForwardOptions fo;
     fo.iters = 2;
+    fo.corr = std::string(name) == "raft" ? CorrImpl::kAllPairs : CorrImpl::kOnDemand;
     const FlowOutput out = net->Forward(i1, i2, fo);
     torch::Tensor loss = torch::zeros({});
     for (const auto& f : out.flow_predictions) loss = loss + f.abs().mean();
