@@ -81,10 +81,17 @@ if(HDF5_FOUND)
 endif()
 
 if(FLOWANYTHING_WITH_TORCH)
-  # The one place LibTorch is linked: a plugin opened on first use (models/torch_plugin.h).
-  add_library(flowanything_torch MODULE src/flowanything/torch/torchscript_engine.cc)
+  # The networks (RAFT, SEA-RAFT) and their checkpoints: fa_nets, LibTorch only (src/flowanything/nets).
+  add_subdirectory(src/flowanything/nets)
+  if(TEST fa_nets_test)
+    set_tests_properties(fa_nets_test PROPERTIES LABELS torch TIMEOUT 1800)
+  endif()
+  # The one place LibTorch is linked into the program: a plugin opened on first use
+  # (models/torch_plugin.h) with the TorchScript engine and the networks.
+  file(GLOB torch_plugin_sources CONFIGURE_DEPENDS src/flowanything/torch/*.cc)
+  add_library(flowanything_torch MODULE ${torch_plugin_sources})
   target_include_directories(flowanything_torch PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
-  target_link_libraries(flowanything_torch PRIVATE ${TORCH_LIBRARIES} ${CMAKE_DL_LIBS} opencv_core)
+  target_link_libraries(flowanything_torch PRIVATE fa_nets ${TORCH_LIBRARIES} ${CMAKE_DL_LIBS} opencv_core opencv_imgproc)
   target_compile_options(flowanything_torch PRIVATE -Wall -Wextra)
   set_target_properties(flowanything_torch PROPERTIES CXX_VISIBILITY_PRESET hidden PREFIX "lib")
 endif()

@@ -168,6 +168,8 @@ void SaveTorchScript(const std::string& source, const std::string& path) {
 
 }  // namespace
 
+std::unique_ptr<FlowNetwork> MakeNetsFlowNetwork(const FlowNetworkOptions& options);  // flow_network.cc
+
 }  // namespace fa
 
 extern "C" __attribute__((visibility("default"))) const fa::TorchPluginApi* fa_torch_plugin_api() {
@@ -176,6 +178,7 @@ extern "C" __attribute__((visibility("default"))) const fa::TorchPluginApi* fa_t
     a.torch_version = TORCH_VERSION;
     a.load_torchscript = &fa::LoadTorchScript;
     a.save_torchscript = &fa::SaveTorchScript;
+    a.make_flow_network = &fa::MakeNetsFlowNetwork;
     return a;
   }();
   return &api;
