@@ -2,10 +2,21 @@
 #include <iostream>
 #include <memory>
 
+#include <cstdlib>
+#include <filesystem>
+
 #include "flowanything/cli/commands.h"
+#include "flowanything/estimation/benchmarks.h"
+#include "flowanything/estimation/flow_method.h"
+#include "flowanything/io/flow_formats.h"
+#include "flowanything/io/flow_io.h"
+#include "flowanything/io/image_io.h"
+#include "flowanything/util/progress.h"
 #include "flowanything/eval/flow_eval.h"
 #include "flowanything/io/file.h"
 #include "flowanything/util/error.h"
+
+namespace fs = std::filesystem;
 
 namespace fa {
 namespace {
@@ -13,11 +24,72 @@ namespace {
 struct EvalArgs {
   std::string pred, gt, valid, occ, json_out;
   bool json = false, per_image = false;
+  // --model: estimate on a benchmark folder first.
+  FlowMethodOptions method;
+  bool with_model = false;
+  std::string benchmark = "generated", data, pass = "clean", pred_out;
+  bool quiet = false;
 };
+
+// Runs the model on every pair of the benchmark, writing NAME.flo under pred_dir, and returns the
+// evaluation items (the same files `eval --pred` would read).
+std::vector<EvalItem> PredictBenchmark(const EvalArgs& a, const std::string& pred_dir) {
+  const std::vector<BenchmarkPair> pairs = ListBenchmark(ParseBenchmarkKind(a.benchmark), a.data, a.pass);
+  const std::unique_ptr<FlowMethod> method = MakeFlowMethod(a.method);
+  ProgressBar progress(static_cast<long>(pairs.size()), "pairs", a.quiet);
+  std::vector<EvalItem> items;
+  for (const BenchmarkPair& p : pairs) {
+    const fs::path pred = fs::path(pred_dir) / (p.name + ".flo");
+    std::error_code ec;
+    fs::create_directories(pred.parent_path(), ec);
+    const FlowEstimate e = method->Estimate(ReadPhoto(p.img1), ReadPhoto(p.img2));
+    WriteFlowFile(pred.string(), e.flow);
+    EvalItem item{p.name, pred.string(), p.gt, p.valid, p.occ};
+    if (!p.noc_gt.empty()) {  // KITTI: occluded = valid in flow_occ but not in flow_noc
+      const FlowField all = ReadFlowFile(p.gt), noc = ReadFlowFile(p.noc_gt);
+      const fs::path occ = fs::path(pred_dir) / (p.name + "_occ.png");
+      WriteMaskPng(occ.string(), all.valid & ~noc.valid);
+      item.occ = occ.string();
+    }
+    items.push_back(item);
+    progress.Add();
+  }
+  progress.Finish();
+  return items;
+}
 
 int RunEval(const EvalArgs& a) {
   int unmatched = 0;
-  const std::vector<EvalItem> items = MatchEvalInputs(a.pred, a.gt, a.valid, a.occ, &unmatched);
+  std::vector<EvalItem> items;
+  std::string tmp;
+  if (a.with_model) {
+    if (!a.pred.empty() || !a.gt.empty()) throw Error("--model estimates the predictions: give --data (and --benchmark), not --pred/--gt");
+    if (a.data.empty()) throw Error("--model needs --data FOLDER (a benchmark or generated dataset)");
+    a.method.Check();
+    std::string dir = a.pred_out;
+    if (dir.empty()) {
+      char pattern[] = "/tmp/flowanything-eval-XXXXXX";
+      if (!mkdtemp(pattern)) throw Error("cannot make a temporary folder for the predictions");
+      dir = tmp = pattern;
+    }
+    try {
+      items = PredictBenchmark(a, dir);
+    } catch (...) {
+      std::error_code ec;
+      if (!tmp.empty()) fs::remove_all(tmp, ec);
+      throw;
+    }
+  } else {
+    if (a.pred.empty() || a.gt.empty()) throw Error("give --pred and --gt, or --model with --data");
+    items = MatchEvalInputs(a.pred, a.gt, a.valid, a.occ, &unmatched);
+  }
+  struct Cleanup {
+    std::string dir;
+    ~Cleanup() {
+      std::error_code ec;
+      if (!dir.empty()) fs::remove_all(dir, ec);
+    }
+  } cleanup{tmp};
   const EvalResult r = Evaluate(items);
   if (unmatched > 0)
     std::cerr << "flowanything: note: " << unmatched << " prediction(s) in " << a.pred << " have no ground truth and were ignored\n";
@@ -41,9 +113,19 @@ std::function<int()> AddEvalCommand(CLI::App& app) {
       "eval",
       "Benchmark metrics of predicted flow against ground truth: EPE, KITTI Fl-all, 1px/3px/5px, each both pooled\n"
       "over all pixels (KITTI devkit) and as the mean of per-image means (RAFT). Files: .flo .png (KITTI) .pfm .npy .flo5");
-  c->add_option("--pred", a.pred, "Predicted flow file, or a folder (matched to --gt by relative path without extension)")
-      ->required();
-  c->add_option("--gt", a.gt, "Ground-truth flow file or folder")->required();
+  c->add_option("--pred", a.pred, "Predicted flow file, or a folder (matched to --gt by relative path without extension)");
+  c->add_option("--gt", a.gt, "Ground-truth flow file or folder");
+  c->add_option("--model", a.method.model, "Estimate the predictions first with this model (see `flow --help`)")
+      ->each([&a](const std::string&) { a.with_model = true; });
+  c->add_option("--weights", a.method.weights, "With --model: the network checkpoint");
+  c->add_option("--iters", a.method.iters, "With --model: refinement iterations (0: the model's default)");
+  c->add_option("--threads", a.method.threads, "With --model: threads")->capture_default_str();
+  c->add_option("--scale", a.method.scale, "With --model: SEA-RAFT resolution 2^S (default: the config's)");
+  c->add_option("--benchmark", a.benchmark, "With --model: layout of --data: sintel | kitti | middlebury | generated")->capture_default_str();
+  c->add_option("--data", a.data, "With --model: the benchmark folder as downloaded (or a generated dataset)");
+  c->add_option("--pass", a.pass, "With --benchmark sintel: clean | final")->capture_default_str();
+  c->add_option("--pred-out", a.pred_out, "With --model: keep the predicted flows in this folder (NAME.flo)");
+  c->add_flag("--quiet,-q", a.quiet, "No progress bar");
   c->add_option("--valid", a.valid, "Mask file or folder: evaluate only where non-zero (besides the truth's own valid pixels)");
   c->add_option("--occ", a.occ, "Occlusion mask file or folder (non-zero = occluded): adds noc / occ results");
   c->add_flag("--json", a.json, "Print JSON instead of the table");

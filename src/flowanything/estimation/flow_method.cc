@@ -77,6 +77,7 @@ class NetworkMethod : public FlowMethod {
     n.threads = o.threads;
     n.on_demand_corr = o.on_demand_corr;
     n.kitti_padding = o.kitti_padding;
+    n.scale = o.scale;
     net_ = api->make_flow_network(n);
   }
   FlowEstimate Estimate(const cv::Mat3b& img1, const cv::Mat3b& img2) const override {
@@ -102,6 +103,7 @@ void FlowMethodOptions::Check() const {
   }
   if (IsNetwork(model) && weights.empty()) throw OptionError("weights", ": " + model + " needs a checkpoint (.pth or .safetensors)");
   if (iters < 0) throw OptionError("iters", ": must be >= 0 (0: the model's default), got " + std::to_string(iters));
+  if (scale != kConfigScale && (scale < -3 || scale > 2)) throw OptionError("scale", ": must be in -3..2, got " + std::to_string(scale));
   if (threads < 1) throw OptionError("threads", ": must be >= 1, got " + std::to_string(threads));
 }
 

@@ -14,6 +14,7 @@ struct FlowNetworkOptions {
   std::string model, weights;
   int iters = 0, threads = 1;
   bool on_demand_corr = false, kitti_padding = false;
+  int scale = -100;  // SEA-RAFT: 2^scale resolution; -100: the config's
 };
 class FlowNetwork {
  public:

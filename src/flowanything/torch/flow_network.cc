@@ -21,6 +21,7 @@ class NetsFlowNetwork : public FlowNetwork {
     e.threads = o.threads;
     e.on_demand_corr = o.on_demand_corr;
     e.kitti_padding = o.kitti_padding;
+    if (o.scale != -100) e.scale = o.scale;
     try {
       estimator_ = std::make_unique<nets::FlowEstimator>(e);
     } catch (const Error&) {

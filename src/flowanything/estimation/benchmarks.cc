@@ -1,0 +1,122 @@
+#include "flowanything/estimation/benchmarks.h"
+
+#include <algorithm>
+#include <filesystem>
+
+#include "flowanything/dataset/dataset_reader.h"
+#include "flowanything/util/error.h"
+
+namespace fs = std::filesystem;
+
+namespace fa {
+namespace {
+
+std::vector<fs::path> Sorted(const fs::path& dir, const std::string& ext) {
+  std::vector<fs::path> v;
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(dir, ec))
+    if (e.is_regular_file(ec) && e.path().extension() == ext) v.push_back(e.path());
+  std::sort(v.begin(), v.end());
+  return v;
+}
+
+std::vector<fs::path> SortedDirs(const fs::path& dir) {
+  std::vector<fs::path> v;
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(dir, ec))
+    if (e.is_directory(ec)) v.push_back(e.path());
+  std::sort(v.begin(), v.end());
+  return v;
+}
+
+bool Exists(const fs::path& p) {
+  std::error_code ec;
+  return fs::exists(p, ec);
+}
+
+std::vector<BenchmarkPair> Sintel(const fs::path& root_in, const std::string& pass) {
+  if (pass != "clean" && pass != "final") throw OptionError("pass", ": '" + pass + "' (clean, final)");
+  const fs::path root = Exists(root_in / "training") ? root_in / "training" : root_in;
+  std::vector<BenchmarkPair> out;
+  for (const fs::path& scene : SortedDirs(root / pass)) {
+    const std::vector<fs::path> frames = Sorted(scene, ".png");
+    for (size_t i = 0; i + 1 < frames.size(); ++i) {
+      const std::string s = scene.filename().string(), f = frames[i].stem().string();
+      const fs::path gt = root / "flow" / s / (f + ".flo");
+      if (!Exists(gt)) continue;  // the last frame of a scene has no flow
+      const fs::path occ = root / "occlusions" / s / (f + ".png");
+      out.push_back({s + "/" + f, frames[i].string(), frames[i + 1].string(), gt.string(), "",
+                     Exists(occ) ? occ.string() : "", ""});
+    }
+  }
+  return out;
+}
+
+std::vector<BenchmarkPair> Kitti(const fs::path& root_in) {
+  const fs::path root = Exists(root_in / "training") ? root_in / "training" : root_in;
+  std::vector<BenchmarkPair> out;
+  for (const fs::path& gt : Sorted(root / "flow_occ", ".png")) {
+    const std::string stem = gt.stem().string();  // NNNNNN_10
+    if (!stem.ends_with("_10")) continue;
+    const std::string id = stem.substr(0, stem.size() - 3);
+    const fs::path i1 = root / "image_2" / (id + "_10.png"), i2 = root / "image_2" / (id + "_11.png");
+    const fs::path noc = root / "flow_noc" / (id + "_10.png");
+    if (!Exists(i1) || !Exists(i2)) throw FileError(i1.string(), "missing (KITTI image_2 pair of " + gt.string() + ")");
+    out.push_back({stem, i1.string(), i2.string(), gt.string(), "", "", Exists(noc) ? noc.string() : ""});
+  }
+  return out;
+}
+
+std::vector<BenchmarkPair> Middlebury(const fs::path& root) {
+  std::vector<BenchmarkPair> out;
+  for (const fs::path& scene : SortedDirs(root / "other-gt-flow")) {
+    const std::string s = scene.filename().string();
+    const fs::path gt = scene / "flow10.flo";
+    const fs::path i1 = root / "other-data" / s / "frame10.png", i2 = root / "other-data" / s / "frame11.png";
+    if (Exists(gt) && Exists(i1) && Exists(i2)) out.push_back({s, i1.string(), i2.string(), gt.string(), "", "", ""});
+  }
+  return out;
+}
+
+std::vector<BenchmarkPair> Generated(const std::string& root) {
+  std::vector<BenchmarkPair> out;
+  for (const ManifestLine& l : ReadManifest(root)) {
+    const std::string where = root + "/manifest.jsonl: line " + std::to_string(l.line_number);
+    auto file = [&](const char* role) {
+      const auto f = l.record.files.find(role);
+      return f == l.record.files.end() ? std::string() : ResolveInside(root, f->second, where);
+    };
+    if (!l.record.shard.empty()) throw FileError(root, "webdataset tars are not read by eval --model; generate with --layout samples or flat");
+    out.push_back({l.id, file("img1"), file("img2"), file("flow"), file("valid"), file("occ"), ""});
+    if (out.back().img1.empty() || out.back().img2.empty() || out.back().gt.empty())
+      throw Error(where + ": the sample lacks img1, img2 or flow");
+  }
+  return out;
+}
+
+}  // namespace
+
+BenchmarkKind ParseBenchmarkKind(const std::string& name) {
+  if (name == "sintel") return BenchmarkKind::kSintel;
+  if (name == "kitti") return BenchmarkKind::kKitti;
+  if (name == "middlebury") return BenchmarkKind::kMiddlebury;
+  if (name == "generated") return BenchmarkKind::kGenerated;
+  throw OptionError("benchmark", ": unknown benchmark '" + name + "' (sintel, kitti, middlebury, generated)");
+}
+
+std::vector<BenchmarkPair> ListBenchmark(BenchmarkKind kind, const std::string& root, const std::string& pass) {
+  std::error_code ec;
+  if (!fs::is_directory(root, ec)) throw FileError(root, "not a folder");
+  std::vector<BenchmarkPair> v;
+  const char* layout = "";
+  switch (kind) {
+    case BenchmarkKind::kSintel: v = Sintel(root, pass); layout = "MPI-Sintel (training/PASS/SCENE/*.png, training/flow/SCENE/*.flo)"; break;
+    case BenchmarkKind::kKitti: v = Kitti(root); layout = "KITTI 2015 (training/image_2, training/flow_occ)"; break;
+    case BenchmarkKind::kMiddlebury: v = Middlebury(root); layout = "Middlebury (other-data/SCENE/frame10.png, other-gt-flow/SCENE/flow10.flo)"; break;
+    case BenchmarkKind::kGenerated: v = Generated(root); layout = "a generated dataset"; break;
+  }
+  if (v.empty()) throw FileError(root, std::string("holds no pairs laid out as ") + layout);
+  return v;
+}
+
+}  // namespace fa
