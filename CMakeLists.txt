@@ -133,7 +133,7 @@ if(FLOWANYTHING_BUILD_TESTS)
   fa_module_test(viz)
   fa_module_test(models EXCLUDE torchscript_engine_test.cc SPLIT "ModelCli.*" cli)
   fa_module_test(controllers SPLIT "Runner.*:InpaintPass.*" slow)
-  fa_module_test(cli LABELS cli DEPS fa_viz)
+  fa_module_test(cli LABELS cli DEPS fa_viz opencv_videoio)
   if(FLOWANYTHING_WITH_TORCH)
     # Tests that need LibTorch run in their own process (LibTorch takes ~1 s to load).
     fa_test_binary(fa_torch_test LABELS torch SOURCES src/flowanything/models/torchscript_engine_test.cc

@@ -1,0 +1,210 @@
+// `flowanything flow` and `eval --model` end to end: classical methods on real pairs, every input
+// kind against the pair command, forward-backward occlusion against exact occlusion, eval --model
+// against eval --pred, and a network checkpoint reproducing the official output through the CLI.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/videoio.hpp>
+
+#include "flowanything/estimation/flow_method.h"
+#include "flowanything/io/file.h"
+#include "flowanything/io/flow_formats.h"
+#include "flowanything/testing/test_data.h"
+
+namespace fs = std::filesystem;
+
+namespace fa {
+namespace {
+
+using testing::MakeTempDir;
+using testing::RunCliBinary;
+
+double MeanEpe(const cv::Mat2f& a, const cv::Mat2f& gt, const cv::Mat1b& valid) {
+  double sum = 0;
+  long n = 0;
+  for (int y = 0; y < gt.rows; ++y)
+    for (int x = 0; x < gt.cols; ++x)
+      if (valid(y, x)) {
+        sum += cv::norm(a(y, x) - gt(y, x));
+        ++n;
+      }
+  return n ? sum / n : 0;
+}
+
+void ExpectSameFlow(const std::string& a, const std::string& b) {
+  const cv::Mat2f fa = ReadFlowFile(a).flow, fb = ReadFlowFile(b).flow;
+  ASSERT_EQ(fa.size(), fb.size()) << a << " vs " << b;
+  EXPECT_EQ(cv::norm(fa, fb, cv::NORM_INF), 0) << a << " vs " << b;
+}
+
+// DIS at its medium preset beats zero flow on the real Sintel and Middlebury pairs.
+TEST(FlowCli, DisBeatsZeroFlowOnRealPairs) {
+  FA_REQUIRE_SHARED_DATA(data);
+  const std::string out = MakeTempDir("flow-dis");
+  struct Pair { std::string a, b, gt; };
+  for (const Pair& p : {Pair{data + "/flow_gt/sintel_alley/frame_0001.png", data + "/flow_gt/sintel_alley/frame_0002.png",
+                             data + "/flow_gt/sintel_alley/frame_0001.flo"},
+                        Pair{data + "/flow_gt/middlebury_rubberwhale/rubberwhale1.png",
+                             data + "/flow_gt/middlebury_rubberwhale/rubberwhale2.png",
+                             data + "/flow_gt/middlebury_rubberwhale/flow_gt_oftk.flo"}}) {
+    std::string err;
+    ASSERT_EQ(RunCliBinary("flow " + p.a + " " + p.b + " --model dis-medium --out " + out + "/f.flo", &err), 0) << err;
+    const FlowField gt = ReadFlowFile(p.gt);
+    const cv::Mat2f pred = ReadFlowFile(out + "/f.flo").flow;
+    const double epe = MeanEpe(pred, gt.flow, gt.valid);
+    const double zero = MeanEpe(cv::Mat2f(gt.flow.size(), cv::Vec2f(0, 0)), gt.flow, gt.valid);
+    EXPECT_LT(epe, 0.5 * zero) << p.gt << ": DIS " << epe << " px, zero flow " << zero << " px";
+  }
+}
+
+// Folders, a list, consecutive frames and a video give the flows the pair command gives.
+TEST(FlowCli, EveryInputKindEqualsThePairCommand) {
+  FA_REQUIRE_SHARED_DATA(data);
+  const std::string d = MakeTempDir("flow-inputs");
+  const std::string s = data + "/flow_gt/sintel_alley/";
+  fs::create_directories(d + "/a");
+  fs::create_directories(d + "/b");
+  fs::create_directories(d + "/frames");
+  fs::copy_file(s + "frame_0001.png", d + "/a/x.png");
+  fs::copy_file(s + "frame_0002.png", d + "/b/x.png");
+  fs::copy_file(s + "frame_0001.png", d + "/frames/0001.png");
+  fs::copy_file(s + "frame_0002.png", d + "/frames/0002.png");
+  std::ofstream(d + "/list.txt") << "# pairs\n" << s << "frame_0001.png " << s << "frame_0002.png\n";
+  const std::string m = " --model dis-fast -q";
+  std::string err;
+  ASSERT_EQ(RunCliBinary("flow " + s + "frame_0001.png " + s + "frame_0002.png --out " + d + "/pair.flo" + m, &err), 0) << err;
+  ASSERT_EQ(RunCliBinary("flow --folders " + d + "/a " + d + "/b --out " + d + "/o1" + m, &err), 0) << err;
+  ASSERT_EQ(RunCliBinary("flow --list " + d + "/list.txt --out " + d + "/o2" + m, &err), 0) << err;
+  ASSERT_EQ(RunCliBinary("flow --frames " + d + "/frames --out " + d + "/o3" + m, &err), 0) << err;
+  ExpectSameFlow(d + "/pair.flo", d + "/o1/x.flo");
+  ExpectSameFlow(d + "/pair.flo", d + "/o2/frame_0001.flo");
+  ExpectSameFlow(d + "/pair.flo", d + "/o3/0001.flo");
+
+  // A video: the flow of its frames 0 -> 1 equals the pair command on those decoded frames.
+  {
+    cv::VideoWriter w(d + "/v.avi", cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), 10, cv::imread(s + "frame_0001.png").size());
+    ASSERT_TRUE(w.isOpened()) << "OpenCV cannot write MJPG here";
+    w.write(cv::imread(s + "frame_0001.png"));
+    w.write(cv::imread(s + "frame_0002.png"));
+  }
+  ASSERT_EQ(RunCliBinary("flow --video " + d + "/v.avi --out " + d + "/o4" + m, &err), 0) << err;
+  cv::VideoCapture cap(d + "/v.avi");
+  cv::Mat f0, f1;
+  ASSERT_TRUE(cap.read(f0) && cap.read(f1));
+  cv::imwrite(d + "/v0.png", f0);
+  cv::imwrite(d + "/v1.png", f1);
+  ASSERT_EQ(RunCliBinary("flow " + d + "/v0.png " + d + "/v1.png --out " + d + "/vpair.flo" + m, &err), 0) << err;
+  ExpectSameFlow(d + "/vpair.flo", d + "/o4/frame_000000.flo");
+
+  // Bad input: mismatched sizes and an unreadable image are one error naming the file.
+  cv::Mat small(64, 64, CV_8UC3, cv::Scalar(1, 2, 3));
+  cv::imwrite(d + "/small.png", small);
+  EXPECT_NE(RunCliBinary("flow " + s + "frame_0001.png " + d + "/small.png --out " + d + "/bad.flo" + m, &err), 0);
+  EXPECT_NE(err.find("small.png"), std::string::npos) << err;
+  EXPECT_FALSE(fs::exists(d + "/bad.flo"));
+  EXPECT_NE(RunCliBinary("flow " + s + "frame_0001.png " + d + "/missing.png --out " + d + "/bad.flo" + m, &err), 0);
+  EXPECT_NE(err.find("missing.png"), std::string::npos) << err;
+  EXPECT_NE(RunCliBinary("flow " + s + "frame_0001.png " + s + "frame_0002.png --model raft --out " + d + "/bad.flo", &err), 0);
+  EXPECT_NE(err.find("--weights"), std::string::npos) << err;
+}
+
+// The forward-backward mask finds the exact occlusions of a rendered sample far better than chance.
+TEST(FlowCli, ForwardBackwardMaskFindsTrueOcclusions) {
+  const std::string d = MakeTempDir("flow-fb");
+  std::string err;
+  ASSERT_EQ(RunCliBinary("generate --out " + d + "/set --motion 0.15,0,0,0,0,0 -q", &err), 0) << err;
+  const std::string sample = d + "/set/demo_000/";
+  ASSERT_EQ(RunCliBinary("flow " + sample + "img1.png " + sample + "img2.png --model dis-medium --backward --out " + d + "/f.flo", &err), 0)
+      << err;
+  const cv::Mat1b truth = cv::imread(sample + "occ.png", cv::IMREAD_GRAYSCALE) > 0;
+  const cv::Mat1b pred = cv::imread(d + "/f_occ.png", cv::IMREAD_GRAYSCALE) > 0;
+  ASSERT_EQ(truth.size(), pred.size());
+  const double base = cv::countNonZero(truth) / double(truth.total());
+  const double precision = cv::countNonZero(truth & pred) / std::max(1.0, double(cv::countNonZero(pred)));
+  const double recall = cv::countNonZero(truth & pred) / std::max(1.0, double(cv::countNonZero(truth)));
+  ASSERT_GT(base, 0.005) << "the motion should occlude something";
+  EXPECT_GT(precision, 2 * base) << "precision " << precision << ", base rate " << base;
+  EXPECT_GT(recall, 0.2) << "recall " << recall;
+  EXPECT_TRUE(fs::exists(d + "/f_backward.flo"));
+}
+
+double JsonEpe(const std::string& path, const char* which) {
+  const auto bytes = ReadFileBytes(path);
+  const nlohmann::json j = nlohmann::json::parse(std::string(bytes.begin(), bytes.end()));
+  return j["epe"][which].get<double>();
+}
+
+// eval --model on folders laid out like Sintel and like KITTI gives the numbers of eval --pred on
+// the flows that `flow` writes.
+TEST(FlowCli, EvalModelEqualsEvalPredOnSintelAndKittiLayouts) {
+  FA_REQUIRE_SHARED_DATA(data);
+  const std::string d = MakeTempDir("eval-model");
+  const std::string s = data + "/flow_gt/sintel_alley/", k = data + "/flow_gt/kitti_pair/";
+  fs::create_directories(d + "/sintel/training/clean/alley_1");
+  fs::create_directories(d + "/sintel/training/flow/alley_1");
+  fs::copy_file(s + "frame_0001.png", d + "/sintel/training/clean/alley_1/frame_0001.png");
+  fs::copy_file(s + "frame_0002.png", d + "/sintel/training/clean/alley_1/frame_0002.png");
+  fs::copy_file(s + "frame_0001.flo", d + "/sintel/training/flow/alley_1/frame_0001.flo");
+  for (const char* sub : {"image_2", "flow_occ", "flow_noc"}) fs::create_directories(d + "/kitti/training/" + sub);
+  fs::copy_file(k + "frame1.png", d + "/kitti/training/image_2/000000_10.png");
+  fs::copy_file(k + "frame2.png", d + "/kitti/training/image_2/000000_11.png");
+  fs::copy_file(k + "flow_gt.png", d + "/kitti/training/flow_occ/000000_10.png");
+  fs::copy_file(k + "flow_gt.png", d + "/kitti/training/flow_noc/000000_10.png");
+  std::string err;
+  for (const char* bench : {"sintel", "kitti"}) {
+    const std::string root = d + "/" + bench;
+    ASSERT_EQ(RunCliBinary(std::string("eval --model dis-medium --benchmark ") + bench + " --data " + root + " --json-out " +
+                               d + "/" + bench + "_model.json -q",
+                           &err),
+              0)
+        << err;
+    const bool sintel = std::string(bench) == "sintel";
+    const std::string img1 = sintel ? root + "/training/clean/alley_1/frame_0001.png" : root + "/training/image_2/000000_10.png";
+    const std::string img2 = sintel ? root + "/training/clean/alley_1/frame_0002.png" : root + "/training/image_2/000000_11.png";
+    const std::string gt = sintel ? root + "/training/flow/alley_1/frame_0001.flo" : root + "/training/flow_occ/000000_10.png";
+    ASSERT_EQ(RunCliBinary("flow " + img1 + " " + img2 + " --model dis-medium --out " + d + "/" + bench + "_pred.flo", &err), 0) << err;
+    ASSERT_EQ(RunCliBinary("eval --pred " + d + "/" + bench + "_pred.flo --gt " + gt + " --json-out " + d + "/" + bench +
+                               "_pred.json",
+                           &err),
+              0)
+        << err;
+    for (const char* which : {"pooled", "per_image"})
+      EXPECT_EQ(JsonEpe(d + "/" + bench + "_model.json", which), JsonEpe(d + "/" + bench + "_pred.json", which)) << bench;
+  }
+}
+
+// A network checkpoint as released (here the reference random-weight RAFT-small, `module.` keys)
+// through `flow`: the official output of the 12th iteration, exactly.
+TEST(FlowCli, RaftSmallCheckpointReproducesTheOfficialOutput) {
+  FA_REQUIRE_SHARED_DATA(data);
+  const std::string ref = data + "/reference/";
+  const std::string d = MakeTempDir("flow-raft");
+  ASSERT_EQ(std::system(("xz -dc " + ref + "raft_small_seed0/raft_small_seed0.pth.xz > " + d + "/w.pth").c_str()), 0);
+  std::string err;
+  const int rc = RunCliBinary("flow " + ref + "inputs/sintel_alley_128x160_img1.png " + ref + "inputs/sintel_alley_128x160_img2.png" +
+                                  " --model raft-small --weights " + d + "/w.pth --threads 1 --out " + d + "/f.flo",
+                              &err);
+  if (rc != 0 && err.find("LibTorch is not available") != std::string::npos) GTEST_SKIP() << err;
+  ASSERT_EQ(rc, 0) << err;
+  const cv::Mat2f flow = ReadFlowFile(d + "/f.flo").flow;
+  // The reference .npy: (1, 2, H, W) float32, C order, after a v1.0 header.
+  const auto npy = ReadFileBytes(ref + "raft_small_seed0/forward/sintel_alley_128x160/iters12_flow_up_itr11.npy");
+  const size_t header = 10 + (npy[8] | (npy[9] << 8));
+  ASSERT_EQ(npy.size(), header + 2 * flow.total() * 4);
+  const float* v = reinterpret_cast<const float*>(npy.data() + header);
+  double worst = 0;
+  for (int y = 0; y < flow.rows; ++y)
+    for (int x = 0; x < flow.cols; ++x)
+      for (int c = 0; c < 2; ++c)
+        worst = std::max(worst, std::abs(double(flow(y, x)[c]) - v[c * flow.total() + y * flow.cols + x]));
+  EXPECT_LE(worst, 1e-4) << "max abs difference to the official RAFT-small output";
+}
+
+}  // namespace
+}  // namespace fa
