@@ -7,7 +7,13 @@
 #include <filesystem>
 #include <memory>
 
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <opencv2/imgproc.hpp>
+
 #include "flowanything/cli/commands.h"
+#include "flowanything/estimation/flow_method.h"
 #include "flowanything/controllers/input_list.h"
 #include "flowanything/generator/pair_generator.h"
 #include "flowanything/controllers/runner.h"
@@ -31,6 +37,10 @@ struct BenchArgs {
   int objects = 0;
   std::string inpaint = kDefaultInpainter;
   int dataset = 0;  // > 0: end-to-end runs over a folder of this many photos
+  std::vector<std::string> models;  // flow models: ms per pair and peak RSS
+  std::string weights;              // their checkpoint (else random weights: the timing is the same)
+  std::vector<std::string> model_sizes = {"496x368", "1024x440"};
+  bool on_demand_corr = false;
 };
 
 double Median(std::vector<double> v) {
@@ -99,7 +109,77 @@ int RunDatasetBench(const BenchArgs& a) {
   return 0;
 }
 
+// One row of `bench --model`, in a forked child so that its peak RSS is its own: writes
+// {ms per pair, peak RSS MiB, load ms} to `fd`. LibTorch is never loaded in the parent.
+void ModelRow(const BenchArgs& a, const std::string& model, int w, int h, int threads, int fd) {
+  double out[3] = {-1, -1, -1};
+  try {
+    FlowMethodOptions o;
+    o.model = model;
+    o.weights = a.weights;
+    o.random_weights = a.weights.empty();
+    o.threads = threads;
+    o.on_demand_corr = a.on_demand_corr;
+    o.scale = 0;  // time the network at the given size
+    const auto t0 = std::chrono::steady_clock::now();
+    const std::unique_ptr<FlowMethod> m = MakeFlowMethod(o);
+    out[2] = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    cv::Mat3b img1(h, w), img2(h, w);
+    cv::RNG rng(1);
+    rng.fill(img1, cv::RNG::UNIFORM, 0, 256);
+    cv::GaussianBlur(img1, img1, cv::Size(0, 0), 3);
+    const cv::Mat shift = (cv::Mat_<double>(2, 3) << 1, 0, 3, 0, 1, 1);
+    cv::warpAffine(img1, img2, shift, img1.size(), cv::INTER_LINEAR, cv::BORDER_REFLECT);
+    m->Estimate(img1, img2);  // warm-up
+    std::vector<double> ms;
+    for (int r = 0; r < std::max(1, a.repeat); ++r) {
+      const auto t = std::chrono::steady_clock::now();
+      m->Estimate(img1, img2);
+      ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count());
+    }
+    out[0] = Median(ms);
+    out[1] = PeakRssMiB();
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "flowanything: bench %s: %s\n", model.c_str(), e.what());
+  }
+  if (::write(fd, out, sizeof out) != sizeof out) _exit(2);
+}
+
+int RunModelBench(const BenchArgs& a) {
+  std::printf("flow models (%s weights, %d timed runs after one warm-up, median; each row in its own process)\n",
+              a.weights.empty() ? "random" : "given", a.repeat);
+  std::printf("%-12s %-10s %7s %11s %13s %9s\n", "model", "size", "threads", "ms/pair", "peak_RSS_MiB", "load_ms");
+  for (const std::string& model : a.models)
+    for (const std::string& s : a.model_sizes) {
+      int w = 0, h = 0;
+      if (std::sscanf(s.c_str(), "%dx%d", &w, &h) != 2 || w < 16 || h < 16) throw Error("--model-sizes: bad size '" + s + "'");
+      for (int t : a.threads) {
+        if (t < 1) throw Error("--threads: must be >= 1");
+        int fds[2];
+        if (::pipe(fds) != 0) throw Error("bench: cannot make a pipe");
+        std::fflush(stdout);
+        const pid_t pid = ::fork();
+        if (pid == 0) {
+          ::close(fds[0]);
+          ModelRow(a, model, w, h, t, fds[1]);
+          _exit(0);
+        }
+        ::close(fds[1]);
+        double out[3] = {-1, -1, -1};
+        const bool ok = pid > 0 && ::read(fds[0], out, sizeof out) == sizeof out;
+        ::close(fds[0]);
+        int status = 0;
+        if (pid > 0) ::waitpid(pid, &status, 0);
+        if (!ok || out[0] < 0) throw Error("bench: " + model + " at " + s + " failed (see above)");
+        std::printf("%-12s %-10s %7d %11.1f %13.1f %9.1f\n", model.c_str(), s.c_str(), t, out[0], out[1], out[2]);
+        std::fflush(stdout);
+      }
+    }
+  return 0;
+}
+
 int RunBench(const BenchArgs& a) {
+  if (!a.models.empty()) return RunModelBench(a);
   if (a.dataset > 0) return RunDatasetBench(a);
   namespace fs = std::filesystem;
   const fs::path dir = fs::temp_directory_path() / ("flowanything-bench-" + std::to_string(::getpid()));
@@ -168,6 +248,10 @@ std::function<int()> AddBenchCommand(CLI::App& app) {
   c->add_option("--inpaint", args->inpaint, "Filler: " + InpainterNames())->capture_default_str();
   c->add_option("--dataset", args->dataset, "End-to-end pairs/s over a made folder of N photos per size (0: per-stage timing)")
       ->capture_default_str();
+  c->add_option("--model", args->models, "Flow models to time instead (ms per pair, peak RSS): raft, raft-small, sea-raft-s|m|l, dis-medium, ... (repeatable)");
+  c->add_option("--weights", args->weights, "With --model: a checkpoint (default: random weights, the same speed)");
+  c->add_option("--model-sizes", args->model_sizes, "With --model: WxH sizes")->capture_default_str();
+  c->add_flag("--on-demand-corr", args->on_demand_corr, "With --model: the on-demand correlation");
   return [args] { return RunBench(*args); };
 }
 

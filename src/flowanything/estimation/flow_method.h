@@ -20,6 +20,7 @@ struct FlowMethodOptions {
   int threads = 1;              // >= 1
   bool on_demand_corr = false;  // networks: memory-lean correlation (same results) for large images
   bool kitti_padding = false;   // RAFT: pad at the bottom like its KITTI evaluation
+  bool random_weights = false;  // networks without --weights: random weights, for timing only
   int scale = kConfigScale;     // SEA-RAFT: run at 2^scale of the input (calc_flow); default: the config's
   static constexpr int kConfigScale = -100;
   // Throws OptionError naming the field.
