@@ -10,6 +10,8 @@ endif()
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 # Module archives go into the plugins (shared libraries) too.
 set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+# Link only the libraries a binary uses: every one costs start-up time (docs/architecture.md).
+add_link_options(LINKER:--as-needed)
 # Executables and plugins side by side: the program finds its plugins next to itself.
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
@@ -51,7 +53,7 @@ fa_module(io PUBLIC fa_util opencv_imgproc PRIVATE PkgConfig::SPNG PkgConfig::TU
 fa_module(depth PUBLIC fa_io)
 fa_module(mpi PUBLIC fa_util opencv_imgproc)
 fa_module(render PUBLIC fa_mpi fa_geometry PRIVATE opencv_photo)
-fa_module(scene PUBLIC fa_geometry fa_io PRIVATE opencv_calib3d opencv_ximgproc)
+fa_module(scene PUBLIC fa_geometry fa_io PRIVATE opencv_calib3d)
 fa_module(inpaint PUBLIC fa_util opencv_imgproc PRIVATE opencv_photo opencv_xphoto)
 fa_module(models PUBLIC fa_depth fa_inpaint fa_mpi PRIVATE opencv_dnn)
 fa_module(eval PUBLIC fa_io)
@@ -67,7 +69,7 @@ target_compile_definitions(fa_cli PRIVATE FLOWANYTHING_VERSION="${PROJECT_VERSIO
 # OpenCV's imgcodecs (GDAL and ~140 libraries) only in a plugin for formats other than PNG/JPEG.
 add_library(flowanything_cvcodecs MODULE src/flowanything/codecs/cv_codecs_plugin.cc)
 target_include_directories(flowanything_cvcodecs PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
-target_link_libraries(flowanything_cvcodecs PRIVATE opencv_imgcodecs opencv_videoio opencv_optflow)
+target_link_libraries(flowanything_cvcodecs PRIVATE opencv_imgcodecs opencv_videoio opencv_optflow opencv_ximgproc)
 target_compile_options(flowanything_cvcodecs PRIVATE -Wall -Wextra)
 set_target_properties(flowanything_cvcodecs PROPERTIES CXX_VISIBILITY_PRESET hidden PREFIX "lib")
 
@@ -140,6 +142,10 @@ if(FLOWANYTHING_BUILD_TESTS)
                    DEPS fa_generator)
   endif()
   fa_layer_checks()
+  # Start-up: the program itself must not load LibTorch, GDAL (OpenCV imgcodecs) or HDF5.
+  add_test(NAME startup_dependencies
+           COMMAND ${CMAKE_COMMAND} -DBINARY=$<TARGET_FILE:flowanything> -P ${PROJECT_SOURCE_DIR}/cmake/CheckStartupDependencies.cmake)
+  set_tests_properties(startup_dependencies PROPERTIES LABELS fast)
 endif()
 
 if(FLOWANYTHING_BUILD_BENCHMARKS)

@@ -4,6 +4,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/optflow.hpp>
 #include <opencv2/videoio.hpp>
+#include <opencv2/ximgproc/segmentation.hpp>
 
 #include "flowanything/io/image_codec.h"
 
@@ -61,6 +62,16 @@ bool DeepFlow(const cv::Mat& grey1, const cv::Mat& grey2, cv::Mat* flow, std::st
   }
 }
 
+bool GraphSegmentation(const cv::Mat& image, double sigma, float k, int min_size, cv::Mat* labels, std::string* error) {
+  try {
+    cv::ximgproc::segmentation::createGraphSegmentation(sigma, k, min_size)->processImage(image, *labels);
+    return true;
+  } catch (const cv::Exception& e) {
+    *error = e.err;
+    return false;
+  }
+}
+
 }  // namespace
 
 extern "C" __attribute__((visibility("default"))) const fa::CvCodecsPluginApi* fa_cvcodecs_plugin_api() {
@@ -70,6 +81,7 @@ extern "C" __attribute__((visibility("default"))) const fa::CvCodecsPluginApi* f
     a.encode = &Encode;
     a.read_video = &ReadVideo;
     a.deepflow = &DeepFlow;
+    a.graph_segmentation = &GraphSegmentation;
     return a;
   }();
   return &api;

@@ -10,10 +10,12 @@
 #include <set>
 #include <vector>
 
-#include <opencv2/imgcodecs.hpp>
 
 #include "flowanything/dataset/manifest.h"
 #include "flowanything/io/file.h"
+#include "flowanything/dataset/dataset_reader.h"
+#include "flowanything/io/flow_formats.h"
+#include "flowanything/io/image_codec.h"
 #include "flowanything/io/image_io.h"
 #include "flowanything/util/error.h"
 
@@ -128,8 +130,7 @@ RefineSummary RefineDataset(const std::string& dataset, const RefinePassOptions&
                          ShellQuote(j.out)),
                  "sample " + j.id);
       if (!fs::exists(j.out)) throw Error("--inpaint-command wrote no " + j.out + " for sample " + j.id);
-      cv::Mat out = cv::imread(j.out, cv::IMREAD_COLOR);
-      if (out.empty()) throw FileError(j.out, "cannot read the command's result for sample " + j.id);
+      const cv::Mat out = ReadPhoto(j.out);
       finish(j, out);
       fs::remove(j.image, ec);
       fs::remove(j.mask, ec);
@@ -152,11 +153,10 @@ RefineSummary RefineDataset(const std::string& dataset, const RefinePassOptions&
         throw FileError(manifest, "sample " + id + " lists no img2 or hole file");
       Job j;
       j.id = id;
-      j.img2_path = dataset + "/" + files["img2"].get<std::string>();
-      j.hole_path = dataset + "/" + files["hole"].get<std::string>();
+      j.img2_path = ResolveInside(dataset, files["img2"].get<std::string>(), manifest + " (" + id + ")");
+      j.hole_path = ResolveInside(dataset, files["hole"].get<std::string>(), manifest + " (" + id + ")");
       j.img2 = ReadPhoto(j.img2_path);
-      cv::Mat h = cv::imread(j.hole_path, cv::IMREAD_GRAYSCALE);
-      if (h.empty()) throw FileError(j.hole_path, "cannot read the fill mask");
+      const cv::Mat1b h = ReadMaskFile(j.hole_path);
       if (h.size() != j.img2.size()) throw FileError(j.hole_path, "fill mask and img2 sizes differ");
       j.hole = h != 0;
       if (cv::countNonZero(j.hole) == 0) {
@@ -177,7 +177,11 @@ RefineSummary RefineDataset(const std::string& dataset, const RefinePassOptions&
       j.image = work + "/" + stem + ".image" + img_ext;
       j.mask = work + "/" + stem + ".mask" + mask_ext;
       j.out = work + "/" + stem + ".out" + img_ext;
-      if (!cv::imwrite(j.image, input) || !cv::imwrite(j.mask, j.hole)) throw FileError(work, "cannot write exchange files");
+      auto encode = [](const cv::Mat& m, const std::string& ext) {
+        return ext == ".png" ? EncodePng(m) : EncodeWithPlugin(m, ext);
+      };
+      WriteFileBytes(j.image, encode(input, img_ext));
+      WriteFileBytes(j.mask, encode(j.hole, mask_ext));
       jobs.push_back(std::move(j));
       if (o.command.find("{list}") == std::string::npos || static_cast<int>(jobs.size()) >= o.batch) run_batch();
     }

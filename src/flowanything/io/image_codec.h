@@ -1,4 +1,6 @@
 #pragma once
+// The plugin also carries the other OpenCV parts that link imgcodecs: videoio, optflow (DeepFlow),
+// ximgproc (graph segmentation).
 // Image codecs without OpenCV's imgcodecs (which links GDAL and a hundred libraries, ~0.3 s per
 // process): PNG through libspng, JPEG through libjpeg-turbo, both also faster. Other formats
 // (TIFF, BMP, WebP, EXR, PNM...) go through a plugin opened on first use
@@ -43,7 +45,7 @@ std::vector<unsigned char> EncodeJpegBytes(const cv::Mat& image, int quality);
 std::vector<unsigned char> EncodeWithPlugin(const cv::Mat& image, const std::string& ext);
 
 // The plugin's table: `extern "C" const CvCodecsPluginApi* fa_cvcodecs_plugin_api()`.
-inline constexpr int kCvCodecsPluginVersion = 2;
+inline constexpr int kCvCodecsPluginVersion = 3;
 struct CvCodecsPluginApi {
   int version = kCvCodecsPluginVersion;
   // Returns false (and leaves *out empty) when OpenCV cannot decode the bytes; *error gets its message.
@@ -53,6 +55,8 @@ struct CvCodecsPluginApi {
   // Every frame of a video as 8-bit BGR; false with *error when it cannot be opened.
   bool (*read_video)(const std::string& path, std::vector<cv::Mat>* frames, size_t max_frames, std::string* error) = nullptr;
   bool (*deepflow)(const cv::Mat& grey1, const cv::Mat& grey2, cv::Mat* flow, std::string* error) = nullptr;
+  // ximgproc's graph segmentation (Felzenszwalb) of a float image: CV_32S labels.
+  bool (*graph_segmentation)(const cv::Mat& image, double sigma, float k, int min_size, cv::Mat* labels, std::string* error) = nullptr;
 };
 
 // The plugin's table, or nullptr with *why set.

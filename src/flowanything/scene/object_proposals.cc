@@ -4,8 +4,8 @@
 #include <vector>
 
 #include <opencv2/imgproc.hpp>
-#include <opencv2/ximgproc/segmentation.hpp>
 
+#include "flowanything/io/image_codec.h"
 #include "flowanything/scene/segments.h"
 #include "flowanything/util/error.h"
 
@@ -58,10 +58,13 @@ cv::Mat1i ProposeObjects(const cv::Mat3b& image, const cv::Mat1f& disparity, dou
     cv::Mat input;
     cv::merge(ch, input);
     const int min_size = std::max(4, static_cast<int>(o.min_area * ws.area() * 0.5));
-    cv::Ptr<cv::ximgproc::segmentation::GraphSegmentation> gs =
-        cv::ximgproc::segmentation::createGraphSegmentation(o.graph_sigma, static_cast<float>(o.graph_k), min_size);
-    cv::Mat1i labels_small;
-    gs->processImage(input, labels_small);
+    cv::Mat labels_any;
+    std::string why, error;
+    const CvCodecsPluginApi* api = CvCodecsPlugin(&why);
+    if (!api) throw Error("object proposals need OpenCV's ximgproc: " + why);
+    if (!api->graph_segmentation(input, o.graph_sigma, static_cast<float>(o.graph_k), min_size, &labels_any, &error))
+      throw Error("graph segmentation failed (" + FirstLine(error) + ")");
+    const cv::Mat1i labels_small = labels_any;
     cv::Mat1i labels;
     cv::resize(labels_small, labels, image.size(), 0, 0, cv::INTER_NEAREST);
     double lo, hi;
