@@ -4,6 +4,7 @@
 #include <iostream>
 
 #include "flowanything/cli/commands.h"
+#include "flowanything/cli/option_parsing.h"
 #include "flowanything/inpaint/inpainter.h"
 #include "flowanything/controllers/realism.h"
 #include "flowanything/util/error.h"
@@ -14,6 +15,9 @@ namespace {
 
 struct RealismArgs {
   std::string stereo, json;
+  std::vector<std::string> rgbd;  // IMAGE DEPTH
+  std::string second, intrinsics, intrinsics2, pose;
+  double depth_scale = 1.0;
   std::vector<std::string> inpaint = {kDefaultInpainter};
   RealismOptions options;
   int threads = 0;
@@ -21,8 +25,18 @@ struct RealismArgs {
 
 int RunRealism(const RealismArgs& a) {
   SetNumThreads(a.threads);
-  const StereoPair pair = ReadStereoPair(a.stereo);
-  const RealismReport report = EvaluateStereoRealism(pair, a.inpaint, a.options);
+  if (a.stereo.empty() == a.rgbd.empty()) throw Error("give a stereo folder, or --rgbd IMAGE DEPTH with --second, --intrinsics and --pose");
+  RealismScene scene;
+  if (!a.stereo.empty()) {
+    scene = StereoScene(ReadStereoPair(a.stereo));
+  } else {
+    if (a.second.empty() || a.intrinsics.empty() || a.pose.empty())
+      throw Error("--rgbd needs --second IMAGE, --intrinsics fx,fy,cx,cy and --pose (the second camera's motion)");
+    const Intrinsics k = ParseIntrinsicsText(a.intrinsics, "--intrinsics");
+    const Intrinsics k2 = a.intrinsics2.empty() ? k : ParseIntrinsicsText(a.intrinsics2, "--intrinsics2");
+    scene = RgbdScene(a.rgbd[0], a.rgbd[1], a.depth_scale, k, a.second, ParseRigidMotion(a.pose, "--pose"), &k2);
+  }
+  const RealismReport report = EvaluateRealism(scene, a.inpaint, a.options);
   std::fputs(report.Table().c_str(), stdout);
   if (!a.json.empty()) {
     std::ofstream f(a.json);
@@ -41,7 +55,13 @@ std::function<int()> AddRealismCommand(CLI::App& app) {
       "Render the right view of a rectified stereo pair with disparity (Middlebury layout: left, right, disp_left.pfm, "
       "calib.txt) and report PSNR / SSIM against the real right image on covered, disoccluded and out-of-frame pixels, "
       "beside forward splatting + Telea");
-  c->add_option("stereo", a.stereo, "Stereo folder")->required();
+  c->add_option("stereo", a.stereo, "Stereo folder (Middlebury layout)");
+  c->add_option("--rgbd", a.rgbd, "Instead: an RGB-D frame, IMAGE DEPTH (metric depth after --depth-scale)")->expected(2);
+  c->add_option("--second", a.second, "With --rgbd: the real second frame");
+  c->add_option("--intrinsics", a.intrinsics, "With --rgbd: fx,fy,cx,cy of the first frame");
+  c->add_option("--intrinsics2", a.intrinsics2, "With --rgbd: of the second frame (default: the same)");
+  c->add_option("--pose", a.pose, "With --rgbd: the second camera's motion X_2 = R X_1 + t: tx,ty,tz,ax,ay,az or 12 numbers");
+  c->add_option("--depth-scale", a.depth_scale, "With --rgbd: depth file value times S = metres")->capture_default_str();
   c->add_option("--inpaint", a.inpaint, "Fillers to compare (" + InpainterNames() + ", mpi = the MPI's own background completion)")
       ->delimiter(',')
       ->capture_default_str();

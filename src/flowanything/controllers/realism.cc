@@ -142,40 +142,64 @@ void RealismOptions::Check() const {
   if (!(hole_coverage > 0 && hole_coverage <= 1)) throw Error("realism: hole_coverage must be in (0, 1]");
 }
 
+RealismScene StereoScene(const StereoPair& pair) {
+  return {pair.dir, pair.left, pair.right, StereoDepth(pair), StereoViews(pair)};
+}
+
+RealismScene RgbdScene(const std::string& image, const std::string& depth, double depth_scale, const Intrinsics& k,
+                       const std::string& second, const Rigid3& motion, const Intrinsics* second_k) {
+  RealismScene s;
+  s.source = image;
+  s.image = ReadPhoto(image);
+  s.second = ReadPhoto(second);
+  if (s.second.size() != s.image.size()) throw FileError(second, "differs in size from " + image);
+  if (!(depth_scale > 0) || !std::isfinite(depth_scale)) throw OptionError("depth_scale", ": must be a positive number");
+  s.depth = ReadDepthFile(depth) * depth_scale;
+  if (s.depth.size() != s.image.size()) throw FileError(depth, "differs in size from " + image);
+  if (!(k.fx > 0 && k.fy > 0)) throw OptionError("intrinsics", ": fx and fy must be positive");
+  s.views = {k, second_k ? *second_k : k, s.image.cols, s.image.rows, motion};
+  return s;
+}
+
 RealismReport EvaluateStereoRealism(const StereoPair& pair, const std::vector<std::string>& fillers,
                                     const RealismOptions& o, RealismRegions* regions_out) {
+  return EvaluateRealism(StereoScene(pair), fillers, o, regions_out);
+}
+
+RealismReport EvaluateRealism(const RealismScene& scene, const std::vector<std::string>& fillers,
+                              const RealismOptions& o, RealismRegions* regions_out) {
   o.Check();
-  const cv::Mat1f z = StereoDepth(pair);
-  const ViewPair views = StereoViews(pair);
+  const cv::Mat1f z = scene.depth;
+  const ViewPair views = scene.views;
   RealismReport report;
-  report.source = pair.dir;
-  report.width = pair.left.cols;
-  report.height = pair.left.rows;
+  report.source = scene.source;
+  report.width = scene.image.cols;
+  report.height = scene.image.rows;
 
   // Both renderers get the same depth: unknown values filled from the farthest valid neighbour.
-  const SceneDepth sd = MakeSceneDepth(z, DepthKind::kDepth, 1.0, pair.dir + "/disp_left.pfm");
+  const SceneDepth sd = MakeSceneDepth(z, DepthKind::kDepth, 1.0, scene.source);
   cv::Mat1f filled_z;
   cv::divide(1.0, sd.disparity, filled_z);
   auto t0 = std::chrono::steady_clock::now();
-  const SplatResult splat = ForwardSplat(pair.left, filled_z, views);
+  const SplatResult splat = ForwardSplat(scene.image, filled_z, views);
   const double splat_ms = MsSince(t0);
   RealismRegions r;
   cv::morphologyEx(splat.hit, r.covered, cv::MORPH_CLOSE, cv::getStructuringElement(cv::MORPH_RECT, {3, 3}));
   {  // Unseen pixels split by where they would come from at the farthest depth rendered near them.
     RgbdMpiOptions plain;
     plain.planes = o.planes;
-    const TargetView t = RenderTarget(BuildRgbdMpi(pair.left, sd.disparity, sd.p_min, sd.p_max, plain), views);
+    const TargetView t = RenderTarget(BuildRgbdMpi(scene.image, sd.disparity, sd.p_min, sd.p_max, plain), views);
     cv::Mat1f depth = t.depth.clone();
     depth.setTo(0, r.covered == 0);
-    r.out_of_frame = OutOfFrameFill(views, r.covered == 0, depth, pair.left.cols, pair.left.rows);
+    r.out_of_frame = OutOfFrameFill(views, r.covered == 0, depth, scene.image.cols, scene.image.rows);
     r.disoccluded = (r.covered == 0) & (r.out_of_frame == 0);
     r.disoccluded /= 255;
   }
   auto score = [&](const cv::Mat3b& img, const cv::Mat1b& m) {
     RegionScore s;
     s.pixels = cv::countNonZero(m);
-    s.psnr = s.pixels ? MaskedPsnr(img, pair.right, m) : Nan();
-    s.ssim = MaskedSsim(img, pair.right, m);
+    s.psnr = s.pixels ? MaskedPsnr(img, scene.second, m) : Nan();
+    s.ssim = MaskedSsim(img, scene.second, m);
     return s;
   };
   auto save = [&](const std::string& name, const cv::Mat& img) {
@@ -188,7 +212,7 @@ RealismReport EvaluateStereoRealism(const StereoPair& pair, const std::vector<st
     regions.setTo(cv::Scalar(0, 200, 255), r.disoccluded);
     regions.setTo(cv::Scalar(255, 80, 0), r.out_of_frame);
     save("regions", regions);
-    save("right", pair.right);
+    save("right", scene.second);
   }
   auto row = [&](const std::string& name, const cv::Mat3b& img, double ms, double filled) {
     save(name, img);
@@ -206,10 +230,10 @@ RealismReport EvaluateStereoRealism(const StereoPair& pair, const std::vector<st
     const bool legacy = name == "mpi";
     if (legacy) {
       m.background_band = BackgroundBandFor(views.source.fx, cv::norm(views.motion.t), sd.p_min, sd.p_max,
-                                            pair.left.cols, pair.left.rows);
+                                            scene.image.cols, scene.image.rows);
       m.close_gap = 0;
     }
-    const Mpi mpi = BuildRgbdMpi(pair.left, sd.disparity, sd.p_min, sd.p_max, m);
+    const Mpi mpi = BuildRgbdMpi(scene.image, sd.disparity, sd.p_min, sd.p_max, m);
     TargetView t = RenderTarget(mpi, views);
     if (!legacy) {
       CrackClosingOptions cc;
@@ -222,7 +246,7 @@ RealismReport EvaluateStereoRealism(const StereoPair& pair, const std::vector<st
     fill /= 255;
     cv::Mat1f depth = t.depth.clone();
     depth.setTo(0, fill);
-    const cv::Mat1b outside = OutOfFrameFill(views, fill, depth, pair.left.cols, pair.left.rows);
+    const cv::Mat1b outside = OutOfFrameFill(views, fill, depth, scene.image.cols, scene.image.rows);
     const std::unique_ptr<Inpainter> filler = MakeInpainter(legacy ? "pullpush" : name);
     const cv::Mat3b img = filler->FillRegions({TargetImage(t), fill, depth, outside});
     row("mpi+" + name, img, MsSince(t0), cv::countNonZero(fill) / double(fill.total()));

@@ -70,8 +70,23 @@ struct RealismRegions {
   cv::Mat1b covered, disoccluded, out_of_frame;
 };
 
+// What realism is measured on: a frame with metric depth, the camera pair, and the real second view.
+struct RealismScene {
+  std::string source;        // for reports and errors
+  cv::Mat3b image, second;   // the first frame, the real second view (same size)
+  cv::Mat1f depth;           // metric depth of `image`; <= 0 or non-finite = unknown
+  ViewPair views;            // intrinsics of both and the motion X_2 = R X_1 + t
+};
+RealismScene StereoScene(const StereoPair& pair);
+// An RGB-D frame (depth file value times depth_scale = metric depth; PNG 16-bit, PFM, TIFF) and a
+// second real frame with its relative pose. `second_k` defaults to `k`. Errors name the file.
+RealismScene RgbdScene(const std::string& image, const std::string& depth, double depth_scale, const Intrinsics& k,
+                       const std::string& second, const Rigid3& motion, const Intrinsics* second_k = nullptr);
+
 // fillers: inpainter names (MakeInpainter), plus "mpi" = the MPI's own background completion
 // (DESIGN.md section 3) with pull-push for what it leaves.
+RealismReport EvaluateRealism(const RealismScene& scene, const std::vector<std::string>& fillers,
+                              const RealismOptions& options, RealismRegions* regions = nullptr);
 RealismReport EvaluateStereoRealism(const StereoPair& pair, const std::vector<std::string>& fillers,
                                     const RealismOptions& options, RealismRegions* regions = nullptr);
 

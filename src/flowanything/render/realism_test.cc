@@ -2,6 +2,10 @@
 // its true depth and the true baseline, and compare with the real right image.
 #include <gtest/gtest.h>
 
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
 #include <fstream>
 #include <map>
 
@@ -20,6 +24,8 @@
 #include "flowanything/controllers/realism.h"
 #include "flowanything/render/renderer.h"
 #include "flowanything/testing/test_data.h"
+
+namespace fs = std::filesystem;
 
 namespace fa {
 namespace {
@@ -173,6 +179,45 @@ TEST(Realism, CliWritesTheTableAndJson) {
   EXPECT_GT(j["rows"][1]["disoccluded"]["psnr"].get<double>(), 10.0);
   EXPECT_EQ(testing::RunCliBinary("realism " + dir + "/nowhere", &err), 1);
   EXPECT_NE(err.find(dir + "/nowhere"), std::string::npos) << err;
+}
+
+// The same measurement given as an RGB-D frame, a second frame and its pose (the stereo pair's
+// left image, its metric depth, the right image, the baseline) gives the stereo figures exactly.
+TEST(Realism, RgbdWithPoseEqualsTheStereoPair) {
+  FA_REQUIRE_SHARED_DATA(data);
+  const std::string dir = testing::MakeTempDir("realism-rgbd");
+  const std::string stereo = data + "/stereo/middlebury_motorcycle";
+  const StereoPair pair = ReadStereoPair(stereo);
+  WritePfm(dir + "/depth.pfm", StereoDepth(pair));
+  char k1[128], k2[128], pose[64];
+  std::snprintf(k1, sizeof k1, "%.17g,%.17g,%.17g,%.17g", pair.f, pair.f, pair.cx, pair.cy);
+  std::snprintf(k2, sizeof k2, "%.17g,%.17g,%.17g,%.17g", pair.f, pair.f, pair.cx + pair.doffs, pair.cy);
+  std::snprintf(pose, sizeof pose, "%.17g,0,0,0,0,0", -pair.baseline_m);
+  std::string err;
+  ASSERT_EQ(testing::RunCliBinary("realism " + stereo + " --inpaint telea --json " + dir + "/s.json", &err), 0) << err;
+  std::string left_file, right_file;
+  for (const auto& e : fs::directory_iterator(stereo)) {
+    const std::string n = e.path().filename().string();
+    if (n.find("left") != std::string::npos && n.ends_with(".png")) left_file = e.path().string();
+    if (n.find("right") != std::string::npos && n.ends_with(".png")) right_file = e.path().string();
+  }
+  ASSERT_FALSE(left_file.empty() || right_file.empty());
+  ASSERT_EQ(testing::RunCliBinary("realism --rgbd " + left_file + " " + dir + "/depth.pfm --second " + right_file +
+                                      " --intrinsics " + k1 + " --intrinsics2 " + k2 + " --pose " + pose +
+                                      " --inpaint telea --json " + dir + "/r.json",
+                                  &err),
+            0)
+      << err;
+  std::ifstream fs_(dir + "/s.json"), fr(dir + "/r.json");
+  const nlohmann::json s = nlohmann::json::parse(fs_), r = nlohmann::json::parse(fr);
+  ASSERT_EQ(s["rows"].size(), r["rows"].size());
+  for (size_t i = 0; i < s["rows"].size(); ++i)
+    for (const char* region : {"covered", "disoccluded", "out_of_frame"}) {
+      EXPECT_EQ(s["rows"][i][region]["pixels"], r["rows"][i][region]["pixels"]) << i << " " << region;
+      EXPECT_NEAR(s["rows"][i][region]["psnr"].get<double>(), r["rows"][i][region]["psnr"].get<double>(), 1e-9) << i << " " << region;
+    }
+  EXPECT_NE(testing::RunCliBinary("realism --rgbd " + left_file + " " + dir + "/depth.pfm --second " + right_file, &err), 0);
+  EXPECT_NE(err.find("--intrinsics"), std::string::npos) << err;
 }
 
 }  // namespace

@@ -1,0 +1,48 @@
+#include "flowanything/cli/option_parsing.h"
+
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+
+#include "flowanything/util/error.h"
+
+namespace fa {
+
+std::vector<double> ParseNumberList(const std::string& text, const std::string& flag) {
+  std::vector<double> v;
+  std::stringstream ss(text);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    try {
+      size_t used = 0;
+      v.push_back(std::stod(item, &used));
+      if (used != item.size()) throw std::invalid_argument(item);
+    } catch (const std::logic_error&) {
+      throw Error(flag + ": '" + item + "' is not a number");
+    }
+    if (!std::isfinite(v.back())) throw Error(flag + ": numbers must be finite");
+  }
+  return v;
+}
+
+Rigid3 ParseRigidMotion(const std::string& text, const std::string& flag) {
+  const std::vector<double> v = ParseNumberList(text, flag);
+  if (v.size() == 6) return Rigid3::FromEuler(v[0], v[1], v[2], v[3], v[4], v[5]);
+  if (v.size() == 12) {
+    Rigid3 m;
+    for (int i = 0; i < 9; ++i) m.R.val[i] = v[i];
+    m.t = {v[9], v[10], v[11]};
+    const cv::Matx33d e = m.R.t() * m.R - cv::Matx33d::eye();
+    if (cv::norm(e) > 1e-4 || cv::determinant(m.R) < 0) throw Error(flag + ": the 9 numbers of R are not a rotation");
+    return m;
+  }
+  throw Error(flag + ": need 6 numbers (tx,ty,tz,ax,ay,az) or 12 (R row-major, then t)");
+}
+
+Intrinsics ParseIntrinsicsText(const std::string& text, const std::string& flag) {
+  const std::vector<double> v = ParseNumberList(text, flag);
+  if (v.size() != 4 || !(v[0] > 0 && v[1] > 0)) throw Error(flag + ": need fx,fy,cx,cy with fx, fy > 0");
+  return {v[0], v[1], v[2], v[3]};
+}
+
+}  // namespace fa

@@ -1,0 +1,18 @@
+#pragma once
+// Parsing of comma-separated numeric flags shared by subcommands; errors name the flag.
+#include <string>
+#include <vector>
+
+#include "flowanything/geometry/intrinsics.h"
+#include "flowanything/geometry/rigid3.h"
+
+namespace fa {
+
+// "1,2.5,-3" -> {1, 2.5, -3}; every item a finite number.
+std::vector<double> ParseNumberList(const std::string& text, const std::string& flag);
+// tx,ty,tz,ax,ay,az (radians, R = Rz Ry Rx) or 12 numbers (R row-major, then t).
+Rigid3 ParseRigidMotion(const std::string& text, const std::string& flag);
+// fx,fy,cx,cy with fx, fy > 0.
+Intrinsics ParseIntrinsicsText(const std::string& text, const std::string& flag);
+
+}  // namespace fa
