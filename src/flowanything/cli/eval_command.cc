@@ -34,7 +34,10 @@ struct EvalArgs {
 // Runs the model on every pair of the benchmark, writing NAME.flo under pred_dir, and returns the
 // evaluation items (the same files `eval --pred` would read).
 std::vector<EvalItem> PredictBenchmark(const EvalArgs& a, const std::string& pred_dir) {
-  const std::vector<BenchmarkPair> pairs = ListBenchmark(ParseBenchmarkKind(a.benchmark), a.data, a.pass);
+  const std::string scratch = pred_dir + "/.samples";
+  std::error_code ec0;
+  fs::create_directories(scratch, ec0);
+  const std::vector<BenchmarkPair> pairs = ListBenchmark(ParseBenchmarkKind(a.benchmark), a.data, a.pass, scratch);
   const std::unique_ptr<FlowMethod> method = MakeFlowMethod(a.method);
   ProgressBar progress(static_cast<long>(pairs.size()), "pairs", a.quiet);
   std::vector<EvalItem> items;

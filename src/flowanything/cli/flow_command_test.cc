@@ -179,6 +179,23 @@ TEST(FlowCli, EvalModelEqualsEvalPredOnSintelAndKittiLayouts) {
   }
 }
 
+// eval --model reads generated datasets in every layout: the same samples give the same figures.
+TEST(FlowCli, EvalModelOnGeneratedDatasetsOfEveryLayout) {
+  const std::string d = MakeTempDir("eval-generated");
+  std::string err;
+  std::vector<double> epe;
+  for (const char* layout : {"samples", "flat", "webdataset"}) {
+    const std::string set = d + "/" + layout;
+    ASSERT_EQ(RunCliBinary(std::string("generate --out ") + set + " --layout " + layout + " --pairs-per-image 2 -q", &err), 0) << err;
+    ASSERT_EQ(RunCliBinary("eval --model dis-fast --benchmark generated --data " + set + " -q --json-out " + set + ".json", &err), 0)
+        << layout << ": " << err;
+    epe.push_back(JsonEpe(set + ".json", "pooled"));
+  }
+  EXPECT_GT(epe[0], 0);
+  EXPECT_EQ(epe[0], epe[1]);
+  EXPECT_EQ(epe[0], epe[2]);
+}
+
 // A network checkpoint as released (here the reference random-weight RAFT-small, `module.` keys)
 // through `flow`: the official output of the 12th iteration, exactly.
 TEST(FlowCli, RaftSmallCheckpointReproducesTheOfficialOutput) {

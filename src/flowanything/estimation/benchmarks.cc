@@ -3,7 +3,12 @@
 #include <algorithm>
 #include <filesystem>
 
+#include <map>
+
 #include "flowanything/dataset/dataset_reader.h"
+#include "flowanything/dataset/layout.h"
+#include "flowanything/io/file.h"
+#include "flowanything/io/tar_writer.h"
 #include "flowanything/util/error.h"
 
 namespace fs = std::filesystem;
@@ -78,15 +83,30 @@ std::vector<BenchmarkPair> Middlebury(const fs::path& root) {
   return out;
 }
 
-std::vector<BenchmarkPair> Generated(const std::string& root) {
+std::vector<BenchmarkPair> Generated(const std::string& root, const std::string& scratch) {
   std::vector<BenchmarkPair> out;
+  std::string tar_name;
+  std::map<std::string, std::vector<unsigned char>> members;  // of the tar last read
   for (const ManifestLine& l : ReadManifest(root)) {
     const std::string where = root + "/manifest.jsonl: line " + std::to_string(l.line_number);
-    auto file = [&](const char* role) {
+    const bool tar = !l.record.shard.empty();
+    if (tar && l.record.shard != tar_name) {  // webdataset: the sample's members, from its tar
+      if (scratch.empty()) throw Error(where + ": webdataset samples need a folder to extract into");
+      members.clear();
+      for (auto& [name, data] : ReadTar(ResolveInside(root, l.record.shard, where))) members[name] = std::move(data);
+      tar_name = l.record.shard;
+    }
+    auto file = [&](const char* role) -> std::string {
       const auto f = l.record.files.find(role);
-      return f == l.record.files.end() ? std::string() : ResolveInside(root, f->second, where);
+      if (f == l.record.files.end()) return "";
+      if (!tar) return ResolveInside(root, f->second, where);
+      const auto m = members.find(f->second);
+      if (m == members.end()) throw Error(where + ": " + l.record.shard + " has no member " + f->second);
+      const std::string path = scratch + "/" + f->second;
+      if (f->second.find('/') != std::string::npos) throw Error(where + ": bad member name " + f->second);
+      WriteFileBytes(path, m->second);
+      return path;
     };
-    if (!l.record.shard.empty()) throw FileError(root, "webdataset tars are not read by eval --model; generate with --layout samples or flat");
     out.push_back({l.id, file("img1"), file("img2"), file("flow"), file("valid"), file("occ"), ""});
     if (out.back().img1.empty() || out.back().img2.empty() || out.back().gt.empty())
       throw Error(where + ": the sample lacks img1, img2 or flow");
@@ -104,7 +124,8 @@ BenchmarkKind ParseBenchmarkKind(const std::string& name) {
   throw OptionError("benchmark", ": unknown benchmark '" + name + "' (sintel, kitti, middlebury, generated)");
 }
 
-std::vector<BenchmarkPair> ListBenchmark(BenchmarkKind kind, const std::string& root, const std::string& pass) {
+std::vector<BenchmarkPair> ListBenchmark(BenchmarkKind kind, const std::string& root, const std::string& pass,
+                                         const std::string& scratch) {
   std::error_code ec;
   if (!fs::is_directory(root, ec)) throw FileError(root, "not a folder");
   std::vector<BenchmarkPair> v;
@@ -113,7 +134,7 @@ std::vector<BenchmarkPair> ListBenchmark(BenchmarkKind kind, const std::string& 
     case BenchmarkKind::kSintel: v = Sintel(root, pass); layout = "MPI-Sintel (training/PASS/SCENE/*.png, training/flow/SCENE/*.flo)"; break;
     case BenchmarkKind::kKitti: v = Kitti(root); layout = "KITTI 2015 (training/image_2, training/flow_occ)"; break;
     case BenchmarkKind::kMiddlebury: v = Middlebury(root); layout = "Middlebury (other-data/SCENE/frame10.png, other-gt-flow/SCENE/flow10.flo)"; break;
-    case BenchmarkKind::kGenerated: v = Generated(root); layout = "a generated dataset"; break;
+    case BenchmarkKind::kGenerated: v = Generated(root, scratch); layout = "a generated dataset"; break;
   }
   if (v.empty()) throw FileError(root, std::string("holds no pairs laid out as ") + layout);
   return v;

@@ -22,9 +22,10 @@ BenchmarkKind ParseBenchmarkKind(const std::string& name);  // sintel | kitti | 
 //         clean | final); ROOT may also be the training folder itself.
 // kitti:  ROOT/training/image_2/NNNNNN_10.png + _11.png, flow_occ/NNNNNN_10.png, flow_noc/...
 // middlebury: ROOT/other-data/SCENE/frame10.png + frame11.png, other-gt-flow/SCENE/flow10.flo
-// generated: a dataset made by `flowanything generate` (samples or flat layout): img1, img2, flow,
-//         valid, occ of each manifest line.
+// generated: a dataset made by `flowanything generate` (any layout): img1, img2, flow, valid, occ
+//         of each manifest line; the members of webdataset tars are extracted under `scratch`.
 // Throws fa::Error naming the folder when it holds no pairs of that layout.
-std::vector<BenchmarkPair> ListBenchmark(BenchmarkKind kind, const std::string& root, const std::string& pass = "clean");
+std::vector<BenchmarkPair> ListBenchmark(BenchmarkKind kind, const std::string& root, const std::string& pass = "clean",
+                                         const std::string& scratch = "");
 
 }  // namespace fa
