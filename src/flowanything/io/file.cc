@@ -1,34 +1,82 @@
 #include "flowanything/io/file.h"
 
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
-#include <filesystem>
 #include <memory>
 
 #include "flowanything/util/error.h"
 
 namespace fa {
+namespace {
 
-std::vector<unsigned char> ReadFileBytes(const std::string& path) {
-  std::error_code ec;
-  if (!std::filesystem::exists(path, ec)) throw FileError(path, "no such file");
-  if (std::filesystem::is_directory(path, ec)) throw FileError(path, "is a directory, expected a file");
-  std::unique_ptr<FILE, int (*)(FILE*)> f(std::fopen(path.c_str(), "rb"), &std::fclose);
-  if (!f) throw FileError(path, std::string("cannot open: ") + std::strerror(errno));
+std::string Bytes(uint64_t n) {
+  if (n >= (uint64_t{1} << 30) && n % (uint64_t{1} << 30) == 0) return std::to_string(n >> 30) + " GiB";
+  if (n >= (uint64_t{1} << 20) && n % (uint64_t{1} << 20) == 0) return std::to_string(n >> 20) + " MiB";
+  return std::to_string(n) + " bytes";
+}
+
+struct Fd {
+  int fd;
+  ~Fd() {
+    if (fd >= 0) ::close(fd);
+  }
+};
+
+}  // namespace
+
+std::vector<unsigned char> ReadFileBytes(const std::string& path, uint64_t max_bytes) {
+  // O_NONBLOCK: opening a FIFO with no writer must not wait; it is cleared once the fd is known
+  // to be a regular file (where it has no effect anyway).
+  Fd f{::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC | O_NOCTTY)};
+  if (f.fd < 0) {
+    const int e = errno;
+    if (e == ENOENT) throw FileError(path, "no such file");
+    throw FileError(path, std::string("cannot open: ") + std::strerror(e));
+  }
+  struct stat st;
+  if (::fstat(f.fd, &st) != 0) throw FileError(path, std::string("cannot stat: ") + std::strerror(errno));
+  if (S_ISDIR(st.st_mode)) throw FileError(path, "is a directory, expected a file");
+  if (!S_ISREG(st.st_mode)) {
+    const char* what = S_ISFIFO(st.st_mode) ? "a FIFO" : S_ISCHR(st.st_mode) ? "a character device"
+                       : S_ISBLK(st.st_mode) ? "a block device" : S_ISSOCK(st.st_mode) ? "a socket" : "not a regular file";
+    throw FileError(path, std::string("is ") + what + ", expected a regular file");
+  }
+  const uint64_t size = static_cast<uint64_t>(st.st_size);
+  if (size > max_bytes)
+    throw FileError(path, "file too large (" + std::to_string(size) + " bytes; the limit is " + Bytes(max_bytes) + ")");
+  const int flags = ::fcntl(f.fd, F_GETFL);
+  if (flags >= 0) ::fcntl(f.fd, F_SETFL, flags & ~O_NONBLOCK);
   std::vector<unsigned char> bytes;
+  bytes.reserve(static_cast<size_t>(size));
   unsigned char buf[1 << 16];
-  size_t n;
-  while ((n = std::fread(buf, 1, sizeof buf, f.get())) > 0) bytes.insert(bytes.end(), buf, buf + n);
-  if (std::ferror(f.get())) throw FileError(path, "read error");
+  for (;;) {
+    const ssize_t n = ::read(f.fd, buf, sizeof buf);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      throw FileError(path, std::string("read error: ") + std::strerror(errno));
+    }
+    if (n == 0) break;
+    // The file may grow while it is read: the limit holds for what is read, too.
+    if (bytes.size() + static_cast<size_t>(n) > max_bytes)
+      throw FileError(path, "file too large (over the limit of " + Bytes(max_bytes) + ")");
+    bytes.insert(bytes.end(), buf, buf + n);
+  }
   return bytes;
 }
 
 void WriteFileBytes(const std::string& path, const void* data, size_t size) {
   std::unique_ptr<FILE, int (*)(FILE*)> f(std::fopen(path.c_str(), "wb"), &std::fclose);
   if (!f) throw FileError(path, std::string("cannot write: ") + std::strerror(errno));
-  if (std::fwrite(data, 1, size, f.get()) != size) throw FileError(path, "write failed (disk full?)");
+  // fwrite with a null pointer is undefined even for 0 bytes (UBSan): an empty file needs no write.
+  if (size > 0 && std::fwrite(data, 1, size, f.get()) != size) throw FileError(path, "write failed (disk full?)");
   if (std::fflush(f.get()) != 0) throw FileError(path, "write failed (disk full?)");
+  FILE* raw = f.release();
+  if (std::fclose(raw) != 0) throw FileError(path, "write failed (disk full?)");
 }
 
 }  // namespace fa

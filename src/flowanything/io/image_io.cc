@@ -1,5 +1,7 @@
 #include "flowanything/io/image_io.h"
 
+#include <cstdio>
+
 #include <opencv2/imgproc.hpp>
 
 #include "flowanything/io/image_codec.h"
@@ -35,23 +37,40 @@ void CheckComplete(const std::string& path, const std::vector<unsigned char>& b)
 
 }  // namespace
 
-cv::Mat DecodeImageFile(const std::string& path, std::vector<unsigned char>* keep) {
-  std::vector<unsigned char> bytes = ReadFileBytes(path);
+namespace {
+
+// Refuses sizes over the side limit or over `max_megapixels` (0: none).
+void CheckImageSize(const std::string& path, int64_t width, int64_t height, double max_megapixels) {
+  const std::string size = std::to_string(width) + "x" + std::to_string(height);
+  if (width > kMaxImageSide || height > kMaxImageSide)
+    throw FileError(path, "image too large (" + size + "; at most " + std::to_string(kMaxImageSide) + " px per side)");
+  const double mp = static_cast<double>(width) * static_cast<double>(height) / 1e6;
+  if (max_megapixels > 0 && mp > max_megapixels) {
+    char text[160];
+    std::snprintf(text, sizeof text, "image too large (%s = %.1f megapixels; the limit is --max-megapixels %g)",
+                  size.c_str(), mp, max_megapixels);
+    throw FileError(path, text);
+  }
+}
+
+}  // namespace
+
+cv::Mat DecodeImageFile(const std::string& path, std::vector<unsigned char>* keep, double max_megapixels) {
+  std::vector<unsigned char> bytes = ReadFileBytes(path, kMaxImageFileBytes);
   CheckComplete(path, bytes);
   ImageHeader header;
-  if (PeekImageHeader(bytes.data(), bytes.size(), &header) && (header.width > kMaxImageSide || header.height > kMaxImageSide))
-    throw FileError(path, "image too large (" + std::to_string(header.width) + "x" + std::to_string(header.height) + ")");
+  // From the header, before any pixel memory is allocated.
+  if (PeekImageHeader(bytes.data(), bytes.size(), &header)) CheckImageSize(path, header.width, header.height, max_megapixels);
   cv::Mat img = DecodeImage(bytes, path);
-  if (img.cols > kMaxImageSide || img.rows > kMaxImageSide)
-    throw FileError(path, "image too large (" + std::to_string(img.cols) + "x" + std::to_string(img.rows) + ")");
+  CheckImageSize(path, img.cols, img.rows, max_megapixels);
   if (img.cols < 2 || img.rows < 2) throw FileError(path, "image too small (" + std::to_string(img.cols) + "x" + std::to_string(img.rows) + ")");
   if (keep) *keep = std::move(bytes);
   return img;
 }
 
-cv::Mat3b ReadPhoto(const std::string& path, std::string* note, std::vector<unsigned char>* png) {
+cv::Mat3b ReadPhoto(const std::string& path, std::string* note, std::vector<unsigned char>* png, double max_megapixels) {
   std::vector<unsigned char> bytes;
-  cv::Mat img = DecodeImageFile(path, png ? &bytes : nullptr);
+  cv::Mat img = DecodeImageFile(path, png ? &bytes : nullptr, max_megapixels);
   std::string what;
   if (img.depth() == CV_16U) {
     img.convertTo(img, CV_8U, 1.0 / 257.0);

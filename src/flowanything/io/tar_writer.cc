@@ -64,7 +64,7 @@ void TarWriter::Finish() {
 }
 
 std::vector<std::pair<std::string, std::vector<unsigned char>>> ReadTar(const std::string& path) {
-  const std::vector<unsigned char> b = ReadFileBytes(path);
+  const std::vector<unsigned char> b = ReadFileBytes(path, uint64_t{16} << 30);  // a tar shard: many samples
   std::vector<std::pair<std::string, std::vector<unsigned char>>> out;
   size_t pos = 0;
   while (pos + kBlock <= b.size()) {

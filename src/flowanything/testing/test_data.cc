@@ -38,6 +38,41 @@ cv::Mat2f RandomFlow(int width, int height, double scale, uint64_t seed) {
   return f;
 }
 
+namespace {
+
+void PutU32(std::vector<unsigned char>& b, uint32_t v) {
+  for (int s = 24; s >= 0; s -= 8) b.push_back(static_cast<unsigned char>(v >> s));
+}
+uint32_t Crc32(const unsigned char* p, size_t n) {
+  uint32_t c = 0xFFFFFFFFu;
+  for (size_t i = 0; i < n; ++i) {
+    c ^= p[i];
+    for (int k = 0; k < 8; ++k) c = (c >> 1) ^ (0xEDB88320u & (0u - (c & 1)));
+  }
+  return c ^ 0xFFFFFFFFu;
+}
+void PngChunk(std::vector<unsigned char>& b, const char* type, const std::vector<unsigned char>& data) {
+  PutU32(b, static_cast<uint32_t>(data.size()));
+  const size_t start = b.size();
+  b.insert(b.end(), type, type + 4);
+  b.insert(b.end(), data.begin(), data.end());
+  PutU32(b, Crc32(b.data() + start, b.size() - start));
+}
+
+}  // namespace
+
+std::vector<unsigned char> PngClaimingSize(uint32_t width, uint32_t height) {
+  std::vector<unsigned char> b = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1A, '\n'};
+  std::vector<unsigned char> ihdr;
+  PutU32(ihdr, width);
+  PutU32(ihdr, height);
+  ihdr.insert(ihdr.end(), {8, 2, 0, 0, 0});  // 8-bit RGB
+  PngChunk(b, "IHDR", ihdr);
+  PngChunk(b, "IDAT", {0x78, 0x01, 0x01, 0x00, 0x00, 0xFF, 0xFF});  // a few bytes, no pixels
+  PngChunk(b, "IEND", {});
+  return b;
+}
+
 int RunCliBinary(const std::string& args, std::string* err) {
   const std::string err_file = MakeTempDir("stderr") + "/err.txt";
   const std::string cmd = std::string(FA_CLI_PATH) + " " + args + " > /dev/null 2> " + err_file;

@@ -2,6 +2,7 @@
 // Helpers for tests: where the shared real data lives, and temporary folders.
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include <opencv2/core.hpp>
 
@@ -13,6 +14,9 @@ std::string SharedDataDir();
 std::string MakeTempDir(const std::string& tag);
 // A flow field of uniform random (u, v) in [-scale, scale], deterministic in `seed`.
 cv::Mat2f RandomFlow(int width, int height, double scale, uint64_t seed);
+// A PNG that claims width x height pixels (a real IHDR) but holds only a few bytes of image data:
+// for checks that must refuse it from the header, before decoding.
+std::vector<unsigned char> PngClaimingSize(uint32_t width, uint32_t height);
 // Runs the flowanything CLI binary with `args`; returns its exit status; stderr goes to *err.
 int RunCliBinary(const std::string& args, std::string* err = nullptr);
 
