@@ -24,8 +24,17 @@ enum class JsonLinesMode {
 // The lines of `path`; throws fa::Error "PATH: line N is not valid JSON" or naming an unreadable file.
 std::vector<JsonLine> ReadJsonLines(const std::string& path, JsonLinesMode mode);
 
-// One line of text for `j` (ending in '\n'); invalid UTF-8 in strings is replaced, never thrown on.
+// One line of text for `j` (ending in '\n'). A string (or key) that is not valid UTF-8 is written
+// through EscapeNonUtf8, never replaced or thrown on, so names with any bytes stay distinct.
 std::string JsonLineText(const nlohmann::json& j);
+
+// Names that are not UTF-8 (file names are bytes): valid UTF-8 comes back unchanged; otherwise
+// every byte that is not part of a valid UTF-8 sequence becomes "%XX" (two upper-case hex digits)
+// and every '%' becomes "%25", so the result is valid UTF-8 and UnescapeNonUtf8 restores the bytes.
+std::string EscapeNonUtf8(const std::string& bytes);
+// The inverse for strings EscapeNonUtf8 changed: "%XX" -> byte XX (anything else is kept).
+std::string UnescapeNonUtf8(const std::string& text);
+bool IsValidUtf8(const std::string& bytes);
 
 // An append-only JSON-lines file. Opening rewrites it atomically with exactly `keep` (so an
 // unfinished last line can never be followed by a new one); with `lazy`, a file that would be

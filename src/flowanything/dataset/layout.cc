@@ -3,7 +3,9 @@
 #include <algorithm>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 
+#include "flowanything/dataset/jsonl.h"
 #include "flowanything/util/error.h"
 
 namespace fa {
@@ -36,6 +38,8 @@ std::string SampleId(const std::string& stem, int pair) {
   std::snprintf(id, sizeof id, "_%03d", pair);
   return stem + id;
 }
+
+std::string SampleStem(const std::string& path) { return EscapeNonUtf8(std::filesystem::path(path).stem().string()); }
 
 std::string DatasetLayout::FlatFolder(const std::string& role) {
   if (role == "img1") return "image_1";

@@ -18,6 +18,10 @@ FlowFormat ParseFlowFormat(const std::string& name);  // flo | kitti | both; Opt
 
 // "<stem>_<pair:03d>"
 std::string SampleId(const std::string& stem, int pair);
+// The stem of an input file as sample ids use it: the file name less its extension, with bytes
+// that are not UTF-8 escaped (EscapeNonUtf8 in jsonl.h: "%FF"), so that the id written to the
+// manifest, the files' names on disk and the id a --resume computes are the same string.
+std::string SampleStem(const std::string& path);
 
 class DatasetLayout {
  public:
