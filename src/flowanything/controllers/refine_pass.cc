@@ -15,6 +15,7 @@
 #include "flowanything/dataset/manifest.h"
 #include "flowanything/io/file.h"
 #include "flowanything/io/image_io.h"
+#include "flowanything/util/dir_lock.h"
 #include "flowanything/util/error.h"
 
 namespace fs = std::filesystem;
@@ -67,6 +68,7 @@ RefineSummary RefineDataset(const std::string& dataset, const RefinePassOptions&
   o.Check();
   const std::string manifest = dataset + "/manifest.jsonl";
   if (!fs::exists(manifest)) throw FileError(manifest, "missing: not a generated dataset (sharded runs: flowanything merge first)");
+  const DirLock lock(dataset);  // one pass (or generate run) at a time in a folder
   const std::vector<nlohmann::json> lines = ReadManifestFile(manifest);
   // Complete lines of the record only: a line cut short by a kill does not count.
   std::set<std::string> done;
