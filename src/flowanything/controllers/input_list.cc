@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <map>
 
+#include "flowanything/dataset/layout.h"
 #include "flowanything/io/file.h"
 #include "flowanything/util/error.h"
 
@@ -22,14 +23,41 @@ std::vector<std::string> SortedFiles(const std::string& dir, bool (*keep)(const 
   std::error_code ec;
   if (!fs::is_directory(dir, ec)) throw FileError(dir, "no such folder");
   std::vector<std::string> out;
-  for (const auto& e : fs::directory_iterator(dir, ec))
-    if (e.is_regular_file() && keep(e.path().string())) out.push_back(e.path().string());
+  // Every entry with a wanted extension that is not a folder: a bad one (a symlink loop, a
+  // dangling link, an entry that cannot be stat'ed, a FIFO) is kept, so that reading it fails and
+  // the run records it as a failed input like a bad photo and goes on.
+  fs::directory_iterator it(dir, fs::directory_options::skip_permission_denied, ec);
+  if (ec) throw FileError(dir, "cannot list folder (" + ec.message() + ")");
+  for (; it != fs::directory_iterator(); it.increment(ec)) {
+    if (ec) break;
+    std::error_code sec;
+    const bool dir_entry = it->is_directory(sec);
+    if (!dir_entry && keep(it->path().string())) out.push_back(it->path().string());
+  }
   if (ec) throw FileError(dir, "cannot list folder (" + ec.message() + ")");
   std::sort(out.begin(), out.end());
   return out;
 }
 
 }  // namespace
+
+void CheckUniqueStems(const std::vector<InputItem>& items, bool webdataset_keys) {
+  std::map<std::string, std::string> seen;
+  for (const InputItem& it : items) {
+    const auto [pos, fresh] = seen.emplace(it.stem, it.image);
+    if (!fresh) throw FileError(it.image, "has the same stem as " + pos->second + " (sample ids would collide)");
+  }
+  if (!webdataset_keys) return;
+  // Webdataset keys replace dots: "a.x" and "a_x" would both be key "a_x_000".
+  std::map<std::string, std::string> keys;
+  for (const InputItem& it : items) {
+    const std::string key = DatasetLayout::WebDatasetKey(it.stem);
+    const auto [pos, fresh] = keys.emplace(key, it.image);
+    if (!fresh)
+      throw FileError(it.image, "and " + pos->second + " have the same webdataset key '" + key +
+                                    "_NNN' (dots become '_'): rename one of them or use --layout samples");
+  }
+}
 
 bool IsImageFile(const std::string& path) {
   static const char* exts[] = {".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".ppm"};
@@ -54,7 +82,7 @@ std::vector<InputItem> ListInputs(const std::string& images_dir, const std::stri
                                   const std::string& masks_dir) {
   std::vector<InputItem> items;
   for (const std::string& p : SortedFiles(images_dir, IsImageFile))
-    items.push_back({p, "", "", fs::path(p).stem().string()});
+    items.push_back({p, "", "", SampleStem(p)});
   if (items.empty()) throw FileError(images_dir, "no images (png, jpg, jpeg, bmp, tif, tiff, webp, ppm)");
   return MatchInputs(std::move(items), depths_dir, masks_dir);
 }
@@ -66,7 +94,7 @@ std::vector<InputItem> ListInputsFromFile(const std::string& list_path, const st
   std::string line;
   auto flush = [&] {
     while (!line.empty() && (line.back() == '\r' || line.back() == ' ' || line.back() == '\t')) line.pop_back();
-    if (!line.empty() && line[0] != '#') items.push_back({line, "", "", fs::path(line).stem().string()});
+    if (!line.empty() && line[0] != '#') items.push_back({line, "", "", SampleStem(line)});
     line.clear();
   };
   for (unsigned char c : bytes) {
@@ -82,16 +110,10 @@ namespace {
 
 std::vector<InputItem> MatchInputs(std::vector<InputItem> items, const std::string& depths_dir,
                                    const std::string& masks_dir) {
-  {
-    std::map<std::string, std::string> seen;
-    for (const InputItem& it : items) {
-      const auto [pos, fresh] = seen.emplace(it.stem, it.image);
-      if (!fresh) throw FileError(it.image, "has the same stem as " + pos->second + " (sample ids would collide)");
-    }
-  }
+  CheckUniqueStems(items);
   if (!masks_dir.empty()) {
     std::map<std::string, std::string> masks;
-    for (const std::string& p : SortedFiles(masks_dir, IsImageFile)) masks.emplace(fs::path(p).stem().string(), p);
+    for (const std::string& p : SortedFiles(masks_dir, IsImageFile)) masks.emplace(SampleStem(p), p);
     for (InputItem& it : items) {
       const auto f = masks.find(it.stem);
       if (f != masks.end()) it.mask = f->second;
@@ -99,7 +121,7 @@ std::vector<InputItem> MatchInputs(std::vector<InputItem> items, const std::stri
   }
   if (depths_dir.empty()) return items;
   std::map<std::string, std::vector<std::string>> by_stem;
-  for (const std::string& p : SortedFiles(depths_dir, IsDepthFile)) by_stem[fs::path(p).stem().string()].push_back(p);
+  for (const std::string& p : SortedFiles(depths_dir, IsDepthFile)) by_stem[SampleStem(p)].push_back(p);
   for (InputItem& it : items) {
     const auto f = by_stem.find(it.stem);
     if (f == by_stem.end()) {

@@ -136,7 +136,8 @@ RunPlan MakeRunPlan(const std::vector<InputItem>& inputs, const PlanOptions& o, 
   // completed without them) stay, and still count.
   if (o.resume) {
     std::set<std::string> retried;
-    for (const RunPlan::Todo& t : plan.todo) retried.insert(plan.items[t.index].image);
+    // As failures.jsonl holds them: names that are not UTF-8 escaped (JsonLineText).
+    for (const RunPlan::Todo& t : plan.todo) retried.insert(EscapeNonUtf8(plan.items[t.index].image));
     for (const nlohmann::json& f : disk.failures)
       if (f.is_object() && f.contains("path") && f["path"].is_string() && !retried.count(f["path"].get<std::string>()))
         plan.kept_failures.push_back(f);

@@ -6,11 +6,13 @@
 #include <exception>
 #include <filesystem>
 #include <mutex>
+#include <new>
 #include <thread>
 
 #include "flowanything/controllers/failure_log.h"
 #include "flowanything/controllers/sample_sink.h"
 #include "flowanything/dataset/manifest.h"
+#include "flowanything/util/dir_lock.h"
 #include "flowanything/util/error.h"
 #include "flowanything/util/parallel.h"
 #include "flowanything/util/rng.h"
@@ -23,15 +25,18 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double MsSince(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
 
-// Makes sure the folder exists and, unless resuming or overwriting, holds no dataset.
-void PrepareFolder(const std::string& out, const RunOptions& o) {
+// Makes sure the folder exists, locks it for the whole run (returned) and, unless resuming or
+// overwriting, checks that it holds no dataset.
+std::unique_ptr<DirLock> PrepareFolder(const std::string& out, const RunOptions& o) {
   std::error_code ec;
   fs::create_directories(out, ec);
   if (ec || !fs::is_directory(out)) throw FileError(out, "cannot create output folder (" + ec.message() + ")");
+  auto lock = std::make_unique<DirLock>(out);
   const std::string manifest = out + "/" + ManifestName(o.shard);
   if (!o.resume && !o.overwrite && fs::exists(manifest) && fs::file_size(manifest) > 0)
     throw FileError(out, "already holds a dataset (" + ManifestName(o.shard) +
                              "); pass --resume to continue it or --overwrite to start again");
+  return lock;
 }
 
 SampleInfo InfoFor(const LoadedScene& scene, uint64_t run_seed, int pair) {
@@ -66,8 +71,9 @@ RunSummary RunDataset(const std::vector<InputItem>& inputs, const SceneLoader& l
   auto stop = [&] { return hooks.stop_requested && hooks.stop_requested(); };
   RunSummary summary;
 
-  PrepareFolder(out, o);
   const bool tar = o.writer.layout == Layout::kWebDataset;
+  CheckUniqueStems(inputs, tar);  // before anything is written: all inputs, every shard's
+  const std::unique_ptr<DirLock> lock = PrepareFolder(out, o);
   const PlanOptions po{o.writer.layout, o.pairs_per_image, o.resume, o.shard, o.tar_shard_size};
   const RunPlan plan = MakeRunPlan(inputs, po, ScanRunFolder(out, o.shard));
   SampleWriter probe(out, o.writer);  // checks that the folder is writable
@@ -96,6 +102,13 @@ RunSummary RunDataset(const std::vector<InputItem>& inputs, const SceneLoader& l
   const int inner = std::max(1, cores / workers);
   if (hooks.on_start) hooks.on_start(plan.total - plan.skipped);
 
+  auto fail = [&](const RunPlan::Todo& t, const InputItem& it, const std::string& stage, size_t made, const std::string& what) {
+    if (hooks.on_failure) hooks.on_failure(stage, what);
+    const long f = failures.Record(it, stage, what);
+    if (o.max_failures >= 0 && f > o.max_failures) abort = true;
+    // The pairs not made: account for them (a tar shard waits for every ordinal in it).
+    for (size_t n = made; n < t.pairs.size(); ++n) sink->Fail(plan.Ordinal(t.index, t.pairs[n]));
+  };
   auto worker = [&] {
     try {
       ScopedThreadCount threads(inner);
@@ -126,12 +139,17 @@ RunSummary RunDataset(const std::vector<InputItem>& inputs, const SceneLoader& l
             ++written;
             if (hooks.on_sample) hooks.on_sample();
           }
-        } catch (const Error& e) {  // bad input: recorded, the run goes on
-          if (hooks.on_failure) hooks.on_failure(stage, e.what());
-          const long f = failures.Record(it, stage, e.what());
-          if (o.max_failures >= 0 && f > o.max_failures) abort = true;
-          // The pairs not made: account for them (a tar shard waits for every ordinal in it).
-          for (size_t n = made; n < t.pairs.size(); ++n) sink->Fail(plan.Ordinal(t.index, t.pairs[n]));
+        } catch (const Error& e) {
+          // Writing failed: the output folder is broken (disk full, removed), not this input: stop all.
+          if (stage == "write") throw;
+          fail(t, it, stage, made, e.what());  // bad input: recorded, the run goes on
+        } catch (const std::bad_alloc&) {  // this photo needs more memory than there is: recorded
+          fail(t, it, stage, made,
+               it.image + ": out of memory while " + (stage == "load" ? "loading" : stage == "render" ? "rendering" : "writing") +
+                   " (try --max-megapixels or a smaller photo)");
+        } catch (const cv::Exception& e) {  // OpenCV's allocation failure is one too; other errors are bugs
+          if (e.code != cv::Error::StsNoMem) throw;
+          fail(t, it, stage, made, it.image + ": out of memory while " + stage + " (try --max-megapixels or a smaller photo)");
         }
       }
       std::lock_guard<std::mutex> lock(mutex);
