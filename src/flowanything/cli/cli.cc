@@ -1,6 +1,9 @@
 #include "flowanything/cli/cli.h"
 
 #include <iostream>
+#include <new>
+
+#include <opencv2/core.hpp>
 
 #include "flowanything/cli/commands.h"
 #include "flowanything/util/error.h"
@@ -46,6 +49,16 @@ int RunCli(int argc, char** argv) {
   } catch (const Error& e) {
     std::cerr << "flowanything: error: " << e.what() << "\n";
     return 1;
+  } catch (const std::bad_alloc&) {
+    std::cerr << "flowanything: error: out of memory (try --max-megapixels or a smaller photo)\n";
+    return 1;
+  } catch (const cv::Exception& e) {
+    if (e.code == cv::Error::StsNoMem) {
+      std::cerr << "flowanything: error: out of memory (try --max-megapixels or a smaller photo)\n";
+      return 1;
+    }
+    std::cerr << "flowanything: internal error: " << FirstLine(e.what()) << "\n";
+    return 3;
   } catch (const std::exception& e) {
     std::cerr << "flowanything: internal error: " << e.what() << "\n";
     return 3;

@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <limits>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -55,8 +56,48 @@ struct GenerateArgs {
   int shard_count = 0, shard_size = 1000;
   bool resume = false, overwrite = false;
   long max_failures = -1;
+  double max_megapixels = 40;
   ModelFlags models;
 };
+
+// Bounds of --motion and --object-motion numbers: translations in scene units, angles in radians.
+constexpr double kMaxTranslation = 1e6;
+constexpr double kMaxAngle = 2 * 3.14159265358979323846;
+
+std::string Num(double v) {
+  std::ostringstream s;
+  s << v;
+  return s.str();
+}
+
+// Every numeric flag, checked where parsed: a bad value names the flag and its allowed range.
+void CheckNumbers(const GenerateArgs& a) {
+  auto finite_range = [](const char* flag, double v, double lo, double hi, bool lo_open, bool hi_open, const std::string& range) {
+    const bool ok = std::isfinite(v) && (lo_open ? v > lo : v >= lo) && (hi_open ? v < hi : v <= hi);
+    if (!ok) throw Error(std::string(flag) + ": must be " + range + ", got " + Num(v));
+  };
+  const double inf = std::numeric_limits<double>::infinity();
+  finite_range("--fov", a.fov, 0, 180, true, true, "a finite angle in degrees with 0 < fov < 180");
+  finite_range("--depth-scale", a.depth_scale, 0, inf, true, true, "finite and > 0");
+  finite_range("--object-scale", a.object_scale, 0, 1e3, false, false, "finite, in 0..1000");
+  finite_range("--min-object-area", a.min_object_area, 0, 1, false, false, "in 0..1 (a share of the image)");
+  finite_range("--max-fill", a.max_fill, 0, inf, true, true, "finite and > 0 (>= 1 turns the budget off)");
+  finite_range("--close-gap", a.close_gap, 0, 1024, false, false, "in 0..1024 plane steps");
+  finite_range("--max-megapixels", a.max_megapixels, 0, 1e4, false, false, "in 0..10000 (0: no limit)");
+  if (a.crack_radius < 0 || a.crack_radius > 8) throw Error("--crack-radius: must be in 0..8 px, got " + std::to_string(a.crack_radius));
+  if (a.planes < 2 || a.planes > 1024) throw Error("--planes: must be in 2..1024, got " + std::to_string(a.planes));
+  if (a.pairs_per_image < 1 || a.pairs_per_image > 1000000)
+    throw Error("--pairs-per-image: must be in 1..1000000, got " + std::to_string(a.pairs_per_image));
+  if (a.shard_size < 1) throw Error("--shard-size: must be >= 1, got " + std::to_string(a.shard_size));
+  if (a.shard_count < 0) throw Error("--shard-count: must be >= 0, got " + std::to_string(a.shard_count));
+  if (a.threads < 0 || a.threads > 4096) throw Error("--threads: must be in 0..4096 (0: all cores), got " + std::to_string(a.threads));
+  if (a.workers < 0 || a.workers > 4096) throw Error("--workers: must be in 0..4096 (0: one per thread), got " + std::to_string(a.workers));
+  if (a.max_failures < -1) throw Error("--max-failures: must be >= -1 (-1: never stop), got " + std::to_string(a.max_failures));
+  if (a.models.model_threads < 0 || a.models.model_threads > 4096)
+    throw Error("--model-threads: must be in 0..4096 (0: the run's --threads), got " + std::to_string(a.models.model_threads));
+  finite_range("--seg-score", a.models.seg_score_threshold, 0, 1, false, false, "in 0..1");
+  finite_range("--seg-min-area", a.models.seg_min_area, 0, 1, false, false, "in 0..1 (a share of the image)");
+}
 
 std::vector<double> ParseNumbers(const std::string& text, const std::string& flag) {
   std::vector<double> v;
@@ -74,26 +115,38 @@ std::vector<double> ParseNumbers(const std::string& text, const std::string& fla
   return v;
 }
 
-Rigid3 ParseMotion(const std::string& text) {
-  const std::vector<double> v = ParseNumbers(text, "--motion");
+Rigid3 ParseMotion(const std::string& text, const std::string& flag = "--motion") {
+  const std::vector<double> v = ParseNumbers(text, flag);
   for (double x : v)
-    if (!std::isfinite(x)) throw Error("--motion: numbers must be finite");
-  if (v.size() == 6) return Rigid3::FromEuler(v[0], v[1], v[2], v[3], v[4], v[5]);
+    if (!std::isfinite(x)) throw Error(flag + ": numbers must be finite, got '" + text + "'");
+  auto check_t = [&](double t) {
+    if (std::abs(t) > kMaxTranslation)
+      throw Error(flag + ": translations must be in -1e6..1e6 scene units, got " + Num(t));
+  };
+  if (v.size() == 6) {
+    for (int i = 0; i < 3; ++i) check_t(v[i]);
+    for (int i = 3; i < 6; ++i)
+      if (std::abs(v[i]) > kMaxAngle) throw Error(flag + ": angles must be in -2pi..2pi radians, got " + Num(v[i]));
+    return Rigid3::FromEuler(v[0], v[1], v[2], v[3], v[4], v[5]);
+  }
   if (v.size() == 12) {
+    for (int i = 9; i < 12; ++i) check_t(v[i]);
     Rigid3 m;
     for (int i = 0; i < 9; ++i) m.R.val[i] = v[i];
     m.t = {v[9], v[10], v[11]};
     const cv::Matx33d e = m.R.t() * m.R - cv::Matx33d::eye();
-    if (cv::norm(e) > 1e-4 || cv::determinant(m.R) < 0) throw Error("--motion: the 9 numbers of R are not a rotation");
+    if (cv::norm(e) > 1e-4 || cv::determinant(m.R) < 0) throw Error(flag + ": the 9 numbers of R are not a rotation");
     return m;
   }
-  throw Error("--motion: need 6 numbers (tx,ty,tz,ax,ay,az) or 12 (R row-major, then t)");
+  throw Error(flag + ": need 6 numbers (tx,ty,tz,ax,ay,az) or 12 (R row-major, then t)");
 }
 
 Intrinsics IntrinsicsFor(const GenerateArgs& a, int width, int height) {
   if (a.intrinsics.empty()) return Intrinsics::FromHorizontalFov(width, height, a.fov);
   const std::vector<double> v = ParseNumbers(a.intrinsics, "--intrinsics");
-  if (v.size() != 4 || !(v[0] > 0 && v[1] > 0)) throw Error("--intrinsics: need fx,fy,cx,cy with fx, fy > 0");
+  if (v.size() != 4 || !(v[0] > 0 && v[1] > 0) || !std::isfinite(v[0]) || !std::isfinite(v[1]) ||
+      !std::isfinite(v[2]) || !std::isfinite(v[3]))
+    throw Error("--intrinsics: need fx,fy,cx,cy, all finite, with fx, fy > 0; got '" + a.intrinsics + "'");
   return {v[0], v[1], v[2], v[3]};
 }
 
@@ -105,6 +158,8 @@ GeneratorOptions OptionsFor(const GenerateArgs& a) {
     const size_t colon = r.find(':');
     if (colon == std::string::npos) throw Error("--range: expected NAME:LO,HI, got '" + r + "'");
     const std::vector<double> v = ParseNumbers(r.substr(colon + 1), "--range");
+    if (v.size() == 2 && (!std::isfinite(v[0]) || !std::isfinite(v[1]) || v[0] > v[1]))
+      throw Error("--range: LO and HI must be finite with LO <= HI, got '" + r + "'");
     if (v.size() != 2) throw Error("--range: expected NAME:LO,HI, got '" + r + "'");
     o.ranges.Override(r.substr(0, colon), v[0], v[1]);
   }
@@ -124,7 +179,7 @@ GeneratorOptions OptionsFor(const GenerateArgs& a) {
     } catch (const std::logic_error&) {
     }
     if (colon == std::string::npos || k < 1) throw Error("--object-motion: expected K:tx,ty,tz,ax,ay,az (K from 1), got '" + m + "'");
-    o.objects.explicit_own[k] = ParseMotion(m.substr(colon + 1));
+    o.objects.explicit_own[k] = ParseMotion(m.substr(colon + 1), "--object-motion");
   }
   if (!o.objects.explicit_own.empty() && a.objects == 0) throw Error("--object-motion needs --objects K");
   o.inpainter = a.inpaint;
@@ -142,7 +197,7 @@ LoadedScene Load(const InputItem& item, const GenerateArgs& a, const GeneratorOp
                  bool quiet) {
   std::string note;
   auto png = std::make_shared<std::vector<unsigned char>>();
-  cv::Mat3b image = ReadPhoto(item.image, &note, png.get());
+  cv::Mat3b image = ReadPhoto(item.image, &note, png.get(), a.max_megapixels);
   if (!note.empty() && !quiet) std::cerr << "flowanything: note: " << note << "\n";
   SceneDepth depth;
   std::string depth_source = item.depth;
@@ -197,7 +252,8 @@ RunOptions RunOptionsFor(const GenerateArgs& a) {
 }
 
 int RunGenerate(const GenerateArgs& a) {
-  if (a.threads < 0) throw Error("--threads: must be >= 0 (0: all cores), got " + std::to_string(a.threads));
+  CheckNumbers(a);
+  if (!a.intrinsics.empty()) IntrinsicsFor(a, 2, 2);  // checked now, not per photo
   SetNumThreads(a.threads);
   // Every option is checked before any model loads or anything is written.
   const RunOptions ro = RunOptionsFor(a);
@@ -216,7 +272,7 @@ int RunGenerate(const GenerateArgs& a) {
   std::optional<LoadedScene> first;
   if (!a.image.empty() || !a.depth.empty()) {
     if (a.image.empty()) throw Error("--depth needs --image");
-    items.push_back({a.image, a.depth, a.mask, std::filesystem::path(a.image).stem().string()});
+    items.push_back({a.image, a.depth, a.mask, SampleStem(a.image)});
     first = Load(items[0], a, options, models, a.quiet);
   } else if (!a.images.empty() || !a.list.empty()) {
     if (!a.images.empty() && !a.list.empty()) throw Error("--images and --list: give one of them");
@@ -265,6 +321,9 @@ int RunGenerate(const GenerateArgs& a) {
       std::fprintf(stderr, "flowanything: note: %ld samples had their motion redrawn or scaled to fill at most %.2f of img2 (--max-fill)\n",
                    r.fill_adjusted, a.max_fill);
   }
+  if (a.quiet && r.failed)  // -q hides progress, never errors
+    std::fprintf(stderr, "flowanything: error: %ld input(s) failed: %s/%s\n", r.failed, a.out.c_str(),
+                 FailuresName(ro.shard).c_str());
   if (r.interrupted) {
     std::fprintf(stderr, "flowanything: interrupted; the dataset is consistent: rerun with --resume to finish it\n");
     return 130;
@@ -337,7 +396,10 @@ std::function<int()> AddGenerateCommand(CLI::App& app) {
   c->add_option("--shard", a.shard, "Process shard i of n (i/n); default from SLURM_ARRAY_TASK_ID/COUNT or JOB_COMPLETION_INDEX");
   c->add_option("--shard-count", a.shard_count, "Number of shards when taken from JOB_COMPLETION_INDEX (Kubernetes)");
   c->add_option("--shard-size", a.shard_size, "Samples per .tar with --layout webdataset")->capture_default_str();
-  c->add_flag("--quiet,-q", a.quiet, "No progress lines");
+  c->add_option("--max-megapixels", a.max_megapixels,
+                "Largest photo processed, in megapixels (checked from the header before decoding; 0: no limit)")
+      ->capture_default_str();
+  c->add_flag("--quiet,-q", a.quiet, "No progress lines (errors are still printed)");
   c->add_option("--out", a.out, "Output folder")->required();
   AddModelFlags(c, &a.models);
   return [args] {

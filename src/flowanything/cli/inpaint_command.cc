@@ -16,6 +16,9 @@ struct InpaintArgs {
 };
 
 int RunInpaint(InpaintArgs& a) {
+  if (a.threads < 0 || a.threads > 4096) throw Error("--threads: must be in 0..4096 (0: 1), got " + std::to_string(a.threads));
+  if (a.options.batch < 1) throw Error("--batch: must be >= 1, got " + std::to_string(a.options.batch));
+  if (a.options.limit < -1) throw Error("--limit: must be >= -1 (-1: all), got " + std::to_string(a.options.limit));
   if (!a.model.empty()) {
     if (!a.options.command.empty()) throw Error("give one of --inpaint-model and --inpaint-command");
     try {

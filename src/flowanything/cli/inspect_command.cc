@@ -22,8 +22,9 @@ double Num(const nlohmann::json& j, const char* a, const char* b) {
 }
 
 int RunInspect(const InspectArgs& a) {
+  if (a.threads < 0 || a.threads > 4096) throw Error("--threads: must be in 0..4096 (0: all cores), got " + std::to_string(a.threads));
+  if (a.worst < 0 || a.worst > 100000) throw Error("--worst: must be in 0..100000, got " + std::to_string(a.worst));
   SetNumThreads(a.threads);
-  if (a.worst < 0) throw Error("--worst: must be 0 or more");
   ReportOptions o;
   o.worst = a.worst;
   const DatasetReport r = InspectDataset(a.dataset, o);

@@ -1,4 +1,5 @@
 // `flowanything viz`: flow colour pictures, error maps and sample sheets.
+#include <cmath>
 #include <iostream>
 #include <memory>
 
@@ -22,7 +23,8 @@ int RunViz(const VizArgs& a) {
   const int modes = !a.flow.empty() + (!a.pred.empty() || !a.gt.empty()) + (!a.sample.empty() || !a.dataset.empty());
   if (modes != 1)
     throw Error("viz: give exactly one of FLOW (colour), --pred with --gt (error map), or --sample / --dataset with --id (sheet)");
-  if (a.max_flow < 0) throw Error("--max-flow: must be positive (0 = the image's largest |F|)");
+  if (!(std::isfinite(a.max_flow) && a.max_flow >= 0 && a.max_flow <= 1e9))
+    throw Error("--max-flow: must be finite, in 0..1e9 px (0 = the image's largest |F|)");
   cv::Mat3b picture;
   if (!a.flow.empty()) {
     FlowField f = ReadFlowFile(a.flow);
