@@ -20,6 +20,12 @@ endif()
 
 option(FLOWANYTHING_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(FLOWANYTHING_BUILD_BENCHMARKS "Build the Google Benchmark binary" ON)
+# The sanitizer suite (docs/hardening.md): everything, tests and fa_fuzz included, with ASan + UBSan.
+option(FLOWANYTHING_SANITIZE "Build with -fsanitize=address,undefined" OFF)
+if(FLOWANYTHING_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs photo dnn calib3d xphoto ximgproc)
 find_package(CLI11 REQUIRED)
@@ -129,6 +135,16 @@ if(FLOWANYTHING_BUILD_TESTS)
                    DEPS fa_generator)
   endif()
   fa_layer_checks()
+endif()
+
+# In-process fuzz loop over the readers of untrusted bytes (docs/hardening.md); its test runs a
+# bounded time.
+if(FLOWANYTHING_BUILD_TESTS)
+  add_executable(fa_fuzz src/flowanything/testing/fuzz/fuzz_readers.cc)
+  target_link_libraries(fa_fuzz PRIVATE fa_dataset fa_io)
+  target_compile_options(fa_fuzz PRIVATE -Wall -Wextra)
+  add_test(NAME fuzz_readers COMMAND fa_fuzz --seconds 12)
+  set_tests_properties(fuzz_readers PROPERTIES LABELS "fast;fuzz" TIMEOUT 120)
 endif()
 
 if(FLOWANYTHING_BUILD_BENCHMARKS)

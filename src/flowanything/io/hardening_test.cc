@@ -5,7 +5,9 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 
@@ -108,6 +110,30 @@ TEST(ImageSize, HugeHeadersRefusedBeforeDecoding) {
   EXPECT_NE(e2.find("--max-megapixels 40"), std::string::npos) << e2;
   // Nothing near the pixels' size was allocated (ru_maxrss is in KiB).
   EXPECT_LT(PeakRssKb() - before, 32 * 1024);
+}
+
+}  // namespace
+}  // namespace fa
+
+namespace fa {
+namespace {
+
+// fa_fuzz's finding: a size field of "-1" wrapped pos + size past the bounds check.
+TEST(ReadTar, HugeOrNegativeSizeIsAnError) {
+  const std::string d = testing::MakeTempDir("tar-size");
+  {
+    TarWriter w(d + "/a.tar");
+    w.Add("a_000.img1.png", std::vector<unsigned char>(700, 3));
+    w.Finish();
+  }
+  const std::vector<unsigned char> good = ReadFileBytes(d + "/a.tar");
+  for (const char* field : {"-1", "-1000", "77777777777", "1777777777777777777777"}) {
+    std::vector<unsigned char> b = good;
+    std::fill(b.begin() + 124, b.begin() + 136, 0);
+    std::memcpy(b.data() + 124, field, std::min<size_t>(12, std::strlen(field)));
+    WriteFileBytes(d + "/bad.tar", b);
+    EXPECT_NE(ErrorOf([&] { ReadTar(d + "/bad.tar"); }).find("truncated tar member"), std::string::npos) << field;
+  }
 }
 
 }  // namespace

@@ -73,7 +73,8 @@ std::vector<std::pair<std::string, std::vector<unsigned char>>> ReadTar(const st
     const std::string name(reinterpret_cast<const char*>(h), strnlen(reinterpret_cast<const char*>(h), 100));
     const size_t size = std::strtoull(std::string(reinterpret_cast<const char*>(h + 124), 12).c_str(), nullptr, 8);
     pos += kBlock;
-    if (pos + size > b.size()) throw FileError(path, "truncated tar member " + name);
+    // size - not pos + size: a huge (or negative, wrapped) size field must not overflow the check (fa_fuzz).
+    if (size > b.size() - pos) throw FileError(path, "truncated tar member " + name);
     out.emplace_back(name, std::vector<unsigned char>(b.begin() + pos, b.begin() + pos + size));
     pos += (size + kBlock - 1) / kBlock * kBlock;
   }
