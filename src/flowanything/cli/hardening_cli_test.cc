@@ -100,6 +100,7 @@ TEST(HardeningCli, LockedOutputFolderRefusesSecondRun) {
   std::string err;
   ASSERT_EQ(RunCliBinary("generate --out " + ds + " --pairs-per-image 2 -q", &err), 0) << err;
   const std::string manifest = ReadText(ds + "/manifest.jsonl");
+  EXPECT_FALSE(fs::exists(DirLock::LockPath(ds)));  // a finished run removes its lock file
   {
     // Another run holds the folder (this process: flock locks are per open file, so the child
     // processes below cannot take it).

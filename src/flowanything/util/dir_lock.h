@@ -2,7 +2,8 @@
 // An exclusive lock on an output folder for the whole of a run: flock(2) on DIR/.flowanything.lock,
 // which holds the owner's pid. A second run into the same folder is refused at once, naming the
 // pid that holds it. The kernel releases a flock when its process dies, so the lock file of a
-// killed run is simply locked again (its stale pid is overwritten); the file itself stays.
+// killed run is simply locked again (its stale pid is overwritten). A run that ends removes the
+// file (while holding the lock; a waiting locker checks that its file is still the one at the path).
 #include <string>
 
 namespace fa {
@@ -19,6 +20,7 @@ class DirLock {
   static constexpr const char* kFileName = ".flowanything.lock";
 
  private:
+  std::string path_;
   int fd_ = -1;
 };
 
