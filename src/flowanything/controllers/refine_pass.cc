@@ -17,6 +17,7 @@
 #include "flowanything/io/flow_formats.h"
 #include "flowanything/io/image_codec.h"
 #include "flowanything/io/image_io.h"
+#include "flowanything/util/dir_lock.h"
 #include "flowanything/util/error.h"
 
 namespace fs = std::filesystem;
@@ -69,6 +70,7 @@ RefineSummary RefineDataset(const std::string& dataset, const RefinePassOptions&
   o.Check();
   const std::string manifest = dataset + "/manifest.jsonl";
   if (!fs::exists(manifest)) throw FileError(manifest, "missing: not a generated dataset (sharded runs: flowanything merge first)");
+  const DirLock lock(dataset);  // one pass (or generate run) at a time in a folder
   const std::vector<nlohmann::json> lines = ReadManifestFile(manifest);
   // Complete lines of the record only: a line cut short by a kill does not count.
   std::set<std::string> done;
