@@ -12,6 +12,7 @@
 
 #include "flowanything/cli/commands.h"
 #include "flowanything/cli/model_flags.h"
+#include "flowanything/cli/option_parsing.h"
 #include "flowanything/cli/stop_signal.h"
 #include "flowanything/controllers/input_list.h"
 #include "flowanything/generator/pair_generator.h"
@@ -60,10 +61,6 @@ struct GenerateArgs {
   ModelFlags models;
 };
 
-// Bounds of --motion and --object-motion numbers: translations in scene units, angles in radians.
-constexpr double kMaxTranslation = 1e6;
-constexpr double kMaxAngle = 2 * 3.14159265358979323846;
-
 std::string Num(double v) {
   std::ostringstream s;
   s << v;
@@ -99,55 +96,9 @@ void CheckNumbers(const GenerateArgs& a) {
   finite_range("--seg-min-area", a.models.seg_min_area, 0, 1, false, false, "in 0..1 (a share of the image)");
 }
 
-std::vector<double> ParseNumbers(const std::string& text, const std::string& flag) {
-  std::vector<double> v;
-  std::stringstream ss(text);
-  std::string item;
-  while (std::getline(ss, item, ',')) {
-    try {
-      size_t used = 0;
-      v.push_back(std::stod(item, &used));
-      if (used != item.size()) throw std::invalid_argument(item);
-    } catch (const std::logic_error&) {
-      throw Error(flag + ": '" + item + "' is not a number");
-    }
-  }
-  return v;
-}
-
-Rigid3 ParseMotion(const std::string& text, const std::string& flag = "--motion") {
-  const std::vector<double> v = ParseNumbers(text, flag);
-  for (double x : v)
-    if (!std::isfinite(x)) throw Error(flag + ": numbers must be finite, got '" + text + "'");
-  auto check_t = [&](double t) {
-    if (std::abs(t) > kMaxTranslation)
-      throw Error(flag + ": translations must be in -1e6..1e6 scene units, got " + Num(t));
-  };
-  if (v.size() == 6) {
-    for (int i = 0; i < 3; ++i) check_t(v[i]);
-    for (int i = 3; i < 6; ++i)
-      if (std::abs(v[i]) > kMaxAngle) throw Error(flag + ": angles must be in -2pi..2pi radians, got " + Num(v[i]));
-    return Rigid3::FromEuler(v[0], v[1], v[2], v[3], v[4], v[5]);
-  }
-  if (v.size() == 12) {
-    for (int i = 9; i < 12; ++i) check_t(v[i]);
-    Rigid3 m;
-    for (int i = 0; i < 9; ++i) m.R.val[i] = v[i];
-    m.t = {v[9], v[10], v[11]};
-    const cv::Matx33d e = m.R.t() * m.R - cv::Matx33d::eye();
-    if (cv::norm(e) > 1e-4 || cv::determinant(m.R) < 0) throw Error(flag + ": the 9 numbers of R are not a rotation");
-    return m;
-  }
-  throw Error(flag + ": need 6 numbers (tx,ty,tz,ax,ay,az) or 12 (R row-major, then t)");
-}
-
 Intrinsics IntrinsicsFor(const GenerateArgs& a, int width, int height) {
   if (a.intrinsics.empty()) return Intrinsics::FromHorizontalFov(width, height, a.fov);
-  const std::vector<double> v = ParseNumbers(a.intrinsics, "--intrinsics");
-  if (v.size() != 4 || !(v[0] > 0 && v[1] > 0) || !std::isfinite(v[0]) || !std::isfinite(v[1]) ||
-      !std::isfinite(v[2]) || !std::isfinite(v[3]))
-    throw Error("--intrinsics: need fx,fy,cx,cy, all finite, with fx, fy > 0; got '" + a.intrinsics + "'");
-  return {v[0], v[1], v[2], v[3]};
+  return ParseIntrinsicsText(a.intrinsics, "--intrinsics");
 }
 
 GeneratorOptions OptionsFor(const GenerateArgs& a) {
@@ -157,13 +108,13 @@ GeneratorOptions OptionsFor(const GenerateArgs& a) {
   for (const std::string& r : a.ranges) {
     const size_t colon = r.find(':');
     if (colon == std::string::npos) throw Error("--range: expected NAME:LO,HI, got '" + r + "'");
-    const std::vector<double> v = ParseNumbers(r.substr(colon + 1), "--range");
+    const std::vector<double> v = ParseNumberList(r.substr(colon + 1), "--range");
     if (v.size() == 2 && (!std::isfinite(v[0]) || !std::isfinite(v[1]) || v[0] > v[1]))
       throw Error("--range: LO and HI must be finite with LO <= HI, got '" + r + "'");
     if (v.size() != 2) throw Error("--range: expected NAME:LO,HI, got '" + r + "'");
     o.ranges.Override(r.substr(0, colon), v[0], v[1]);
   }
-  if (!a.motion.empty()) o.motion = ParseMotion(a.motion);
+  if (!a.motion.empty()) o.motion = ParseRigidMotion(a.motion, "--motion");
   if (a.objects < 0 || a.objects > 254) throw Error("--objects: must be in 0..254");
   o.objects.pick.max_objects = a.objects;
   o.objects.pick.min_area_fraction = a.min_object_area;
@@ -179,7 +130,7 @@ GeneratorOptions OptionsFor(const GenerateArgs& a) {
     } catch (const std::logic_error&) {
     }
     if (colon == std::string::npos || k < 1) throw Error("--object-motion: expected K:tx,ty,tz,ax,ay,az (K from 1), got '" + m + "'");
-    o.objects.explicit_own[k] = ParseMotion(m.substr(colon + 1), "--object-motion");
+    o.objects.explicit_own[k] = ParseRigidMotion(m.substr(colon + 1), "--object-motion");
   }
   if (!o.objects.explicit_own.empty() && a.objects == 0) throw Error("--object-motion needs --objects K");
   o.inpainter = a.inpaint;

@@ -8,6 +8,20 @@
 
 namespace fa {
 
+namespace {
+
+// Bounds of motions: translations in scene units, angles in radians.
+constexpr double kMaxTranslation = 1e6;
+constexpr double kMaxAngle = 2 * 3.14159265358979323846;
+
+std::string Num(double v) {
+  std::ostringstream s;
+  s << v;
+  return s.str();
+}
+
+}  // namespace
+
 std::vector<double> ParseNumberList(const std::string& text, const std::string& flag) {
   std::vector<double> v;
   std::stringstream ss(text);
@@ -20,15 +34,26 @@ std::vector<double> ParseNumberList(const std::string& text, const std::string& 
     } catch (const std::logic_error&) {
       throw Error(flag + ": '" + item + "' is not a number");
     }
-    if (!std::isfinite(v.back())) throw Error(flag + ": numbers must be finite");
   }
   return v;
 }
 
 Rigid3 ParseRigidMotion(const std::string& text, const std::string& flag) {
   const std::vector<double> v = ParseNumberList(text, flag);
-  if (v.size() == 6) return Rigid3::FromEuler(v[0], v[1], v[2], v[3], v[4], v[5]);
+  for (double x : v)
+    if (!std::isfinite(x)) throw Error(flag + ": numbers must be finite, got '" + text + "'");
+  auto check_t = [&](double t) {
+    if (std::abs(t) > kMaxTranslation)
+      throw Error(flag + ": translations must be in -1e6..1e6 scene units, got " + Num(t));
+  };
+  if (v.size() == 6) {
+    for (int i = 0; i < 3; ++i) check_t(v[i]);
+    for (int i = 3; i < 6; ++i)
+      if (std::abs(v[i]) > kMaxAngle) throw Error(flag + ": angles must be in -2pi..2pi radians, got " + Num(v[i]));
+    return Rigid3::FromEuler(v[0], v[1], v[2], v[3], v[4], v[5]);
+  }
   if (v.size() == 12) {
+    for (int i = 9; i < 12; ++i) check_t(v[i]);
     Rigid3 m;
     for (int i = 0; i < 9; ++i) m.R.val[i] = v[i];
     m.t = {v[9], v[10], v[11]};
@@ -41,7 +66,9 @@ Rigid3 ParseRigidMotion(const std::string& text, const std::string& flag) {
 
 Intrinsics ParseIntrinsicsText(const std::string& text, const std::string& flag) {
   const std::vector<double> v = ParseNumberList(text, flag);
-  if (v.size() != 4 || !(v[0] > 0 && v[1] > 0)) throw Error(flag + ": need fx,fy,cx,cy with fx, fy > 0");
+  if (v.size() != 4 || !(v[0] > 0 && v[1] > 0) || !std::isfinite(v[0]) || !std::isfinite(v[1]) ||
+      !std::isfinite(v[2]) || !std::isfinite(v[3]))
+    throw Error(flag + ": need fx,fy,cx,cy, all finite, with fx, fy > 0; got '" + text + "'");
   return {v[0], v[1], v[2], v[3]};
 }
 

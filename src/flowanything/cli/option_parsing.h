@@ -8,11 +8,12 @@
 
 namespace fa {
 
-// "1,2.5,-3" -> {1, 2.5, -3}; every item a finite number.
+// "1,2.5,-3" -> {1, 2.5, -3}; every item a number (callers check finiteness and ranges).
 std::vector<double> ParseNumberList(const std::string& text, const std::string& flag);
-// tx,ty,tz,ax,ay,az (radians, R = Rz Ry Rx) or 12 numbers (R row-major, then t).
+// tx,ty,tz,ax,ay,az (radians, R = Rz Ry Rx) or 12 numbers (R row-major, then t); finite,
+// |t| <= 1e6, |angle| <= 2 pi, R a rotation.
 Rigid3 ParseRigidMotion(const std::string& text, const std::string& flag);
-// fx,fy,cx,cy with fx, fy > 0.
+// fx,fy,cx,cy, all finite, with fx, fy > 0.
 Intrinsics ParseIntrinsicsText(const std::string& text, const std::string& flag);
 
 }  // namespace fa

@@ -103,7 +103,7 @@ void FlowMethodOptions::Check() const {
   }
   if (IsNetwork(model) && weights.empty() && !random_weights) throw OptionError("weights", ": " + model + " needs a checkpoint (.pth or .safetensors)");
   if (iters < 0) throw OptionError("iters", ": must be >= 0 (0: the model's default), got " + std::to_string(iters));
-  if (scale != kConfigScale && (scale < -3 || scale > 2)) throw OptionError("scale", ": must be in -3..2, got " + std::to_string(scale));
+  if (scale && (*scale < -3 || *scale > 2)) throw OptionError("scale", ": must be in -3..2, got " + std::to_string(*scale));
   if (threads < 1) throw OptionError("threads", ": must be >= 1, got " + std::to_string(threads));
 }
 

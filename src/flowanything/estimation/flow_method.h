@@ -4,6 +4,7 @@
 // DeepFlow), for users without weights and as baselines. `flowanything flow` and `eval --model`
 // use this.
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -21,8 +22,7 @@ struct FlowMethodOptions {
   bool on_demand_corr = false;  // networks: memory-lean correlation (same results) for large images
   bool kitti_padding = false;   // RAFT: pad at the bottom like its KITTI evaluation
   bool random_weights = false;  // networks without --weights: random weights, for timing only
-  int scale = kConfigScale;     // SEA-RAFT: run at 2^scale of the input (calc_flow); default: the config's
-  static constexpr int kConfigScale = -100;
+  std::optional<int> scale;     // SEA-RAFT: run at 2^scale of the input (calc_flow); unset: the config's
   // Throws OptionError naming the field.
   void Check() const;
 };

@@ -6,16 +6,13 @@
 #include <string>
 
 #include "flowanything/models/inference_engine.h"
+#include "flowanything/nets/flow_estimator.h"
 
 namespace fa {
 
 // A flow network (RAFT, SEA-RAFT) made by the plugin; see estimation/flow_method.h for the options.
-struct FlowNetworkOptions {
-  std::string model, weights;
-  int iters = 0, threads = 1;
-  bool on_demand_corr = false, kitti_padding = false;
-  int scale = -100;  // SEA-RAFT: 2^scale resolution; -100: the config's
-};
+// The options are the networks' own (torch-free header of fa_nets; nothing of it is linked here).
+using FlowNetworkOptions = nets::EstimatorOptions;
 class FlowNetwork {
  public:
   virtual ~FlowNetwork() = default;
@@ -27,7 +24,7 @@ class FlowNetwork {
 
 // The table the plugin exports through `extern "C" const TorchPluginApi* fa_torch_plugin_api()`.
 // Bump kTorchPluginVersion when the table or any type it passes changes.
-inline constexpr int kTorchPluginVersion = 2;
+inline constexpr int kTorchPluginVersion = 3;
 struct TorchPluginApi {
   int version = kTorchPluginVersion;
   const char* torch_version = "";

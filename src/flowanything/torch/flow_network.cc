@@ -14,16 +14,8 @@ namespace {
 class NetsFlowNetwork : public FlowNetwork {
  public:
   explicit NetsFlowNetwork(const FlowNetworkOptions& o) {
-    nets::EstimatorOptions e;
-    e.model = o.model;
-    e.weights = o.weights;
-    e.iters = o.iters;
-    e.threads = o.threads;
-    e.on_demand_corr = o.on_demand_corr;
-    e.kitti_padding = o.kitti_padding;
-    if (o.scale != -100) e.scale = o.scale;
     try {
-      estimator_ = std::make_unique<nets::FlowEstimator>(e);
+      estimator_ = std::make_unique<nets::FlowEstimator>(o);
     } catch (const Error&) {
       throw;
     } catch (const std::exception& ex) {
