@@ -69,7 +69,9 @@ fa_module(generator PUBLIC fa_dataset fa_depth fa_render fa_scene fa_inpaint fa_
 fa_module(controllers PUBLIC fa_generator fa_dataset fa_eval)
 fa_module(estimation PUBLIC fa_io fa_models PRIVATE fa_dataset opencv_video)
 fa_module(report PUBLIC fa_dataset PRIVATE fa_eval fa_viz)
-fa_module(cli PUBLIC fa_controllers fa_report fa_eval fa_viz fa_estimation PRIVATE CLI11::CLI11)
+# Training, torch-free half: options, data specs, dataset readers, augmentation, the batch loader.
+fa_module(train PUBLIC fa_io fa_dataset nlohmann_json::nlohmann_json)
+fa_module(cli PUBLIC fa_controllers fa_report fa_eval fa_viz fa_estimation fa_train PRIVATE CLI11::CLI11)
 target_compile_definitions(fa_cli PRIVATE FLOWANYTHING_VERSION="${PROJECT_VERSION}")
 
 # OpenCV's imgcodecs (GDAL and ~140 libraries) only in a plugin for formats other than PNG/JPEG.
@@ -97,9 +99,23 @@ if(FLOWANYTHING_WITH_TORCH)
   # The one place LibTorch is linked into the program: a plugin opened on first use
   # (models/torch_plugin.h) with the TorchScript engine and the networks.
   file(GLOB torch_plugin_sources CONFIGURE_DEPENDS src/flowanything/torch/*.cc)
+  list(FILTER torch_plugin_sources EXCLUDE REGEX "_test[.]cc$")
   add_library(flowanything_torch MODULE ${torch_plugin_sources})
   target_include_directories(flowanything_torch PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
-  target_link_libraries(flowanything_torch PRIVATE fa_nets ${TORCH_LIBRARIES} ${CMAKE_DL_LIBS} opencv_core opencv_imgproc)
+  # Training (torch/trainer.cc): the torch-free data side, validation on benchmark folders, and
+  # c10d ProcessGroupGloo (in libtorch; its headers need libgloo-dev's).
+  find_path(GLOO_INCLUDE_DIR gloo/algorithm.h)
+  if(NOT GLOO_INCLUDE_DIR)
+    message(FATAL_ERROR "gloo headers not found: apt-get install libgloo-dev (data-parallel training)")
+  endif()
+  find_library(GLOO_LIBRARY gloo)
+  target_include_directories(flowanything_torch PRIVATE ${GLOO_INCLUDE_DIR})
+  target_compile_definitions(flowanything_torch PRIVATE USE_C10D_GLOO)
+  target_link_libraries(flowanything_torch PRIVATE fa_nets fa_train fa_estimation fa_eval ${TORCH_LIBRARIES} ${CMAKE_DL_LIBS}
+                        opencv_core opencv_imgproc)
+  if(GLOO_LIBRARY)
+    target_link_libraries(flowanything_torch PRIVATE ${GLOO_LIBRARY})
+  endif()
   target_compile_options(flowanything_torch PRIVATE -Wall -Wextra)
   set_target_properties(flowanything_torch PROPERTIES CXX_VISIBILITY_PRESET hidden PREFIX "lib")
 endif()
@@ -138,14 +154,18 @@ if(FLOWANYTHING_BUILD_TESTS)
   fa_module_test(generator DEPS fa_eval SPLIT "*ThroughTheCli" cli)
   fa_module_test(eval)
   fa_module_test(dataset)
+  fa_module_test(report)
   fa_module_test(viz)
   fa_module_test(models EXCLUDE torchscript_engine_test.cc SPLIT "ModelCli.*" cli)
   fa_module_test(controllers SPLIT "Runner.*:InpaintPass.*" slow)
   fa_module_test(cli LABELS cli DEPS fa_viz opencv_videoio)
+  fa_module_test(train)
   if(FLOWANYTHING_WITH_TORCH)
     # Tests that need LibTorch run in their own process (LibTorch takes ~1 s to load).
     fa_test_binary(fa_torch_test LABELS torch SOURCES src/flowanything/models/torchscript_engine_test.cc
                    DEPS fa_generator)
+    # `flowanything train` end to end: overfitting, kill and resume, two processes over Gloo.
+    fa_test_binary(fa_trainer_test LABELS torch slow SOURCES src/flowanything/torch/trainer_test.cc DEPS fa_dataset)
   endif()
   fa_layer_checks()
   # Start-up: the program itself must not load LibTorch, GDAL (OpenCV imgcodecs) or HDF5.

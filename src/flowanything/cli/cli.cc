@@ -30,6 +30,8 @@ int RunCli(int argc, char** argv) {
   auto flow = AddFlowCommand(app);
   auto realism = AddRealismCommand(app);
   auto inpaint = AddInpaintCommand(app);
+  auto plot = AddPlotCommand(app);
+  auto train = AddTrainCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -45,6 +47,8 @@ int RunCli(int argc, char** argv) {
     if (app.got_subcommand("flow")) return flow();
     if (app.got_subcommand("realism")) return realism();
     if (app.got_subcommand("inpaint")) return inpaint();
+    if (app.got_subcommand("plot")) return plot();
+    if (app.got_subcommand("train")) return train();
   } catch (const OptionError& e) {
     std::cerr << "flowanything: error: " << FlagForField(e.field()) << e.rest() << "\n";
     return 1;

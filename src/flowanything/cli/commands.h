@@ -16,5 +16,7 @@ std::function<int()> AddMergeCommand(CLI::App& app);
 std::function<int()> AddFlowCommand(CLI::App& app);
 std::function<int()> AddRealismCommand(CLI::App& app);
 std::function<int()> AddInpaintCommand(CLI::App& app);
+std::function<int()> AddTrainCommand(CLI::App& app);
+std::function<int()> AddPlotCommand(CLI::App& app);
 
 }  // namespace fa

@@ -231,5 +231,48 @@ TEST(InspectCli, ReportOpensInHeadlessChromiumWithEveryImage) {
   EXPECT_GT(cv::countNonZero(bars), 1200 * 900 / 200) << "no chart rendered";
 }
 
+TEST(PlotCli, WritesTheCurvesAndBadRunsAreOneLineErrors) {
+  const std::string d = MakeTempDir("plot-cli");
+  std::string log;
+  for (int s = 1; s <= 40; ++s)
+    log += "{\"kind\":\"train\",\"step\":" + std::to_string(s) + ",\"loss\":" + std::to_string(10.0 / s) +
+           ",\"epe\":" + std::to_string(20.0 / s) + ",\"lr\":0.0001}\n";
+  log += "{\"kind\":\"val\",\"step\":40,\"set\":\"sintel:/data/Sintel\",\"epe\":2.5,\"pairs\":8}\n";
+  log += "{\"kind\":\"train\",\"step\":41,\"lo";  // cut short by a kill
+  WriteFileBytes(d + "/log.jsonl", log.data(), log.size());
+  std::string err;
+  ASSERT_EQ(RunCliBinary("plot " + d + " --smooth 4 --out-png " + d + "/c.png --out-html " + d + "/c.html", &err), 0) << err;
+  const cv::Mat3b png = cv::imread(d + "/c.png");
+  EXPECT_EQ(png.size(), cv::Size(3 * 560, 36 + 2 * 340));
+  const std::string html = ReadText(d + "/c.html");
+  EXPECT_NE(html.find("data-series=\"train, mean of 4\""), std::string::npos);
+  EXPECT_NE(html.find("<td>sintel:/data/Sintel</td><td>40</td><td>2.500</td>"), std::string::npos);
+  EXPECT_FALSE(fs::exists(d + "/curves.png"));
+  ASSERT_EQ(RunCliBinary("plot " + d, &err), 0) << err;
+  EXPECT_TRUE(fs::exists(d + "/curves.png"));
+  EXPECT_TRUE(fs::exists(d + "/curves.html"));
+  EXPECT_EQ(RunCliBinary("plot --help", &err), 0);
+
+  const std::string bad = MakeTempDir("plot-cli-bad");
+  EXPECT_EQ(RunCliBinary("plot " + bad + "/nope", &err), 1);
+  ExpectOneLineErrorNaming(err, bad + "/nope");
+  EXPECT_EQ(RunCliBinary("plot " + bad, &err), 1);
+  ExpectOneLineErrorNaming(err, bad + "/log.jsonl");
+  WriteFileBytes(bad + "/log.jsonl", "", 0);
+  EXPECT_EQ(RunCliBinary("plot " + bad, &err), 1);
+  ExpectOneLineErrorNaming(err, bad + "/log.jsonl");
+  EXPECT_NE(err.find("empty"), std::string::npos) << err;
+  const std::string val_only = "{\"kind\":\"val\",\"step\":1,\"set\":\"a\",\"epe\":3}\n";
+  WriteFileBytes(bad + "/log.jsonl", val_only.data(), val_only.size());
+  EXPECT_EQ(RunCliBinary("plot " + bad, &err), 1);
+  ExpectOneLineErrorNaming(err, bad + "/log.jsonl");
+  EXPECT_NE(err.find("no train lines"), std::string::npos) << err;
+  EXPECT_EQ(RunCliBinary("plot " + d + " --smooth -1", &err), 1);
+  EXPECT_NE(err.find("--smooth"), std::string::npos) << err;
+  EXPECT_EQ(RunCliBinary("plot " + d + " --out-html " + bad + "/no/dir/c.html --out-png " + bad + "/c.png", &err), 1);
+  ExpectOneLineErrorNaming(err, bad + "/no/dir/c.html");
+  for (const auto& e : fs::directory_iterator(bad)) EXPECT_EQ(e.path().filename(), "log.jsonl") << "nothing half-written";
+}
+
 }  // namespace
 }  // namespace fa

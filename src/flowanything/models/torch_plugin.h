@@ -8,6 +8,12 @@
 #include "flowanything/models/inference_engine.h"
 #include "flowanything/nets/flow_estimator.h"
 
+namespace fa::train {
+struct TrainOptions;    // train/train_options.h
+struct TrainCallbacks;  // train/train_callbacks.h
+struct TrainResult;
+}  // namespace fa::train
+
 namespace fa {
 
 // A flow network (RAFT, SEA-RAFT) made by the plugin; see estimation/flow_method.h for the options.
@@ -24,7 +30,7 @@ class FlowNetwork {
 
 // The table the plugin exports through `extern "C" const TorchPluginApi* fa_torch_plugin_api()`.
 // Bump kTorchPluginVersion when the table or any type it passes changes.
-inline constexpr int kTorchPluginVersion = 3;
+inline constexpr int kTorchPluginVersion = 4;
 struct TorchPluginApi {
   int version = kTorchPluginVersion;
   const char* torch_version = "";
@@ -32,6 +38,9 @@ struct TorchPluginApi {
   void (*save_torchscript)(const std::string& source, const std::string& path) = nullptr;
   // Builds the network and loads its weights; throws fa::Error naming the file or the model.
   std::unique_ptr<FlowNetwork> (*make_flow_network)(const FlowNetworkOptions& options) = nullptr;
+  // `flowanything train`: runs (or resumes) a training run; throws fa::Error for bad input.
+  void (*run_training)(const train::TrainOptions& options, const train::TrainCallbacks& callbacks,
+                       train::TrainResult* result) = nullptr;
 };
 
 // The plugin's table, or nullptr when it is not available (not built, or LibTorch missing);

@@ -142,9 +142,7 @@ void RunOfficialStep(StepCase c) {
     EXPECT_LE(std::abs(mine - theirs), 1e-5 * std::max(1.0, std::abs(theirs))) << key;
     ++buffers;
   }
-  if (ref.contains("bn_buffers_after_two_forwards")) {
-    EXPECT_GT(buffers, 0);
-  }
+  EXPECT_EQ(buffers, static_cast<int>(ref["bn_buffers_after_two_forwards"].size()));
 }
 
 TEST(OfficialTrainStep, RaftSmallChairs) {

@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
 #include <limits>
 #include <map>
 #include <numeric>
@@ -15,6 +14,7 @@
 #include "flowanything/io/image_codec.h"
 #include "flowanything/viz/colour_wheel.h"
 #include "flowanything/dataset/dataset_reader.h"
+#include "flowanything/report/report_util.h"
 #include "flowanything/util/error.h"
 #include "flowanything/util/parallel.h"
 
@@ -109,28 +109,6 @@ std::vector<long> FractionHistogram(const std::vector<double>& v) {
   return h;
 }
 
-std::string Fmt(double v, int decimals) {
-  if (std::isnan(v)) return "-";
-  if (std::isinf(v)) return v > 0 ? "inf" : "-inf";
-  char b[64];
-  std::snprintf(b, sizeof b, "%.*f", decimals, v);
-  return b;
-}
-
-std::string Escape(const std::string& s) {
-  std::string o;
-  for (char c : s) {
-    switch (c) {
-      case '&': o += "&amp;"; break;
-      case '<': o += "&lt;"; break;
-      case '>': o += "&gt;"; break;
-      case '"': o += "&quot;"; break;
-      default: o += c;
-    }
-  }
-  return o;
-}
-
 std::string Base64(const std::vector<unsigned char>& b) {
   static const char* t = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
   std::string o;
@@ -150,7 +128,7 @@ std::string ImgTag(const cv::Mat3b& img, int width, const std::string& alt) {
   const int h = std::max(1, static_cast<int>(std::lround(img.rows * static_cast<double>(width) / img.cols)));
   cv::resize(img, small, cv::Size(width, h), 0, 0, cv::INTER_AREA);
   const std::vector<unsigned char> jpg = EncodeJpegBytes(small, 85);
-  return "<img width=\"" + std::to_string(width) + "\" height=\"" + std::to_string(h) + "\" alt=\"" + Escape(alt) +
+  return "<img width=\"" + std::to_string(width) + "\" height=\"" + std::to_string(h) + "\" alt=\"" + HtmlEscape(alt) +
          "\" src=\"data:image/jpeg;base64," + Base64(jpg) + "\">";
 }
 
@@ -162,30 +140,30 @@ std::string BarChart(const std::string& title, const std::vector<std::string>& l
   const double bw = static_cast<double>(w - left - 10) / values.size();
   std::ostringstream o;
   o << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << w << "\" height=\"" << h << "\" viewBox=\"0 0 " << w << " "
-    << h << "\" role=\"img\"><title>" << Escape(title) << "</title>";
-  o << "<text x=\"" << left << "\" y=\"16\" class=\"ct\">" << Escape(title) << "</text>";
+    << h << "\" role=\"img\"><title>" << HtmlEscape(title) << "</title>";
+  o << "<text x=\"" << left << "\" y=\"16\" class=\"ct\">" << HtmlEscape(title) << "</text>";
   o << "<line x1=\"" << left << "\" y1=\"" << h - bottom << "\" x2=\"" << w - 10 << "\" y2=\"" << h - bottom
     << "\" stroke=\"#444\"/>";
-  o << "<text x=\"4\" y=\"" << top + 10 << "\" class=\"cl\">" << Escape(Fmt(vmax, decimals)) << "</text>";
+  o << "<text x=\"4\" y=\"" << top + 10 << "\" class=\"cl\">" << HtmlEscape(FormatFixed(vmax, decimals)) << "</text>";
   o << "<text x=\"4\" y=\"" << h - bottom << "\" class=\"cl\">0</text>";
-  o << "<text x=\"4\" y=\"" << h - 6 << "\" class=\"cl\">" << Escape(y_label) << "</text>";
+  o << "<text x=\"4\" y=\"" << h - 6 << "\" class=\"cl\">" << HtmlEscape(y_label) << "</text>";
   for (size_t i = 0; i < values.size(); ++i) {
     const double bh = (h - bottom - top) * values[i] / vmax;
     const double x = left + i * bw;
-    o << "<rect x=\"" << Fmt(x + 1, 1) << "\" y=\"" << Fmt(h - bottom - bh, 1) << "\" width=\"" << Fmt(bw - 2, 1)
-      << "\" height=\"" << Fmt(bh, 1) << "\" fill=\"#3b75af\"><title>" << Escape(labels[i]) << ": " << Fmt(values[i], 4)
+    o << "<rect x=\"" << FormatFixed(x + 1, 1) << "\" y=\"" << FormatFixed(h - bottom - bh, 1) << "\" width=\"" << FormatFixed(bw - 2, 1)
+      << "\" height=\"" << FormatFixed(bh, 1) << "\" fill=\"#3b75af\"><title>" << HtmlEscape(labels[i]) << ": " << FormatFixed(values[i], 4)
       << "</title></rect>";
-    o << "<text x=\"" << Fmt(x + bw / 2, 1) << "\" y=\"" << h - bottom + 14 << "\" class=\"cl\" text-anchor=\"middle\">"
-      << Escape(labels[i]) << "</text>";
+    o << "<text x=\"" << FormatFixed(x + bw / 2, 1) << "\" y=\"" << h - bottom + 14 << "\" class=\"cl\" text-anchor=\"middle\">"
+      << HtmlEscape(labels[i]) << "</text>";
   }
   o << "</svg>";
   return o.str();
 }
 
 std::string SummaryRow(const std::string& name, const Summary& s, int decimals, double scale = 1) {
-  return "<tr><td>" + Escape(name) + "</td><td>" + Fmt(s.min * scale, decimals) + "</td><td>" +
-         Fmt(s.median * scale, decimals) + "</td><td>" + Fmt(s.mean * scale, decimals) + "</td><td>" +
-         Fmt(s.max * scale, decimals) + "</td></tr>";
+  return "<tr><td>" + HtmlEscape(name) + "</td><td>" + FormatFixed(s.min * scale, decimals) + "</td><td>" +
+         FormatFixed(s.median * scale, decimals) + "</td><td>" + FormatFixed(s.mean * scale, decimals) + "</td><td>" +
+         FormatFixed(s.max * scale, decimals) + "</td></tr>";
 }
 
 double RotationDegrees(const nlohmann::json& r) {
@@ -221,16 +199,10 @@ std::string JsonText(const nlohmann::json& j, const char* key) {
   return j[key].is_string() ? j[key].get<std::string>() : j[key].dump();
 }
 
-const char* kStyle = R"(
-body{font-family:system-ui,sans-serif;margin:24px;color:#222;background:#fafafa;max-width:1400px}
-h1{margin-bottom:4px}h2{border-bottom:1px solid #ccc;padding-bottom:4px;margin-top:32px}
-table{border-collapse:collapse;margin:8px 0}td,th{border:1px solid #ccc;padding:3px 8px;text-align:right;font-size:13px}
-th{background:#eee}td:first-child,th:first-child{text-align:left}
-.path{color:#666;font-family:monospace}.charts{display:flex;flex-wrap:wrap;gap:16px}
-svg{background:#fff;border:1px solid #ddd}.ct{font-size:13px;font-weight:600}.cl{font-size:10px;fill:#444}
+// Added to kReportBaseStyle (report_util.h): the worst-sample thumbnails.
+const char* kSampleStyle = R"(
 .sample{background:#fff;border:1px solid #ddd;margin:12px 0;padding:8px}.sample h3{margin:0 0 6px 0;font-size:15px}
 .thumbs{display:flex;flex-wrap:wrap;gap:6px}figure{margin:0}figcaption{font-size:11px;color:#555}
-.bad{color:#b00;font-weight:600}.note{color:#555;font-size:13px}
 )";
 
 const char* kImageCheckScript = R"(<script>
@@ -379,12 +351,12 @@ DatasetReport InspectDataset(const std::string& dir, const ReportOptions& opt) {
   // HTML.
   std::ostringstream h;
   h << "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>FlowAnything dataset report: "
-    << Escape(dir) << "</title><style>" << kStyle << "</style></head>\n<body>\n";
-  h << "<h1>FlowAnything dataset report</h1><p class=\"path\">" << Escape(dir) << "</p>\n";
+    << HtmlEscape(dir) << "</title><style>" << kReportBaseStyle << kSampleStyle << "</style></head>\n<body>\n";
+  h << "<h1>FlowAnything dataset report</h1><p class=\"path\">" << HtmlEscape(dir) << "</p>\n";
   h << "<h2>Counts</h2><table><tr><th>what</th><th>value</th></tr>"
     << "<tr><td>samples</td><td>" << n << "</td></tr><tr><td>source images</td><td>" << sources.size() << "</td></tr>"
     << "<tr><td>pixels</td><td>" << pixels << "</td></tr><tr><td>valid flow pixels</td><td>" << valid_pixels << " ("
-    << Fmt(100.0 * valid_pixels / std::max(1L, pixels), 1) << " %)</td></tr>"
+    << FormatFixed(100.0 * valid_pixels / std::max(1L, pixels), 1) << " %)</td></tr>"
     << "<tr><td>samples whose manifest stats differ from their files</td><td" << (mismatched ? " class=\"bad\"" : "") << ">"
     << mismatched << "</td></tr></table>\n";
 
@@ -394,7 +366,7 @@ DatasetReport InspectDataset(const std::string& dir, const ReportOptions& opt) {
     std::vector<double> values;
     const double total = std::max<double>(1, std::accumulate(hist.begin(), hist.end(), 0.0));
     for (size_t k = 0; k < edges.size(); ++k) {
-      labels.push_back(k + 1 < edges.size() ? Fmt(edges[k], edges[k] < 1 ? 2 : 0) : ">=" + Fmt(edges[k], 0));
+      labels.push_back(k + 1 < edges.size() ? FormatFixed(edges[k], edges[k] < 1 ? 2 : 0) : ">=" + FormatFixed(edges[k], 0));
       values.push_back(100.0 * hist[k] / total);
     }
     h << BarChart("|F| over valid pixels (px, bins from the left edge)", labels, values, "% of pixels", 1);
@@ -421,7 +393,7 @@ DatasetReport InspectDataset(const std::string& dir, const ReportOptions& opt) {
     std::vector<std::string> labels;
     std::vector<double> values(std::size(psnr_edges) + 1, 0);
     for (size_t k = 0; k < std::size(psnr_edges); ++k)
-      labels.push_back(k + 1 < std::size(psnr_edges) ? Fmt(psnr_edges[k], 0) : ">=" + Fmt(psnr_edges[k], 0));
+      labels.push_back(k + 1 < std::size(psnr_edges) ? FormatFixed(psnr_edges[k], 0) : ">=" + FormatFixed(psnr_edges[k], 0));
     labels.push_back("none");
     for (double p : psnr) {
       if (std::isnan(p)) {
@@ -454,9 +426,9 @@ DatasetReport InspectDataset(const std::string& dir, const ReportOptions& opt) {
     diff.convertTo(err, CV_8U, 4.0);
     err.setTo(cv::Scalar(80, 0, 0), (s.valid == 0) | (s.occ != 0));
     const SampleStats& st = stats[i];
-    h << "<div class=\"sample\"><h3>" << Escape(st.id) << ": PSNR " << Fmt(st.psnr, 2) << " dB, mean |F| "
-      << Fmt(st.flow_mean, 2) << " px, occluded " << Fmt(100 * st.occluded_fraction, 1) << " %, holes "
-      << Fmt(100 * st.hole_fraction, 1) << " %</h3><div class=\"thumbs\">";
+    h << "<div class=\"sample\"><h3>" << HtmlEscape(st.id) << ": PSNR " << FormatFixed(st.psnr, 2) << " dB, mean |F| "
+      << FormatFixed(st.flow_mean, 2) << " px, occluded " << FormatFixed(100 * st.occluded_fraction, 1) << " %, holes "
+      << FormatFixed(100 * st.hole_fraction, 1) << " %</h3><div class=\"thumbs\">";
     const std::pair<const char*, const cv::Mat3b*> tiles[] = {
         {"img1", &s.img1}, {"img2", &s.img2}, {"flow", &colour}, {"warp error", &err}, {"masks", &masks}};
     for (const auto& [name, img] : tiles)
@@ -470,13 +442,13 @@ DatasetReport InspectDataset(const std::string& dir, const ReportOptions& opt) {
       {"size", &sizes},            {"depth kind", &kinds},     {"planes", &planes},
       {"intrinsics", &intrinsics}, {"disparity range", &ranges}, {"source", &sources_tally}};
   for (const auto& [name, tally] : rows)
-    h << "<tr><td>" << name << "</td><td style=\"text-align:left\">" << Escape(TallyText(*tally)) << "</td></tr>";
+    h << "<tr><td>" << name << "</td><td style=\"text-align:left\">" << HtmlEscape(TallyText(*tally)) << "</td></tr>";
   h << "</table><table><tr><th>motion</th><th>min</th><th>median</th><th>mean</th><th>max</th></tr>";
   for (const char* k : {"tx", "ty", "tz", "rotation_deg"}) {
     const nlohmann::json& m = motion[k];
     auto v = [&](const char* f) { return m[f].is_number() ? m[f].get<double>() : kNaN; };
-    h << "<tr><td>" << k << "</td><td>" << Fmt(v("min"), 4) << "</td><td>" << Fmt(v("median"), 4) << "</td><td>"
-      << Fmt(v("mean"), 4) << "</td><td>" << Fmt(v("max"), 4) << "</td></tr>";
+    h << "<tr><td>" << k << "</td><td>" << FormatFixed(v("min"), 4) << "</td><td>" << FormatFixed(v("median"), 4) << "</td><td>"
+      << FormatFixed(v("mean"), 4) << "</td><td>" << FormatFixed(v("max"), 4) << "</td></tr>";
   }
   h << "</table>\n";
 
@@ -487,13 +459,13 @@ DatasetReport InspectDataset(const std::string& dir, const ReportOptions& opt) {
     std::string t = "-";
     if (lines[i].json.contains("t") && lines[i].json["t"].is_array() && lines[i].json["t"].size() == 3) {
       t.clear();
-      for (int k = 0; k < 3; ++k) t += (k ? ", " : "") + Fmt(lines[i].json["t"][k].get<double>(), 3);
+      for (int k = 0; k < 3; ++k) t += (k ? ", " : "") + FormatFixed(lines[i].json["t"][k].get<double>(), 3);
     }
-    h << "<tr><td>" << Escape(s.id) << "</td><td>" << Escape(JsonText(lines[i].json, "seed")) << "</td><td>" << s.width
-      << "x" << s.height << "</td><td>" << Fmt(s.psnr, 2) << "</td><td>" << Fmt(s.flow_mean, 2) << "</td><td>"
-      << Fmt(s.flow_max, 2) << "</td><td>" << Fmt(100 * s.valid_fraction, 1) << "</td><td>"
-      << Fmt(100 * s.occluded_fraction, 1) << "</td><td>" << Fmt(100 * s.hole_fraction, 1) << "</td><td>" << t
-      << "</td><td>" << Fmt(RotationDegrees(lines[i].json.value("R", nlohmann::json())), 3) << "</td><td"
+    h << "<tr><td>" << HtmlEscape(s.id) << "</td><td>" << HtmlEscape(JsonText(lines[i].json, "seed")) << "</td><td>" << s.width
+      << "x" << s.height << "</td><td>" << FormatFixed(s.psnr, 2) << "</td><td>" << FormatFixed(s.flow_mean, 2) << "</td><td>"
+      << FormatFixed(s.flow_max, 2) << "</td><td>" << FormatFixed(100 * s.valid_fraction, 1) << "</td><td>"
+      << FormatFixed(100 * s.occluded_fraction, 1) << "</td><td>" << FormatFixed(100 * s.hole_fraction, 1) << "</td><td>" << t
+      << "</td><td>" << FormatFixed(RotationDegrees(lines[i].json.value("R", nlohmann::json())), 3) << "</td><td"
       << (s.stats_match ? ">match" : " class=\"bad\">differ") << "</td></tr>";
   }
   h << "</table>";

@@ -169,6 +169,8 @@ void SaveTorchScript(const std::string& source, const std::string& path) {
 }  // namespace
 
 std::unique_ptr<FlowNetwork> MakeNetsFlowNetwork(const FlowNetworkOptions& options);  // flow_network.cc
+void RunTrainingEntry(const train::TrainOptions& options, const train::TrainCallbacks& callbacks,
+                      train::TrainResult* result);  // trainer.cc
 
 }  // namespace fa
 
@@ -179,6 +181,7 @@ extern "C" __attribute__((visibility("default"))) const fa::TorchPluginApi* fa_t
     a.load_torchscript = &fa::LoadTorchScript;
     a.save_torchscript = &fa::SaveTorchScript;
     a.make_flow_network = &fa::MakeNetsFlowNetwork;
+    a.run_training = &fa::RunTrainingEntry;
     return a;
   }();
   return &api;

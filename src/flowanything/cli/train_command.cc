@@ -1,0 +1,166 @@
+// `flowanything train`: trains or fine-tunes RAFT / SEA-RAFT on generated datasets and the standard
+// benchmarks (docs/training.md). Flags and --config fill one TrainOptions; the run itself is in the
+// LibTorch plugin (torch/trainer.cc), opened only here.
+#include <cstdio>
+#include <iostream>
+#include <memory>
+#include <optional>
+
+#include "flowanything/cli/commands.h"
+#include "flowanything/cli/stop_signal.h"
+#include "flowanything/io/file.h"
+#include "flowanything/models/torch_plugin.h"
+#include "flowanything/train/train_callbacks.h"
+#include "flowanything/train/train_options.h"
+#include "flowanything/util/error.h"
+#include "flowanything/util/progress.h"
+
+namespace fa {
+namespace {
+
+struct TrainArgs {
+  train::TrainOptions o;
+  std::string config, crop;
+  std::vector<std::string> val;
+  bool no_augment = false, quiet = false;
+};
+
+// Defaults < --config FILE < flags given on the command line.
+train::TrainOptions Resolve(TrainArgs& a, CLI::App& c) {
+  train::TrainOptions o;
+  if (!a.config.empty()) {
+    const auto bytes = ReadFileBytes(a.config, 1 << 20);
+    nlohmann::json j;
+    try {
+      j = nlohmann::json::parse(bytes.begin(), bytes.end());
+    } catch (const nlohmann::json::exception& ex) {
+      throw FileError(a.config, std::string("is not valid JSON: ") + ex.what());
+    }
+    try {
+      train::FromJson(j, &o);
+    } catch (const OptionError& ex) {
+      throw FileError(a.config, ex.rest().substr(2));
+    }
+  }
+  auto given = [&](const char* flag) { return c.count(flag) > 0; };
+  const train::TrainOptions& f = a.o;
+  if (given("--model")) o.model = f.model;
+  if (given("--init")) o.init = f.init;
+  if (given("--data")) o.data = f.data;
+  if (given("--out")) o.out = f.out;
+  if (given("--steps")) o.steps = f.steps;
+  if (given("--batch")) o.batch = f.batch;
+  if (given("--lr")) o.lr = f.lr;
+  if (given("--wd")) o.wd = f.wd;
+  if (given("--clip")) o.clip = f.clip;
+  if (given("--gamma")) o.gamma = f.gamma;
+  if (given("--max-flow")) o.max_flow = f.max_flow;
+  if (given("--iters")) o.iters = f.iters;
+  if (given("--freeze-bn")) o.freeze_bn = f.freeze_bn;
+  if (given("--seed")) o.seed = f.seed;
+  if (given("--threads")) o.threads = f.threads;
+  if (given("--workers")) o.workers = f.workers;
+  if (given("--checkpoint-every")) o.checkpoint_every = f.checkpoint_every;
+  if (given("--keep-checkpoints")) o.keep_checkpoints = f.keep_checkpoints;
+  if (given("--val-every")) o.val_every = f.val_every;
+  if (given("--val-max-pairs")) o.val_max_pairs = f.val_max_pairs;
+  if (given("--log-every")) o.log_every = f.log_every;
+  if (a.no_augment) o.augment = false;
+  o.resume = f.resume;
+  if (given("--crop")) {
+    const size_t comma = a.crop.find(',');
+    try {
+      size_t n1 = 0, n2 = 0;
+      if (comma == std::string::npos) throw std::invalid_argument("");
+      o.crop_h = std::stoi(a.crop.substr(0, comma), &n1);
+      o.crop_w = std::stoi(a.crop.substr(comma + 1), &n2);
+      if (n1 != comma || n2 != a.crop.size() - comma - 1) throw std::invalid_argument("");
+    } catch (const std::exception&) {
+      throw OptionError("crop", ": '" + a.crop + "' is not H,W (e.g. 368,496)");
+    }
+  }
+  if (given("--val")) {
+    o.val.clear();
+    for (const auto& v : a.val) o.val.push_back(train::ParseValidationSet(v));
+  }
+  return o;
+}
+
+int RunTrain(TrainArgs& a, CLI::App& c) {
+  train::TrainOptions o = Resolve(a, c);
+  if (o.out.empty()) throw OptionError("out", ": give the run folder (--out RUN_DIR)");
+  if (!o.resume) o.Check();  // on resume the run folder's config.json is checked instead
+  std::string why;
+  const TorchPluginApi* api = TorchPlugin(&why);
+  if (!api || !api->run_training) throw Error("train needs the LibTorch plugin: " + why);
+  InstallStopHandlers();
+  std::unique_ptr<ProgressBar> bar;
+  train::TrainCallbacks cb;
+  cb.stop_requested = StopRequested;
+  cb.info = [&](const std::string& s) {
+    if (!a.quiet) std::fprintf(stderr, "flowanything: %s\n", s.c_str());
+  };
+  cb.on_step = [&](const train::TrainProgress& p) {
+    if (!bar) {
+      bar = std::make_unique<ProgressBar>(p.total - p.first_step, "steps", a.quiet);
+    }
+    bar->Add();
+  };
+  train::TrainResult result;
+  api->run_training(o, cb, &result);
+  if (bar) bar->Finish();
+  if (result.stopped) {
+    std::fprintf(stderr, "flowanything: stopped at step %lld (checkpoint written)\n", static_cast<long long>(result.steps_done));
+    return 130;
+  }
+  if (!a.quiet)
+    std::fprintf(stderr, "flowanything: %lld steps done; weights %s\n", static_cast<long long>(result.steps_done),
+                 result.final_weights.c_str());
+  return 0;
+}
+
+}  // namespace
+
+std::function<int()> AddTrainCommand(CLI::App& app) {
+  auto args = std::make_shared<TrainArgs>();
+  TrainArgs& a = *args;
+  train::TrainOptions& o = a.o;
+  CLI::App* c = app.add_subcommand(
+      "train",
+      "Train or fine-tune RAFT / SEA-RAFT (the official losses, AdamW + OneCycle, clipping, augmentation) on generated\n"
+      "datasets and the standard benchmarks; checkpoints, --resume, validation, log.jsonl (see `plot`), and data-parallel\n"
+      "runs over several processes or machines (torchrun / Slurm variables). docs/training.md has every flag and recipes.");
+  c->add_option("--model", o.model, "raft | raft-small | sea-raft-s | sea-raft-m | sea-raft-l | SEA-RAFT CONFIG.json")->capture_default_str();
+  c->add_option("--init", o.init, "Start from this checkpoint (.pth / .safetensors, e.g. the released weights); default: random init");
+  c->add_option("--data", o.data,
+                "Data spec: [KIND:]PATH[*WEIGHT] joined by '+', e.g. fa:out/set*2+kitti:/data/kitti. Kinds: fa (a generated\n"
+                "dataset, any layout; the default for a bare path), chairs, things, things-clean, sintel, sintel-clean, sintel-final,\n"
+                "kitti, hd1k, spring");
+  c->add_option("--out", o.out, "Run folder: config.json, log.jsonl, checkpoints/, final.pth");
+  c->add_option("--config", a.config, "JSON file with the same fields (model, data, steps, batch, crop: [H, W], lr, wd, ...); flags win");
+  c->add_flag("--resume", o.resume, "Continue the run in --out from its newest checkpoint (its config.json is used)");
+  c->add_option("--steps", o.steps, "Optimizer steps")->capture_default_str();
+  c->add_option("--batch", o.batch, "Global batch (over all processes)")->capture_default_str();
+  c->add_option("--crop", a.crop, "Training crop H,W (multiples of 8, >= 128; default 368,496)");
+  c->add_option("--lr", o.lr, "OneCycle maximum learning rate")->capture_default_str();
+  c->add_option("--wd", o.wd, "AdamW weight decay")->capture_default_str();
+  c->add_option("--clip", o.clip, "Gradient-norm clip (0: off)")->capture_default_str();
+  c->add_option("--gamma", o.gamma, "Sequence-loss decay (RAFT 0.8; SEA-RAFT 0.85)")->capture_default_str();
+  c->add_option("--max-flow", o.max_flow, "GT flow longer than this is left out of the loss")->capture_default_str();
+  c->add_option("--iters", o.iters, "Refinement iterations per forward (0: the model's, RAFT 12, SEA-RAFT 4)")->capture_default_str();
+  c->add_option("--freeze-bn", o.freeze_bn, "auto (RAFT: frozen when fine-tuning from --init; SEA-RAFT: never) | yes | no")->capture_default_str();
+  c->add_option("--seed", o.seed, "Seed of the data order, augmentation and random init")->capture_default_str();
+  c->add_option("--threads", o.threads, "LibTorch threads per process (0: cores / local processes)")->capture_default_str();
+  c->add_option("--workers", o.workers, "Data-loading threads")->capture_default_str();
+  c->add_flag("--no-augment", a.no_augment, "No augmentation (centre crops only), for checks");
+  c->add_option("--checkpoint-every", o.checkpoint_every, "Steps between checkpoints")->capture_default_str();
+  c->add_option("--keep-checkpoints", o.keep_checkpoints, "Newest checkpoints kept")->capture_default_str();
+  c->add_option("--val", a.val, "Validation folder KIND:PATH (sintel, kitti, middlebury, generated); repeatable");
+  c->add_option("--val-every", o.val_every, "Steps between validations (0: at the end only)")->capture_default_str();
+  c->add_option("--val-max-pairs", o.val_max_pairs, "At most this many pairs per validation set (0: all)")->capture_default_str();
+  c->add_option("--log-every", o.log_every, "Steps between lines of log.jsonl")->capture_default_str();
+  c->add_flag("--quiet,-q", a.quiet, "No progress bar or messages");
+  return [args, c] { return RunTrain(*args, *c); };
+}
+
+}  // namespace fa

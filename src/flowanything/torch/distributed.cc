@@ -1,0 +1,104 @@
+#include "flowanything/torch/distributed.h"
+
+#include <torch/csrc/distributed/c10d/ProcessGroupGloo.hpp>
+#include <torch/csrc/distributed/c10d/TCPStore.hpp>
+#include <torch/torch.h>
+
+#include <chrono>
+#include <cstdlib>
+#include <string>
+
+#include "flowanything/util/error.h"
+
+namespace fa {
+namespace {
+
+bool Env(const char* name, std::string* value) {
+  const char* v = std::getenv(name);
+  if (!v || !*v) return false;
+  *value = v;
+  return true;
+}
+
+int EnvInt(const char* name, int fallback, int lo, int hi) {
+  std::string v;
+  if (!Env(name, &v)) return fallback;
+  char* end = nullptr;
+  const long x = std::strtol(v.c_str(), &end, 10);
+  if (*end || x < lo || x > hi)
+    throw Error(std::string("environment variable ") + name + "='" + v + "' is not an integer in [" +
+                std::to_string(lo) + ", " + std::to_string(hi) + "]");
+  return static_cast<int>(x);
+}
+
+}  // namespace
+
+DistributedEnv DistributedEnv::FromEnvironment() {
+  DistributedEnv e;
+  std::string v;
+  if (Env("WORLD_SIZE", &v)) {
+    e.world_size = EnvInt("WORLD_SIZE", 1, 1, 65536);
+    e.rank = EnvInt("RANK", 0, 0, e.world_size - 1);
+    e.local_world_size = EnvInt("LOCAL_WORLD_SIZE", 1, 1, e.world_size);
+  } else if (Env("SLURM_NTASKS", &v)) {
+    e.world_size = EnvInt("SLURM_NTASKS", 1, 1, 65536);
+    e.rank = EnvInt("SLURM_PROCID", 0, 0, e.world_size - 1);
+    e.local_world_size = EnvInt("SLURM_NTASKS_PER_NODE", 1, 1, e.world_size);
+  }
+  if (Env("MASTER_ADDR", &v)) e.master_addr = v;
+  e.master_port = EnvInt("MASTER_PORT", 29500, 1, 65535);
+  if (e.world_size > 1 && !std::getenv("MASTER_ADDR"))
+    throw Error("data-parallel run (" + std::to_string(e.world_size) +
+                " processes): set MASTER_ADDR and MASTER_PORT to rank 0's address (see docs/training.md)");
+  return e;
+}
+
+struct DataParallelGroup::Impl {
+  c10::intrusive_ptr<c10d::TCPStore> store;
+  c10::intrusive_ptr<c10d::ProcessGroupGloo> group;
+};
+
+DataParallelGroup::DataParallelGroup(const DistributedEnv& env, int timeout_s) : env_(env), impl_(new Impl) {
+  const std::chrono::milliseconds timeout(static_cast<int64_t>(timeout_s) * 1000);
+  const std::string where = env.master_addr + ":" + std::to_string(env.master_port);
+  try {
+    c10d::TCPStoreOptions so;
+    so.port = static_cast<uint16_t>(env.master_port);
+    so.isServer = env.rank == 0;
+    so.numWorkers = env.world_size;
+    so.waitWorkers = true;
+    so.timeout = timeout;
+    impl_->store = c10::make_intrusive<c10d::TCPStore>(env.master_addr, so);
+    auto options = c10d::ProcessGroupGloo::Options::create(timeout);
+    std::string ifname;
+    if (Env("GLOO_SOCKET_IFNAME", &ifname)) {
+      options->devices.push_back(c10d::ProcessGroupGloo::createDeviceForInterface(ifname));
+    } else if (env.master_addr == "127.0.0.1" || env.master_addr == "localhost") {
+      options->devices.push_back(c10d::ProcessGroupGloo::createDeviceForHostname("127.0.0.1"));
+    } else {
+      options->devices.push_back(c10d::ProcessGroupGloo::createDefaultDevice());
+    }
+    impl_->group = c10::make_intrusive<c10d::ProcessGroupGloo>(impl_->store, env.rank, env.world_size, options);
+  } catch (const std::exception& ex) {
+    throw Error("data-parallel rendezvous at " + where + " (rank " + std::to_string(env.rank) + " of " +
+                std::to_string(env.world_size) + ") failed: " + FirstLine(ex.what()));
+  }
+}
+
+DataParallelGroup::~DataParallelGroup() = default;
+
+void DataParallelGroup::AllreduceSum(torch::Tensor& flat) {
+  std::vector<torch::Tensor> t{flat};
+  impl_->group->allreduce(t)->wait();
+}
+
+void DataParallelGroup::Broadcast(std::vector<torch::Tensor>& tensors) {
+  for (auto& t : tensors) {
+    std::vector<torch::Tensor> one{t};
+    impl_->group->broadcast(one)->wait();
+  }
+}
+
+void DataParallelGroup::Barrier() { impl_->group->barrier()->wait(); }
+
+}  // namespace fa

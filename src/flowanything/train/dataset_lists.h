@@ -1,0 +1,33 @@
+#pragma once
+// The per-kind listers behind ListSamples (flow_datasets.h), one per official loader
+// (RAFT / SEA-RAFT core/datasets.py). Each returns the samples in the official order and may return
+// an empty list (ListSamples then says what it looked for).
+#include <string>
+#include <vector>
+
+#include "flowanything/train/flow_datasets.h"
+
+namespace fa::train {
+
+// FlyingChairs: ROOT = FlyingChairs_release or its data/ folder; sorted NNNNN_flow.flo with
+// NNNNN_img1.ppm / NNNNN_img2.ppm; with chairs_split.txt (ROOT, data/.. or data/) only the lines == 1.
+std::vector<SampleRef> ListChairs(const std::string& root);
+// FlyingThings3D: passes frames_cleanpass and/or frames_finalpass; TRAIN/*/*/left, into_future
+// (img i -> i+1, flow i) then into_past (img i+1 -> i, flow i+1), for each pass in turn.
+std::vector<SampleRef> ListThings(const std::string& root, bool clean, bool final_pass);
+// MPI-Sintel training (ROOT or ROOT/training): PASS/SCENE/frame_NNNN.png pairs (i, i+1) with
+// flow/SCENE/frame_NNNN.flo; clean pass first.
+std::vector<SampleRef> ListSintel(const std::string& root, bool clean, bool final_pass);
+// KITTI 2015 (ROOT or ROOT/training): image_2/*_10.png, *_11.png, flow_occ/*_10.png; sparse.
+std::vector<SampleRef> ListKitti(const std::string& root);
+// HD1K: per sequence s = 0, 1, ... until none: hd1k_flow_gt/flow_occ/%06d_*.png and
+// hd1k_input/image_2/%06d_*.png, pairs (i, i+1) with flow i for i < #flows - 1; sparse.
+std::vector<SampleRef> ListHd1k(const std::string& root);
+// Spring (ROOT or ROOT/train): per scene and camera, forward pairs then backward pairs, .flo5 GT
+// subsampled by 2.
+std::vector<SampleRef> ListSpring(const std::string& root);
+// A dataset made by `flowanything generate` in any layout (manifest.jsonl); webdataset members are
+// indexed in their tars, not extracted.
+std::vector<SampleRef> ListGenerated(const std::string& root, const std::string& kind);
+
+}  // namespace fa::train

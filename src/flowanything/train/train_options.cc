@@ -1,0 +1,161 @@
+#include "flowanything/train/train_options.h"
+
+#include <cmath>
+#include <set>
+
+#include "flowanything/train/data_spec.h"
+#include "flowanything/util/error.h"
+
+namespace fa::train {
+namespace {
+
+void Range(const char* field, double v, double lo, double hi) {
+  if (!std::isfinite(v) || v < lo || v > hi)
+    throw OptionError(field, ": " + std::to_string(v) + " is outside [" + std::to_string(lo) + ", " +
+                                 std::to_string(hi) + "]");
+}
+
+const std::set<std::string>& ValidationKinds() {
+  static const std::set<std::string> k = {"sintel", "kitti", "generated", "middlebury"};
+  return k;
+}
+
+}  // namespace
+
+void TrainOptions::Check() const {
+  if (model.empty()) throw OptionError("model", ": is empty");
+  if (data.empty() && !resume) throw OptionError("data", ": is empty (give a data spec, e.g. fa:out/set)");
+  if (!data.empty()) ParseDataSpec(data);
+  if (out.empty()) throw OptionError("out", ": is empty (give the run folder)");
+  Range("steps", static_cast<double>(steps), 1, 1e9);
+  Range("batch", batch, 1, 4096);
+  Range("crop_h", crop_h, 128, 8192);
+  Range("crop_w", crop_w, 128, 8192);
+  if (crop_h % 8 || crop_w % 8) throw OptionError("crop", ": both sides must be multiples of 8");
+  Range("lr", lr, 1e-12, 1);
+  Range("wd", wd, 0, 10);
+  Range("epsilon", epsilon, 1e-30, 1);
+  Range("clip", clip, -1, 1e6);
+  Range("gamma", gamma, 1e-6, 1);
+  Range("max_flow", max_flow, 1e-3, 1e6);
+  Range("iters", iters, 0, 64);
+  if (freeze_bn != "auto" && freeze_bn != "yes" && freeze_bn != "no")
+    throw OptionError("freeze_bn", ": '" + freeze_bn + "' is not auto, yes or no");
+  Range("threads", threads, 0, 1024);
+  Range("workers", workers, 1, 64);
+  Range("checkpoint_every", static_cast<double>(checkpoint_every), 1, 1e9);
+  Range("keep_checkpoints", keep_checkpoints, 1, 1000);
+  Range("val_every", static_cast<double>(val_every), 0, 1e9);
+  Range("val_max_pairs", val_max_pairs, 0, 1e9);
+  Range("log_every", static_cast<double>(log_every), 1, 1e9);
+  for (const auto& v : val) {
+    if (!ValidationKinds().count(v.kind))
+      throw OptionError("val", ": kind '" + v.kind + "' is not sintel, kitti, middlebury or generated");
+    if (v.path.empty()) throw OptionError("val", ": empty path");
+  }
+}
+
+nlohmann::json ToJson(const TrainOptions& o) {
+  nlohmann::json val = nlohmann::json::array();
+  for (const auto& v : o.val) val.push_back(v.kind + ":" + v.path);
+  return {{"model", o.model},
+          {"init", o.init},
+          {"data", o.data},
+          {"out", o.out},
+          {"steps", o.steps},
+          {"batch", o.batch},
+          {"crop", {o.crop_h, o.crop_w}},
+          {"lr", o.lr},
+          {"wd", o.wd},
+          {"epsilon", o.epsilon},
+          {"clip", o.clip},
+          {"gamma", o.gamma},
+          {"max_flow", o.max_flow},
+          {"iters", o.iters},
+          {"freeze_bn", o.freeze_bn},
+          {"seed", o.seed},
+          {"threads", o.threads},
+          {"workers", o.workers},
+          {"augment", o.augment},
+          {"checkpoint_every", o.checkpoint_every},
+          {"keep_checkpoints", o.keep_checkpoints},
+          {"val_every", o.val_every},
+          {"val", val},
+          {"val_max_pairs", o.val_max_pairs},
+          {"log_every", o.log_every}};
+}
+
+void FromJson(const nlohmann::json& j, TrainOptions* o) {
+  if (!j.is_object()) throw OptionError("config", ": is not a JSON object");
+  for (auto it = j.begin(); it != j.end(); ++it) {
+    const std::string& k = it.key();
+    const nlohmann::json& v = it.value();
+    auto bad = [&](const char* want) { return OptionError("config", ": field '" + k + "' must be " + want); };
+    auto str = [&](std::string* dst) {
+      if (!v.is_string()) throw bad("a string");
+      *dst = v.get<std::string>();
+    };
+    auto integer = [&](auto* dst) {
+      if (!v.is_number_integer() && !v.is_number_unsigned()) throw bad("an integer");
+      *dst = v.get<std::remove_pointer_t<decltype(dst)>>();
+    };
+    auto number = [&](double* dst) {
+      if (!v.is_number()) throw bad("a number");
+      *dst = v.get<double>();
+    };
+    if (k == "model") str(&o->model);
+    else if (k == "init") str(&o->init);
+    else if (k == "data") str(&o->data);
+    else if (k == "out") str(&o->out);
+    else if (k == "steps") integer(&o->steps);
+    else if (k == "batch") integer(&o->batch);
+    else if (k == "crop") {
+      if (!v.is_array() || v.size() != 2 || !v[0].is_number_integer() || !v[1].is_number_integer())
+        throw bad("[height, width]");
+      o->crop_h = v[0].get<int>();
+      o->crop_w = v[1].get<int>();
+    } else if (k == "lr") number(&o->lr);
+    else if (k == "wd") number(&o->wd);
+    else if (k == "epsilon") number(&o->epsilon);
+    else if (k == "clip") number(&o->clip);
+    else if (k == "gamma") number(&o->gamma);
+    else if (k == "max_flow") number(&o->max_flow);
+    else if (k == "iters") integer(&o->iters);
+    else if (k == "freeze_bn") str(&o->freeze_bn);
+    else if (k == "seed") integer(&o->seed);
+    else if (k == "threads") integer(&o->threads);
+    else if (k == "workers") integer(&o->workers);
+    else if (k == "augment") {
+      if (!v.is_boolean()) throw bad("true or false");
+      o->augment = v.get<bool>();
+    } else if (k == "checkpoint_every") integer(&o->checkpoint_every);
+    else if (k == "keep_checkpoints") integer(&o->keep_checkpoints);
+    else if (k == "val_every") integer(&o->val_every);
+    else if (k == "val") {
+      if (!v.is_array()) throw bad("a list of \"KIND:PATH\" strings");
+      o->val.clear();
+      for (const auto& s : v) {
+        if (!s.is_string()) throw bad("a list of \"KIND:PATH\" strings");
+        o->val.push_back(ParseValidationSet(s.get<std::string>()));
+      }
+    } else if (k == "val_max_pairs") integer(&o->val_max_pairs);
+    else if (k == "log_every") integer(&o->log_every);
+    else throw OptionError("config", ": unknown field '" + k + "'");
+  }
+}
+
+ValidationSet ParseValidationSet(const std::string& text) {
+  const size_t colon = text.find(':');
+  if (colon != std::string::npos && colon > 0) {
+    const std::string kind = text.substr(0, colon);
+    if (ValidationKinds().count(kind)) return {kind, text.substr(colon + 1)};
+  }
+  return {"generated", text};
+}
+
+std::string RunConfigPath(const std::string& run_dir) { return run_dir + "/config.json"; }
+std::string RunLogPath(const std::string& run_dir) { return run_dir + "/log.jsonl"; }
+std::string RunCheckpointDir(const std::string& run_dir) { return run_dir + "/checkpoints"; }
+std::string RunFinalWeightsPath(const std::string& run_dir, const std::string&) { return run_dir + "/final.pth"; }
+
+}  // namespace fa::train

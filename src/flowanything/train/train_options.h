@@ -1,0 +1,63 @@
+#pragma once
+// Everything a training run is configured with: the flags of `flowanything train`, the JSON config
+// file (--config, the same names as the fields) and the config.json a run writes into its folder.
+// Torch-free; the trainer itself is in the LibTorch plugin (torch/trainer.cc).
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+namespace fa::train {
+
+struct ValidationSet {
+  std::string kind;  // sintel | kitti | generated (estimation/benchmarks.h)
+  std::string path;
+};
+
+struct TrainOptions {
+  std::string model = "raft-small";  // raft | raft-small | sea-raft-s|m|l | a SEA-RAFT config .json
+  std::string init;                  // checkpoint to start from (.pth / .safetensors); "" = random init
+  std::string data;                  // data spec (data_spec.h)
+  std::string out;                   // run folder: config.json, log.jsonl, checkpoints/, final weights
+  int64_t steps = 1000;              // optimizer steps
+  int batch = 6;                     // global batch (over all processes; each takes batch / world)
+  int crop_h = 368, crop_w = 496;    // training crop
+  double lr = 1.25e-4;               // OneCycle max learning rate
+  double wd = 1e-4;                  // AdamW weight decay (decoupled)
+  double epsilon = 1e-8;             // AdamW eps
+  double clip = 1.0;                 // global gradient-norm clip (<= 0: off)
+  double gamma = 0.8;                // sequence-loss weight decay over the predictions
+  double max_flow = 400;             // GT longer than this is left out of the loss
+  int iters = 0;                     // refinement iterations per forward; 0 = the model's (RAFT 12, SEA-RAFT 4)
+  std::string freeze_bn = "auto";    // auto (RAFT: frozen unless training from scratch; SEA-RAFT: never) | yes | no
+  uint64_t seed = 1234;              // data order, augmentation and random init
+  int threads = 0;                   // LibTorch intra-op threads (0 = all cores / processes)
+  int workers = 2;                   // data-loading threads
+  bool augment = true;               // false: centre crops only (--no-augment)
+  int64_t checkpoint_every = 1000;   // steps between checkpoints (and at the end)
+  int keep_checkpoints = 2;          // newest checkpoints kept (>= 1)
+  int64_t val_every = 0;             // steps between validations (0 = only at the end when --val)
+  std::vector<ValidationSet> val;    // validation folders ("KIND:PATH")
+  int val_max_pairs = 0;             // > 0: at most this many pairs per validation set
+  int64_t log_every = 1;             // steps between train lines of log.jsonl
+  bool resume = false;               // continue the run in `out` from its newest checkpoint
+
+  // Every field in range; throws fa::OptionError(field, ...). Touches no file.
+  void Check() const;
+};
+
+nlohmann::json ToJson(const TrainOptions& o);
+// Fields absent from `j` keep the value already in *o; an unknown field or a field of the wrong
+// type is fa::OptionError naming it ("config: unknown field 'lrr'").
+void FromJson(const nlohmann::json& j, TrainOptions* o);
+// "sintel:/data/Sintel" -> {sintel, /data/Sintel}; a bare path is a generated dataset.
+ValidationSet ParseValidationSet(const std::string& text);
+
+// Files of a run folder.
+std::string RunConfigPath(const std::string& run_dir);            // RUN/config.json
+std::string RunLogPath(const std::string& run_dir);               // RUN/log.jsonl
+std::string RunCheckpointDir(const std::string& run_dir);         // RUN/checkpoints
+std::string RunFinalWeightsPath(const std::string& run_dir, const std::string& model);  // RUN/final.pth
+
+}  // namespace fa::train
