@@ -64,6 +64,7 @@ train::TrainOptions Resolve(TrainArgs& a, CLI::App& c) {
   if (given("--keep-checkpoints")) o.keep_checkpoints = f.keep_checkpoints;
   if (given("--val-every")) o.val_every = f.val_every;
   if (given("--val-max-pairs")) o.val_max_pairs = f.val_max_pairs;
+  if (given("--val-iters")) o.val_iters = f.val_iters;
   if (given("--log-every")) o.log_every = f.log_every;
   if (a.no_augment) o.augment = false;
   o.resume = f.resume;
@@ -158,6 +159,8 @@ std::function<int()> AddTrainCommand(CLI::App& app) {
   c->add_option("--val", a.val, "Validation folder KIND:PATH (sintel, kitti, middlebury, generated); repeatable");
   c->add_option("--val-every", o.val_every, "Steps between validations (0: at the end only)")->capture_default_str();
   c->add_option("--val-max-pairs", o.val_max_pairs, "At most this many pairs per validation set (0: all)")->capture_default_str();
+  c->add_option("--val-iters", o.val_iters, "Iterations at validation (0: the official protocol's: RAFT sintel 32, others 24; SEA-RAFT its config's)")
+      ->capture_default_str();
   c->add_option("--log-every", o.log_every, "Steps between lines of log.jsonl")->capture_default_str();
   c->add_flag("--quiet,-q", a.quiet, "No progress bar or messages");
   return [args, c] { return RunTrain(*args, *c); };

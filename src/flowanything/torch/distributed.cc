@@ -43,10 +43,21 @@ DistributedEnv DistributedEnv::FromEnvironment() {
   } else if (Env("SLURM_NTASKS", &v)) {
     e.world_size = EnvInt("SLURM_NTASKS", 1, 1, 65536);
     e.rank = EnvInt("SLURM_PROCID", 0, 0, e.world_size - 1);
-    e.local_world_size = EnvInt("SLURM_NTASKS_PER_NODE", 1, 1, e.world_size);
+    // Slurm writes "2" or "2(x3)" (2 tasks on each of 3 nodes): the leading count is ours.
+    std::string per_node;
+    if (Env("SLURM_NTASKS_PER_NODE", &per_node)) {
+      const int n = std::atoi(per_node.c_str());
+      if (n >= 1 && n <= e.world_size) e.local_world_size = n;
+    }
   }
   if (Env("MASTER_ADDR", &v)) e.master_addr = v;
   e.master_port = EnvInt("MASTER_PORT", 29500, 1, 65535);
+  // All processes on this machine when rank 0 is local and nobody said otherwise (the default
+  // thread count divides the cores by it).
+  if (!std::getenv("LOCAL_WORLD_SIZE") && !std::getenv("SLURM_NTASKS_PER_NODE") &&
+      (e.master_addr == "127.0.0.1" || e.master_addr == "localhost"))
+    e.local_world_size = e.world_size;
+  e.timeout_s = EnvInt("FLOWANYTHING_DIST_TIMEOUT", 3600, 10, 7 * 24 * 3600);
   if (e.world_size > 1 && !std::getenv("MASTER_ADDR"))
     throw Error("data-parallel run (" + std::to_string(e.world_size) +
                 " processes): set MASTER_ADDR and MASTER_PORT to rank 0's address (see docs/training.md)");
@@ -58,8 +69,8 @@ struct DataParallelGroup::Impl {
   c10::intrusive_ptr<c10d::ProcessGroupGloo> group;
 };
 
-DataParallelGroup::DataParallelGroup(const DistributedEnv& env, int timeout_s) : env_(env), impl_(new Impl) {
-  const std::chrono::milliseconds timeout(static_cast<int64_t>(timeout_s) * 1000);
+DataParallelGroup::DataParallelGroup(const DistributedEnv& env) : env_(env), impl_(new Impl) {
+  const std::chrono::milliseconds timeout(static_cast<int64_t>(env.timeout_s) * 1000);
   const std::string where = env.master_addr + ":" + std::to_string(env.master_port);
   try {
     c10d::TCPStoreOptions so;

@@ -28,6 +28,7 @@
 #include "flowanything/nets/training.h"
 #include "flowanything/torch/distributed.h"
 #include "flowanything/train/train_callbacks.h"
+#include "flowanything/train/data_spec.h"
 #include "flowanything/train/train_options.h"
 #include "flowanything/train/training_data.h"
 #include "flowanything/util/dir_lock.h"
@@ -180,14 +181,30 @@ nlohmann::json ReadCheckpoint(const CheckpointRef& c, nets::FlowNet& net, nets::
 
 // ---- validation -------------------------------------------------------------------------------
 
-nlohmann::json Validate(nets::FlowNet& net, const train::ValidationSet& set, int iters, int max_pairs,
-                        const fs::path& scratch) {
-  const BenchmarkKind kind = ParseBenchmarkKind(set.kind);
-  std::vector<BenchmarkPair> pairs = ListBenchmark(kind, set.path, "clean", scratch.string());
+// The pairs of a validation set (listed when the run starts, so that a bad folder fails at once).
+std::vector<BenchmarkPair> ValidationPairs(const train::ValidationSet& set, int max_pairs, const fs::path& scratch) {
+  std::error_code ec;
+  fs::create_directories(scratch, ec);
+  std::vector<BenchmarkPair> pairs = ListBenchmark(ParseBenchmarkKind(set.kind), set.path, "clean", scratch.string());
   if (max_pairs > 0 && static_cast<int>(pairs.size()) > max_pairs) pairs.resize(max_pairs);
+  return pairs;
+}
+
+// Iterations of the official evaluation protocols (TRAINING.md §1.4, §2.7): RAFT validate_sintel 32,
+// validate_kitti / validate_chairs 24; SEA-RAFT its config's eval iters.
+int ValidationIters(const nets::FlowNet& net, BenchmarkKind kind, int requested) {
+  if (requested > 0) return requested;
+  if (dynamic_cast<const nets::Raft*>(&net)) return kind == BenchmarkKind::kSintel ? 32 : 24;
+  return net.DefaultIters();
+}
+
+nlohmann::json Validate(nets::FlowNet& net, const train::ValidationSet& set, const std::vector<BenchmarkPair>& pairs,
+                        int requested_iters) {
+  const BenchmarkKind kind = ParseBenchmarkKind(set.kind);
   std::vector<FlowCounts> counts;
   nets::EstimateOptions eo;
-  eo.iters = iters;
+  eo.iters = ValidationIters(net, kind, requested_iters);
+  eo.scale = 0;  // full resolution (SEA-RAFT's spring presets would halve it; its sintel/kitti configs do not)
   if (kind == BenchmarkKind::kKitti) eo.pad_mode = nets::PadMode::kKitti;
   for (const BenchmarkPair& p : pairs) {
     const cv::Mat3b a = ReadPhoto(p.img1), b = ReadPhoto(p.img2);
@@ -195,7 +212,12 @@ nlohmann::json Validate(nets::FlowNet& net, const train::ValidationSet& set, int
     if (gt.flow.size() != a.size() || b.size() != a.size()) throw FileError(p.gt, "size differs from its images");
     cv::Mat1b mask = gt.valid.clone();
     if (!p.valid.empty()) cv::bitwise_and(mask, ReadMaskFile(p.valid), mask);
-    const nets::FlowOutput out = nets::Estimate(net, BgrToRgbTensor(a), BgrToRgbTensor(b), eo);
+    nets::FlowOutput out;
+    try {
+      out = nets::Estimate(net, BgrToRgbTensor(a), BgrToRgbTensor(b), eo);
+    } catch (const std::exception& ex) {
+      throw FileError(p.img1, "validation: " + FirstLine(ex.what()));
+    }
     const torch::Tensor f = out.flow[0].permute({1, 2, 0}).contiguous();
     const cv::Mat2f pred(a.rows, a.cols, reinterpret_cast<cv::Vec2f*>(f.data_ptr<float>()));
     counts.push_back(CountFlowErrors(pred, gt.flow, mask));
@@ -208,16 +230,40 @@ nlohmann::json Validate(nets::FlowNet& net, const train::ValidationSet& set, int
   const double epe = kind == BenchmarkKind::kKitti ? m.epe.per_image : m.epe.pooled;
   return {{"set", set.kind + ":" + set.path}, {"epe", epe},          {"1px", 1.0 - all.over1 / n},
           {"3px", 1.0 - all.over3 / n},       {"5px", 1.0 - all.over5 / n}, {"fl", 100.0 * all.outliers / n},
-          {"pairs", static_cast<int>(pairs.size())}};
+          {"pairs", static_cast<int>(pairs.size())}, {"iters", eo.iters}};
 }
 
 // ---- the run ------------------------------------------------------------------------------------
 
-bool FreezeBn(const TrainOptions& o) {
+bool FreezeBn(const TrainOptions& o, const nets::FlowNet& net) {
   if (o.freeze_bn == "yes") return true;
   if (o.freeze_bn == "no") return false;
   // auto: RAFT freezes BatchNorm in every stage but the first (chairs, from scratch); SEA-RAFT never.
-  return o.model.rfind("raft", 0) == 0 && !o.init.empty();
+  return dynamic_cast<const nets::Raft*>(&net) && !o.init.empty();
+}
+
+// Paths as absolute ones, so that config.json (and --resume from another folder, a requeued Slurm
+// job...) means the same files.
+std::string Absolute(const std::string& p) { return p.empty() ? p : fs::absolute(p).lexically_normal().string(); }
+void MakePathsAbsolute(TrainOptions* o) {
+  auto items = train::ParseDataSpec(o->data);
+  for (auto& it : items) it.path = Absolute(it.path);
+  o->data = train::FormatDataSpec(items);
+  o->init = Absolute(o->init);
+  for (auto& v : o->val) v.path = Absolute(v.path);
+}
+
+// A multi-line library message (a checkpoint's key lists) as one line.
+std::string OneLine(const std::string& text, size_t max_chars = 1500) {
+  std::string out;
+  for (char c : text) {
+    if (c == '\n') {
+      if (!out.empty() && out.back() != ' ') out += "; ";
+    } else {
+      out += c;
+    }
+  }
+  return FirstLine(out, max_chars);
 }
 
 TrainOptions ResolveResume(const TrainOptions& given) {
@@ -242,6 +288,26 @@ TrainOptions ResolveResume(const TrainOptions& given) {
   return o;
 }
 
+// Data-parallel agreement: runs `f` on this rank; then every rank learns whether any rank failed
+// (one small allreduce), so that no rank waits in a collective for a peer that has already
+// stopped. Without a group it just runs `f`.
+template <typename F>
+void OnAllRanks(DataParallelGroup* group, const char* what, F f) {
+  std::exception_ptr failure;
+  try {
+    f();
+  } catch (...) {
+    failure = std::current_exception();
+  }
+  if (group) {
+    torch::Tensor flag = torch::tensor({failure ? 1.0f : 0.0f});
+    group->AllreduceSum(flag);
+    if (!failure && flag.item<float>() > 0)
+      throw Error(std::string(what) + ": another process of the run failed (its message says why)");
+  }
+  if (failure) std::rethrow_exception(failure);
+}
+
 void Run(const TrainOptions& given, const train::TrainCallbacks& cb, train::TrainResult* result) {
   const DistributedEnv env = DistributedEnv::FromEnvironment();
   TrainOptions o = given.resume ? ResolveResume(given) : given;
@@ -249,15 +315,21 @@ void Run(const TrainOptions& given, const train::TrainCallbacks& cb, train::Trai
   if (o.batch % env.world_size)
     throw OptionError("batch", ": " + std::to_string(o.batch) + " is not divisible by the " +
                                    std::to_string(env.world_size) + " processes");
+  if (!o.resume) MakePathsAbsolute(&o);
   const bool rank0 = env.rank == 0;
   auto info = [&](const std::string& s) {
     if (rank0 && cb.info) cb.info(s);
   };
   const fs::path out(o.out), ckpt_dir = train::RunCheckpointDir(o.out);
 
+  // The rendezvous comes first, so that a failure of any rank below reaches all of them.
+  std::unique_ptr<DataParallelGroup> group;
+  if (env.world_size > 1) group = std::make_unique<DataParallelGroup>(env);
+
   // The run folder: refused when it already holds a run (unless resuming), locked for the run.
   std::optional<DirLock> lock;
-  if (rank0) {
+  OnAllRanks(group.get(), "the run folder", [&] {
+    if (!rank0) return;
     std::error_code ec;
     if (!o.resume && (fs::exists(train::RunLogPath(o.out), ec) || !ListCheckpoints(ckpt_dir).empty()))
       throw FileError(o.out, "already holds a training run (use --resume to continue it, or another --out)");
@@ -266,74 +338,75 @@ void Run(const TrainOptions& given, const train::TrainCallbacks& cb, train::Trai
     lock.emplace(o.out, "flowanything train");
     for (const auto& e : fs::directory_iterator(ckpt_dir, ec))  // debris of a kill while writing
       if (e.path().extension() == ".partial") fs::remove_all(e.path(), ec);
-  }
+  });
 
-  const int threads = o.threads > 0 ? o.threads
-                                    : std::max(1, static_cast<int>(std::thread::hardware_concurrency()) / env.local_world_size);
+  const int local = env.local_world_size;
+  const int threads = o.threads > 0 ? o.threads : std::max(1, static_cast<int>(std::thread::hardware_concurrency()) / local);
   torch::set_num_threads(threads);
 
-  // Data first: a bad spec fails before the model is built.
+  // Data and validation sets first: a bad spec or folder fails before the model is built.
   train::TrainingDataOptions dopt;
   dopt.spec = o.data;
   dopt.crop_h = o.crop_h;
   dopt.crop_w = o.crop_w;
   dopt.augment = o.augment;
   dopt.seed = o.seed;
-  const train::TrainingData data(dopt);
+  std::optional<train::TrainingData> data_holder;
+  std::vector<std::vector<BenchmarkPair>> val_pairs(o.val.size());
+  OnAllRanks(group.get(), "the training data", [&] {
+    data_holder.emplace(dopt);
+    if (rank0)
+      for (size_t i = 0; i < o.val.size(); ++i) val_pairs[i] = ValidationPairs(o.val[i], o.val_max_pairs, out / ".val-scratch");
+  });
+  const train::TrainingData& data = *data_holder;
 
   torch::manual_seed(o.seed);
   std::shared_ptr<nets::FlowNet> net;
-  try {
-    net = nets::MakeFlowNet(o.model);
-  } catch (const std::invalid_argument& ex) {
-    throw OptionError("model", ": " + FirstLine(ex.what()));
-  }
-  if (!o.init.empty()) {
-    try {
-      nets::LoadWeights(*net, o.init);
-    } catch (const std::exception& ex) {
-      throw Error(FirstLine(ex.what(), 2000));
-    }
-  }
-  const bool freeze = FreezeBn(o);
-  net->train();
-  if (freeze) net->FreezeBn();
-  nets::AdamWOptions ao;
-  ao.weight_decay = o.wd;
-  ao.eps = o.epsilon;
-  nets::AdamW opt(net->UniqueParameters(), ao);
-  const int64_t schedule_total = o.steps + 100;  // as the official fetch_optimizer
-
+  std::optional<nets::AdamW> opt;
+  bool freeze = false;
   int64_t start = 0, skipped_total = 0;
   std::vector<nlohmann::json> keep_log;
-  if (o.resume) {
-    const auto cps = ListCheckpoints(ckpt_dir);
-    if (!cps.empty()) {
-      const nlohmann::json st = ReadCheckpoint(cps.back(), *net, opt);
+  const int64_t schedule_total = o.steps + 100;  // as the official fetch_optimizer
+  OnAllRanks(group.get(), "the model", [&] {
+    try {
+      net = nets::MakeFlowNet(o.model);
+    } catch (const std::invalid_argument& ex) {
+      throw OptionError("model", ": " + FirstLine(ex.what()));
+    }
+    freeze = FreezeBn(o, *net);
+    nets::AdamWOptions ao;
+    ao.weight_decay = o.wd;
+    ao.eps = o.epsilon;
+    opt.emplace(net->UniqueParameters(), ao);
+    const auto cps = o.resume ? ListCheckpoints(ckpt_dir) : std::vector<CheckpointRef>{};
+    if (!cps.empty()) {  // the checkpoint has everything: --init is not read again
+      const nlohmann::json st = ReadCheckpoint(cps.back(), *net, *opt);
       start = st["step"].get<int64_t>();
       skipped_total = st.value("skipped", int64_t{0});
-      if (freeze) net->FreezeBn();
+    } else if (!o.init.empty()) {
+      try {
+        nets::LoadWeights(*net, o.init);
+      } catch (const std::exception& ex) {
+        throw Error(OneLine(ex.what()));
+      }
     }
-    if (rank0) {
+    net->train();
+    if (freeze) net->FreezeBn();
+    if (o.resume && rank0) {
       std::error_code ec;
       if (fs::exists(train::RunLogPath(o.out), ec))
         for (const auto& l : ReadJsonLines(train::RunLogPath(o.out), JsonLinesMode::kLenient))
           if (l.value.value("step", int64_t{0}) <= start) keep_log.push_back(l.value);
     }
-    info("resuming " + o.out + " at step " + std::to_string(start) + " of " + std::to_string(o.steps));
-  }
-  if (rank0) {
-    const std::string cfg = ToJson(o).dump(2) + "\n";
-    const std::string cfg_path = train::RunConfigPath(o.out), tmp = cfg_path + ".partial";
-    WriteFileBytes(tmp, cfg.data(), cfg.size());
-    std::error_code ec;
-    fs::rename(tmp, cfg_path, ec);
-    if (ec) throw FileError(cfg_path, "cannot write (" + ec.message() + ")");
-  }
-
-  std::unique_ptr<DataParallelGroup> group;
-  if (env.world_size > 1) {
-    group = std::make_unique<DataParallelGroup>(env);
+  });
+  nets::AdamW& optimizer = *opt;
+  if (group) {
+    // Every rank must start from the same step (a checkpoint folder every rank can read).
+    torch::Tensor steps = torch::tensor({static_cast<double>(start)}, torch::kDouble);
+    group->AllreduceSum(steps);
+    if (steps.item<double>() != static_cast<double>(start) * env.world_size)
+      throw Error("the processes found different checkpoints in " + ckpt_dir.string() +
+                  " (this one: step " + std::to_string(start) + "); the run folder must be shared by all machines");
     if (start == 0) {  // the same initial weights everywhere (they are already: same seed; made sure)
       torch::NoGradGuard ng;
       std::vector<torch::Tensor> ts;
@@ -341,22 +414,41 @@ void Run(const TrainOptions& given, const train::TrainCallbacks& cb, train::Trai
       group->Broadcast(ts);
     }
   }
+  if (o.resume) info("resuming " + o.out + " at step " + std::to_string(start) + " of " + std::to_string(o.steps));
 
   std::optional<JsonLinesFile> log;
-  if (rank0) log.emplace(train::RunLogPath(o.out), keep_log);
+  OnAllRanks(group.get(), "the run files", [&] {
+    if (!rank0) return;
+    const std::string cfg = ToJson(o).dump(2) + "\n";
+    const std::string cfg_path = train::RunConfigPath(o.out), tmp = cfg_path + ".partial";
+    WriteFileBytes(tmp, cfg.data(), cfg.size());
+    std::error_code ec;
+    fs::rename(tmp, cfg_path, ec);
+    if (ec) throw FileError(cfg_path, "cannot write (" + ec.message() + ")");
+    log.emplace(train::RunLogPath(o.out), keep_log);
+    if (start == 0) {  // the weights the run starts from (random init or --init), for before/after comparisons
+      const std::string init_path = (out / "initial.pth").string(), init_tmp = init_path + ".partial.pth";
+      nets::SaveWeights(*net, init_tmp);
+      fs::rename(init_tmp, init_path, ec);
+      if (ec) throw FileError(init_path, "cannot write (" + ec.message() + ")");
+    }
+  });
+
   const int per_rank = o.batch / env.world_size;
   info("training " + net->Name() + " (" + std::to_string(net->ParameterCount()) + " parameters) on " +
        data.Describe() + "; batch " + std::to_string(o.batch) +
        (env.world_size > 1 ? " over " + std::to_string(env.world_size) + " processes" : "") + ", crop " +
        std::to_string(o.crop_h) + "x" + std::to_string(o.crop_w) + ", " + std::to_string(threads) + " threads, BatchNorm " +
        (freeze ? "frozen" : "training"));
+  for (size_t i = 0; i < o.val.size(); ++i)
+    info("validation set " + o.val[i].kind + ":" + o.val[i].path + ": " + std::to_string(val_pairs[i].size()) + " pairs");
 
   nets::LossOptions lo;
   lo.gamma = o.gamma;
   lo.max_flow = o.max_flow;
   nets::ForwardOptions fo;
   fo.iters = o.iters;
-  const std::vector<torch::Tensor>& params = opt.params();
+  const std::vector<torch::Tensor>& params = optimizer.params();
 
   auto checkpoint = [&](int64_t step) {
     if (!rank0) return;
@@ -370,15 +462,15 @@ void Run(const TrainOptions& given, const train::TrainCallbacks& cb, train::Trai
                                   {"world_size", env.world_size},
                                   {"rng", "counter-based: sample k of the run is drawn and augmented from (seed, k); "
                                           "the data position is step * batch"}};
-    WriteCheckpoint(ckpt_dir, step, *net, opt, state);
+    WriteCheckpoint(ckpt_dir, step, *net, optimizer, state);
     auto cps = ListCheckpoints(ckpt_dir);
     std::error_code ec;
     for (size_t i = 0; i + static_cast<size_t>(o.keep_checkpoints) < cps.size(); ++i) fs::remove_all(cps[i].dir, ec);
   };
   auto validate = [&](int64_t step) {
     if (!rank0 || o.val.empty()) return;
-    for (const auto& v : o.val) {
-      nlohmann::json line = Validate(*net, v, o.iters, o.val_max_pairs, out / ".val-scratch");
+    for (size_t i = 0; i < o.val.size(); ++i) {
+      nlohmann::json line = Validate(*net, o.val[i], val_pairs[i], o.val_iters);
       line["kind"] = "val";
       line["step"] = step;
       log->Append(line);
@@ -391,74 +483,95 @@ void Run(const TrainOptions& given, const train::TrainCallbacks& cb, train::Trai
 
   train::BatchLoader loader(data, start, o.batch, env.rank * per_rank, per_rank, o.workers, 2);
   const auto t_run = std::chrono::steady_clock::now();
-  int64_t step = start;
+  int64_t step = start, nonfinite_in_a_row = 0;
   bool stopped = false;
   while (step < o.steps) {
     const auto t0 = std::chrono::steady_clock::now();
     const train::Batch batch = loader.Next();
-    const BatchTensors bt = ToTensors(batch);
     const double lr = nets::OneCycleLr(step, schedule_total, o.lr);
-    opt.ZeroGrad();
-    nets::SequenceLoss l = nets::ComputeSequenceLoss(*net, net->Forward(bt.image1, bt.image2, fo), bt.flow, bt.valid, lo);
-    l.loss.backward();
-    double loss = l.loss.item<double>();
-    nets::LossMetrics m = l.metrics;
+    double loss = 0, grad_norm = 0;
+    nets::LossMetrics m;
     int64_t skipped = static_cast<int64_t>(batch.skipped.size());
     bool stop = cb.stop_requested && cb.stop_requested();
-    if (group) {
-      // One collective per step: every gradient and the step's figures in one buffer.
-      torch::NoGradGuard ng;
-      std::vector<torch::Tensor> parts;
-      for (const auto& p : params)
-        parts.push_back(p.grad().defined() ? p.grad().reshape(-1) : torch::zeros({p.numel()}));
-      parts.push_back(torch::tensor({loss, m.epe, m.px1, m.px3, m.px5, static_cast<double>(skipped), stop ? 1.0 : 0.0},
-                                    torch::kDouble)
-                          .to(torch::kFloat));
-      torch::Tensor flat = torch::cat(parts);
-      group->AllreduceSum(flat);
-      const int64_t ngrad = flat.numel() - 7;
-      flat.narrow(0, 0, ngrad).div_(env.world_size);
-      int64_t off = 0;
-      for (const auto& p : params) {
-        const int64_t n = p.numel();
-        if (!p.grad().defined()) p.mutable_grad() = torch::zeros_like(p);
-        p.mutable_grad().copy_(flat.narrow(0, off, n).view_as(p));
-        off += n;
+    try {
+      const BatchTensors bt = ToTensors(batch);
+      optimizer.ZeroGrad();
+      nets::SequenceLoss l = nets::ComputeSequenceLoss(*net, net->Forward(bt.image1, bt.image2, fo), bt.flow, bt.valid, lo);
+      l.loss.backward();
+      loss = l.loss.item<double>();
+      m = l.metrics;
+      if (group) {
+        // One collective per step: every gradient and the step's figures in one buffer.
+        torch::NoGradGuard ng;
+        std::vector<torch::Tensor> parts;
+        for (const auto& p : params)
+          parts.push_back(p.grad().defined() ? p.grad().reshape(-1) : torch::zeros({p.numel()}));
+        parts.push_back(torch::tensor({loss, m.epe, m.px1, m.px3, m.px5, static_cast<double>(skipped), stop ? 1.0 : 0.0},
+                                      torch::kDouble)
+                            .to(torch::kFloat));
+        torch::Tensor flat = torch::cat(parts);
+        group->AllreduceSum(flat);
+        const int64_t ngrad = flat.numel() - 7;
+        flat.narrow(0, 0, ngrad).div_(env.world_size);
+        int64_t off = 0;
+        for (const auto& p : params) {
+          const int64_t n = p.numel();
+          // (A parameter without a gradient on this rank gets the average: none do in these models.)
+          if (!p.grad().defined()) p.mutable_grad() = torch::zeros_like(p);
+          p.mutable_grad().copy_(flat.narrow(0, off, n).view_as(p));
+          off += n;
+        }
+        const auto stats = flat.narrow(0, ngrad, 7).to(torch::kDouble);
+        const double w = env.world_size;
+        loss = stats[0].item<double>() / w;
+        m = {stats[1].item<double>() / w, stats[2].item<double>() / w, stats[3].item<double>() / w,
+             stats[4].item<double>() / w};
+        skipped = static_cast<int64_t>(stats[5].item<double>() + 0.5);
+        stop = stats[6].item<double>() > 0;
       }
-      const auto stats = flat.narrow(0, ngrad, 7).to(torch::kDouble);
-      const double w = env.world_size;
-      loss = stats[0].item<double>() / w;
-      m = {stats[1].item<double>() / w, stats[2].item<double>() / w, stats[3].item<double>() / w,
-           stats[4].item<double>() / w};
-      skipped = static_cast<int64_t>(stats[5].item<double>() + 0.5);
-      stop = stats[6].item<double>() > 0;
+      grad_norm = o.clip > 0 ? nets::ClipGradNorm(params, o.clip) : nets::ClipGradNorm(params, 1e30);
+    } catch (const c10::Error& ex) {
+      throw Error("step " + std::to_string(step + 1) + " (" + std::to_string(per_rank) + " samples of " +
+                  std::to_string(o.crop_h) + "x" + std::to_string(o.crop_w) + "): " + FirstLine(ex.what()));
     }
-    const double grad_norm = o.clip > 0 ? nets::ClipGradNorm(params, o.clip) : 0.0;
-    opt.Step(lr);
+    // A NaN/inf loss or gradient (e.g. a batch without one valid pixel) would poison the weights:
+    // the step is skipped (all ranks agree: the figures were reduced), and a run of them is an error.
+    const bool finite = std::isfinite(loss) && std::isfinite(grad_norm);
+    if (finite) {
+      optimizer.Step(lr);
+      nonfinite_in_a_row = 0;
+    } else if (++nonfinite_in_a_row >= 20) {
+      throw Error("step " + std::to_string(step + 1) + ": 20 steps in a row had a non-finite loss or gradient");
+    }
     ++step;
     skipped_total += skipped;
     const double dt = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if (rank0) {
       for (const auto& s : batch.skipped) info("skipped: " + s);
-      if (step % o.log_every == 0 || step == o.steps) {
-        log->Append({{"kind", "train"},
-                     {"step", step},
-                     {"loss", loss},
-                     {"epe", m.epe},
-                     {"1px", m.px1},
-                     {"3px", m.px3},
-                     {"5px", m.px5},
-                     {"lr", lr},
-                     {"grad_norm", grad_norm},
-                     {"s_per_step", dt},
-                     {"samples_per_s", o.batch / dt},
-                     {"skipped", skipped_total},
-                     {"time", std::chrono::duration<double>(std::chrono::steady_clock::now() - t_run).count()}});
+      if (!finite) info("step " + std::to_string(step) + ": non-finite loss or gradient; the update was skipped");
+      if (step % o.log_every == 0 || step == o.steps || !finite) {
+        nlohmann::json line = {{"kind", "train"},
+                               {"step", step},
+                               {"loss", loss},
+                               {"epe", m.epe},
+                               {"1px", m.px1},
+                               {"3px", m.px3},
+                               {"5px", m.px5},
+                               {"lr", lr},
+                               {"grad_norm", grad_norm},
+                               {"s_per_step", dt},
+                               {"samples_per_s", o.batch / dt},
+                               {"skipped", skipped_total},
+                               {"time", std::chrono::duration<double>(std::chrono::steady_clock::now() - t_run).count()}};
+        if (!finite) line["update_skipped"] = true;
+        log->Append(line);
       }
       if (cb.on_step) cb.on_step({step, o.steps, start, loss, dt});
     }
-    if (step % o.checkpoint_every == 0 || step == o.steps || stop) checkpoint(step);
+    // Validation before the checkpoint: a kill in between repeats both after --resume (the log is cut
+    // back to the checkpoint's step), never leaves a checkpointed step without its validation.
     if ((o.val_every > 0 && step % o.val_every == 0) || step == o.steps) validate(step);
+    if (step % o.checkpoint_every == 0 || step == o.steps || stop) checkpoint(step);
     if (stop && step < o.steps) {
       stopped = true;
       info("stopped at step " + std::to_string(step) + "; continue with --resume --out " + o.out);
@@ -487,9 +600,11 @@ void RunTrainingEntry(const train::TrainOptions& options, const train::TrainCall
   } catch (const Error&) {
     throw;
   } catch (const nets::CheckpointError& ex) {
-    throw Error(FirstLine(ex.what(), 2000));
+    throw Error(OneLine(ex.what()));
   } catch (const std::invalid_argument& ex) {
-    throw Error(FirstLine(ex.what(), 2000));
+    throw Error(OneLine(ex.what()));
+  } catch (const c10::Error& ex) {  // a collective that failed (a peer gone, a timeout), memory...
+    throw Error("training: " + FirstLine(ex.what()));
   }
 }
 

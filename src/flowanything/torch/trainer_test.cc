@@ -175,6 +175,34 @@ TEST(Train, TwoProcessesOverGlooEqualOneWithTheDoubledBatch) {
   }
 }
 
+TEST(Train, ValidatesOnGeneratedSetsIncludingTarShards) {
+  FA_REQUIRE_PLUGIN();
+  const std::string dir = MakeTempDir("train_val"), wds = dir + "/wds";
+  std::string err;
+  ASSERT_EQ(RunCliBinary("generate --pairs-per-image 3 --layout webdataset --out " + wds + " -q", &err), 0) << err;
+  // Train on the tar shards too (read in place), validating on them every step at most 2 pairs.
+  const std::string run = dir + "/run";
+  ASSERT_EQ(RunCliBinary(Small(wds, run, 2, 2) + " --val generated:" + wds + " --val-every 1 --val-max-pairs 2", &err), 0)
+      << err;
+  std::vector<nlohmann::json> val;
+  for (const auto& l : ReadJsonLines(run + "/log.jsonl", JsonLinesMode::kStrict))
+    if (l.value.value("kind", "") == "val") val.push_back(l.value);
+  ASSERT_EQ(val.size(), 2u);
+  for (size_t i = 0; i < val.size(); ++i) {
+    EXPECT_EQ(val[i]["step"].get<int>(), static_cast<int>(i) + 1);
+    EXPECT_EQ(val[i]["pairs"].get<int>(), 2);
+    EXPECT_EQ(val[i]["iters"].get<int>(), 24);  // RAFT's validation protocol, not the training iterations
+    const double epe = val[i]["epe"].get<double>();
+    EXPECT_TRUE(std::isfinite(epe) && epe > 0) << epe;
+  }
+  // The config records absolute paths, so that --resume from elsewhere finds the same files.
+  const auto cfg = nlohmann::json::parse(std::ifstream(run + "/config.json"));
+  EXPECT_EQ(cfg["data"].get<std::string>().rfind("fa:/", 0), 0u) << cfg["data"];
+  // A mistyped validation kind is refused by name before training starts.
+  EXPECT_EQ(RunCliBinary(Small(wds, dir + "/run2", 1, 2) + " --val things:" + wds, &err), 1);
+  EXPECT_NE(err.find("--val"), std::string::npos) << err;
+}
+
 TEST(Train, BadInputIsAClearError) {
   FA_REQUIRE_PLUGIN();
   const std::string data = DemoData(2), dir = MakeTempDir("train_bad");

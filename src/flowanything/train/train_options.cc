@@ -1,6 +1,9 @@
 #include "flowanything/train/train_options.h"
 
+#include <cctype>
 #include <cmath>
+#include <limits>
+#include <type_traits>
 #include <set>
 
 #include "flowanything/train/data_spec.h"
@@ -47,6 +50,7 @@ void TrainOptions::Check() const {
   Range("keep_checkpoints", keep_checkpoints, 1, 1000);
   Range("val_every", static_cast<double>(val_every), 0, 1e9);
   Range("val_max_pairs", val_max_pairs, 0, 1e9);
+  Range("val_iters", val_iters, 0, 64);
   Range("log_every", static_cast<double>(log_every), 1, 1e9);
   for (const auto& v : val) {
     if (!ValidationKinds().count(v.kind))
@@ -82,6 +86,7 @@ nlohmann::json ToJson(const TrainOptions& o) {
           {"val_every", o.val_every},
           {"val", val},
           {"val_max_pairs", o.val_max_pairs},
+          {"val_iters", o.val_iters},
           {"log_every", o.log_every}};
 }
 
@@ -96,8 +101,16 @@ void FromJson(const nlohmann::json& j, TrainOptions* o) {
       *dst = v.get<std::string>();
     };
     auto integer = [&](auto* dst) {
+      using T = std::remove_pointer_t<decltype(dst)>;
       if (!v.is_number_integer() && !v.is_number_unsigned()) throw bad("an integer");
-      *dst = v.get<std::remove_pointer_t<decltype(dst)>>();
+      // No silent wrap-around: the value must fit the field.
+      const bool fits = v.is_number_unsigned()
+                            ? v.get<uint64_t>() <= static_cast<uint64_t>(std::numeric_limits<T>::max())
+                            : (std::is_signed_v<T> ? v.get<int64_t>() >= static_cast<int64_t>(std::numeric_limits<T>::min()) &&
+                                                         v.get<int64_t>() <= static_cast<int64_t>(std::numeric_limits<T>::max())
+                                                   : v.get<int64_t>() >= 0);
+      if (!fits) throw bad("an integer in range");
+      *dst = v.get<T>();
     };
     auto number = [&](double* dst) {
       if (!v.is_number()) throw bad("a number");
@@ -139,6 +152,7 @@ void FromJson(const nlohmann::json& j, TrainOptions* o) {
         o->val.push_back(ParseValidationSet(s.get<std::string>()));
       }
     } else if (k == "val_max_pairs") integer(&o->val_max_pairs);
+    else if (k == "val_iters") integer(&o->val_iters);
     else if (k == "log_every") integer(&o->log_every);
     else throw OptionError("config", ": unknown field '" + k + "'");
   }
@@ -149,6 +163,12 @@ ValidationSet ParseValidationSet(const std::string& text) {
   if (colon != std::string::npos && colon > 0) {
     const std::string kind = text.substr(0, colon);
     if (ValidationKinds().count(kind)) return {kind, text.substr(colon + 1)};
+    // "things:/d" or "sintel-final:/d" is a mistyped kind, not a folder named "things:": say so now
+    // rather than at the first validation. (A one-letter prefix stays a path.)
+    bool word = kind.size() > 1;
+    for (unsigned char c : kind) word = word && (std::isalnum(c) || c == '-');
+    if (word)
+      throw OptionError("val", ": '" + text + "': unknown kind '" + kind + "' (sintel, kitti, middlebury, generated)");
   }
   return {"generated", text};
 }

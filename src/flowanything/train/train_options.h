@@ -29,7 +29,7 @@ struct TrainOptions {
   double clip = 1.0;                 // global gradient-norm clip (<= 0: off)
   double gamma = 0.8;                // sequence-loss weight decay over the predictions
   double max_flow = 400;             // GT longer than this is left out of the loss
-  int iters = 0;                     // refinement iterations per forward; 0 = the model's (RAFT 12, SEA-RAFT 4)
+  int iters = 0;                     // refinement iterations per forward; 0 = the model's (RAFT 12, SEA-RAFT S/M 4, L 12)
   std::string freeze_bn = "auto";    // auto (RAFT: frozen unless training from scratch; SEA-RAFT: never) | yes | no
   uint64_t seed = 1234;              // data order, augmentation and random init
   int threads = 0;                   // LibTorch intra-op threads (0 = all cores / processes)
@@ -40,6 +40,8 @@ struct TrainOptions {
   int64_t val_every = 0;             // steps between validations (0 = only at the end when --val)
   std::vector<ValidationSet> val;    // validation folders ("KIND:PATH")
   int val_max_pairs = 0;             // > 0: at most this many pairs per validation set
+  int val_iters = 0;                 // iterations at validation; 0 = the official protocol's (RAFT: sintel 32,
+                                     // others 24; SEA-RAFT: its config's, 4 or 12), at full resolution
   int64_t log_every = 1;             // steps between train lines of log.jsonl
   bool resume = false;               // continue the run in `out` from its newest checkpoint
 

@@ -84,7 +84,9 @@ TEST(TrainOptions, ValidationSetSyntax) {
   EXPECT_EQ(ParseValidationSet("kitti:/d/k").kind, "kitti");
   EXPECT_EQ(ParseValidationSet("kitti:/d/k").path, "/d/k");
   EXPECT_EQ(ParseValidationSet("out/set").kind, "generated");
-  EXPECT_EQ(ParseValidationSet("C:/x").path, "C:/x");  // unknown prefix: a path
+  EXPECT_EQ(ParseValidationSet("C:/x").path, "C:/x");  // a one-letter prefix: a path
+  EXPECT_THROW(ParseValidationSet("things:/d/t"), OptionError);  // a mistyped kind is not a folder
+  EXPECT_THROW(ParseValidationSet("sintel-final:/d/s"), OptionError);
 }
 
 }  // namespace
