@@ -175,10 +175,14 @@ if(FLOWANYTHING_BUILD_TESTS)
 endif()
 
 # In-process fuzz loop over the readers of untrusted bytes (docs/hardening.md); its test runs a
-# bounded time.
+# bounded time. The .pth readers (nets/zip.cc, nets/pickle.cc) need zlib only, not LibTorch: they
+# are compiled in here so that the sanitizer build (FLOWANYTHING_WITH_TORCH=OFF) fuzzes them too.
 if(FLOWANYTHING_BUILD_TESTS)
-  add_executable(fa_fuzz src/flowanything/testing/fuzz/fuzz_readers.cc)
-  target_link_libraries(fa_fuzz PRIVATE fa_dataset fa_io)
+  find_package(ZLIB REQUIRED)
+  add_executable(fa_fuzz src/flowanything/testing/fuzz/fuzz_readers.cc
+                         src/flowanything/nets/zip.cc src/flowanything/nets/pickle.cc)
+  target_include_directories(fa_fuzz PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+  target_link_libraries(fa_fuzz PRIVATE fa_dataset fa_io fa_train ZLIB::ZLIB)
   target_compile_options(fa_fuzz PRIVATE -Wall -Wextra)
   add_test(NAME fuzz_readers COMMAND fa_fuzz --seconds 12)
   set_tests_properties(fuzz_readers PROPERTIES LABELS "fast;fuzz" TIMEOUT 120)

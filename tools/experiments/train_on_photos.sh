@@ -4,6 +4,8 @@
 # network), evaluated before and after on the three real pairs with ground truth of
 # ../shared/data/flow_gt (KITTI, Sintel alley, Middlebury RubberWhale), beside zero flow and DIS.
 #   tools/experiments/train_on_photos.sh [BUILD_DIR] [EXP_DIR] [STEPS]
+# GENERATE_EXTRA (environment) is added to the generate flags, e.g. smaller motions:
+#   GENERATE_EXTRA="--range tx:-0.04,0.04 --range ty:-0.04,0.04 --range tz:-0.04,0.04 --range ax:-0.005,0.005 ..."
 # Prints a markdown table; leaves the run (log, checkpoints, curves) in EXP_DIR/run.
 set -euo pipefail
 BUILD=${1:-build}
@@ -13,7 +15,7 @@ SHARED=${SHARED:-../shared/data}
 FA="$BUILD/flowanything"
 PY=/usr/bin/python3
 mkdir -p "$EXP"
-DEPTH="--depth-model $SHARED/models/tcmonodepth_tcsmallnet_192x320.onnx --depth-model-kind tcmonodepth --preset general"
+DEPTH="--depth-model $SHARED/models/tcmonodepth_tcsmallnet_192x320.onnx --depth-model-kind tcmonodepth --preset general ${GENERATE_EXTRA:-}"
 [ -f "$EXP/train/manifest.jsonl" ] || "$FA" generate --images "$SHARED/photos" $DEPTH --pairs-per-image 24 --seed 1 --out "$EXP/train" -q || true
 [ -f "$EXP/val/manifest.jsonl" ] || "$FA" generate --images "$SHARED/photos" $DEPTH --pairs-per-image 2 --seed 2 --out "$EXP/val" -q || true
 echo "training pairs: $(wc -l < "$EXP/train/manifest.jsonl"), validation pairs: $(wc -l < "$EXP/val/manifest.jsonl")" >&2

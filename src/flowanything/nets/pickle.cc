@@ -11,6 +11,10 @@
 namespace fa::nets {
 namespace {
 
+// Deepest nesting of containers accepted (a state dict nests 5 deep). Deeper trees would recurse
+// that deep when destroyed: 200,000 TUPLE1 opcodes overflowed the stack.
+constexpr int kMaxDepth = 256;
+
 bool AllowedGlobal(const std::string& g) {
   static const char* const kAllowed[] = {
       "collections.OrderedDict", "torch._utils._rebuild_tensor_v2",
@@ -72,6 +76,7 @@ class Unpickler {
         case 't': {                                            // TUPLE
           auto v = Make(PyValue::Kind::kTuple);
           v->items = PopMark();
+          Adopt(*v, v->items);
           Push(v);
           break;
         }
@@ -81,6 +86,7 @@ class Unpickler {
           auto v = Make(PyValue::Kind::kTuple);
           v->items.assign(stack_.end() - static_cast<std::ptrdiff_t>(n), stack_.end());
           stack_.resize(stack_.size() - n);
+          Adopt(*v, v->items);
           Push(v);
           break;
         }
@@ -88,18 +94,22 @@ class Unpickler {
         case 'l': {                                           // LIST
           auto v = Make(PyValue::Kind::kList);
           v->items = PopMark();
+          Adopt(*v, v->items);
           Push(v);
           break;
         }
         case 'a': {  // APPEND
           PyRef x = Pop();
-          Expect(Top(), PyValue::Kind::kList, "APPEND")->items.push_back(x);
+          PyValue* l = Mutable(Top(), PyValue::Kind::kList, "APPEND");
+          Adopt(*l, {x});
+          l->items.push_back(x);
           break;
         }
         case 'e': {  // APPENDS
           auto xs = PopMark();
-          auto& l = Expect(Top(), PyValue::Kind::kList, "APPENDS")->items;
-          l.insert(l.end(), xs.begin(), xs.end());
+          PyValue* l = Mutable(Top(), PyValue::Kind::kList, "APPENDS");
+          Adopt(*l, xs);
+          l->items.insert(l->items.end(), xs.begin(), xs.end());
           break;
         }
         case '}': Push(Make(PyValue::Kind::kDict)); break;  // EMPTY_DICT
@@ -113,12 +123,12 @@ class Unpickler {
         case 's': {  // SETITEM
           PyRef val = Pop();
           PyRef key = Pop();
-          SetItems(*Expect(Top(), PyValue::Kind::kDict, "SETITEM"), {key, val});
+          SetItems(*Mutable(Top(), PyValue::Kind::kDict, "SETITEM"), {key, val});
           break;
         }
         case 'u': {  // SETITEMS
           auto xs = PopMark();
-          SetItems(*Expect(Top(), PyValue::Kind::kDict, "SETITEMS"), xs);
+          SetItems(*Mutable(Top(), PyValue::Kind::kDict, "SETITEMS"), xs);
           break;
         }
         case 'c': {  // GLOBAL "module\nname\n"
@@ -139,6 +149,7 @@ class Unpickler {
         case 'Q': {  // BINPERSID
           auto v = Make(PyValue::Kind::kPersistentId);
           v->items.push_back(Pop());
+          Adopt(*v, v->items);
           Push(v);
           break;
         }
@@ -154,6 +165,7 @@ class Unpickler {
             auto v = Make(PyValue::Kind::kReduced);
             v->s = fn->s;
             v->items = args->items;
+            Adopt(*v, v->items);
             Push(v);
           } else {
             Fail("calling '" + fn->s + "' is not supported in a state dict");
@@ -162,8 +174,8 @@ class Unpickler {
         }
         case 'b': {  // BUILD
           PyRef state = Pop();
-          PyRef obj = Top();
-          if (obj->kind != PyValue::Kind::kDict) Fail("BUILD on something that is not a dict");
+          PyValue* obj = Mutable(Top(), PyValue::Kind::kDict, "BUILD");
+          Adopt(*obj, {state});
           obj->state = state;
           break;
         }
@@ -186,10 +198,30 @@ class Unpickler {
     throw CheckpointError(path_ + ": invalid or unsupported pickle (" + what + " at byte " +
                           std::to_string(pos_) + " of data.pkl)");
   }
-  static PyRef Make(PyValue::Kind k) {
+  PyRef Make(PyValue::Kind k) {
     auto v = std::make_shared<PyValue>();
     v->kind = k;
+    node_[v.get()] = Node{};  // (an address freed earlier may come back)
     return v;
+  }
+  // The tree stays a tree (no cycles, which would leak and make readers of it loop) and shallow:
+  // `parent` takes `children`; a child that is the parent itself is refused, as is nesting deeper
+  // than kMaxDepth. Only a container that no other one holds yet may be mutated (Mutable), so no
+  // child can reach its parent.
+  void Adopt(PyValue& parent, const std::vector<PyRef>& children) {
+    Node& p = node_[&parent];
+    for (const PyRef& c : children) {
+      if (c.get() == &parent) Fail("an object that contains itself");
+      Node& n = node_[c.get()];
+      n.held = true;
+      p.depth = std::max(p.depth, n.depth + 1);
+    }
+    if (p.depth > kMaxDepth) Fail("objects nested deeper than " + std::to_string(kMaxDepth));
+  }
+  PyValue* Mutable(const PyRef& v, PyValue::Kind k, const char* op) {
+    PyValue* p = Expect(v, k, op);
+    if (node_[p].held) Fail(std::string(op) + " on an object already inside another one");
+    return p;
   }
   uint8_t U8() {
     if (pos_ >= d_.size()) Fail("unexpected end of data");
@@ -245,6 +277,7 @@ class Unpickler {
   }
   void SetItems(PyValue& dict, const std::vector<PyRef>& kv) {
     if (kv.size() % 2 != 0) Fail("odd number of dict items");
+    Adopt(dict, kv);
     for (size_t k = 0; k < kv.size(); k += 2) dict.dict.emplace_back(kv[k], kv[k + 1]);
   }
   void PushInt(int64_t x) {
@@ -284,6 +317,11 @@ class Unpickler {
   std::vector<PyRef> stack_;
   std::vector<size_t> marks_;
   std::unordered_map<uint32_t, PyRef> memo_;
+  struct Node {
+    bool held = false;  // a child of some container
+    int depth = 0;      // 0 for a scalar or an empty container
+  };
+  std::unordered_map<const PyValue*, Node> node_;
 };
 
 // ------------------------------------------------------------------------------------------------

@@ -203,6 +203,28 @@ TEST(Train, ValidatesOnGeneratedSetsIncludingTarShards) {
   EXPECT_NE(err.find("--val"), std::string::npos) << err;
 }
 
+// The exported weights are what the official code loads: torch.load gives an OrderedDict with the
+// official RAFT-small keys (DataParallel's module.), in the official order.
+TEST(Train, ExportedWeightsLoadInPyTorch) {
+  FA_REQUIRE_PLUGIN();
+  if (std::system("/usr/bin/python3 -c 'import torch' > /dev/null 2>&1") != 0)
+    GTEST_SKIP() << "/usr/bin/python3 with torch (python3-torch) is not installed";
+  const std::string data = DemoData(2), run = MakeTempDir("train_export") + "/run";
+  std::string err;
+  ASSERT_EQ(RunCliBinary(Small(data, run, 1, 2), &err), 0) << err;
+  const std::string keys = std::string(FA_SOURCE_DIR) + "/../shared/data/reference/raft_small_seed0/keys.tsv";
+  const std::string script = MakeTempDir("train_export_py") + "/check.py";
+  std::ofstream(script) << "import sys, os, collections, torch\n"
+                           "sd = torch.load(sys.argv[1])\n"
+                           "assert isinstance(sd, collections.OrderedDict), type(sd)\n"
+                           "assert len(sd) == 106 and all(k.startswith('module.') for k in sd), list(sd)[:3]\n"
+                           "assert all(torch.isfinite(v).all() for v in sd.values())\n"
+                           "if os.path.exists(sys.argv[2]):\n"
+                           "    ref = [l.split('\\t')[0] for l in open(sys.argv[2]) if l.strip() and not l.startswith('#')]\n"
+                           "    assert ref == list(sd), 'key order differs from the official state dict'\n";
+  EXPECT_EQ(std::system(("/usr/bin/python3 " + script + " " + run + "/final.pth " + keys).c_str()), 0);
+}
+
 TEST(Train, BadInputIsAClearError) {
   FA_REQUIRE_PLUGIN();
   const std::string data = DemoData(2), dir = MakeTempDir("train_bad");
