@@ -221,66 +221,85 @@ const std::vector<double>& FlowMagnitudeBinEdges() {
   return e;
 }
 
-DatasetReport InspectDataset(const std::string& dir, const ReportOptions& opt) {
-  const std::vector<ManifestLine> lines = ReadManifest(dir);
-  const int n = static_cast<int>(lines.size());
-  std::vector<SampleStats> stats(n);
+namespace {
+
+// Every sample measured, and the dataset-wide sums (the first stage of InspectDataset).
+struct Inspection {
+  std::vector<ManifestLine> lines;
+  std::vector<SampleStats> stats;
+  std::vector<int> order;  // worst agreement first
+  int n_worst = 0;
+  std::vector<long> hist;
+  std::vector<double> occ, hole, psnr, valid, fmean, fmax;
+  long pixels = 0, valid_pixels = 0, mismatched = 0;
+  std::set<std::string> sources;
+};
+
+Inspection Measure(const std::string& dir, const ReportOptions& opt) {
+  Inspection in;
+  in.lines = ReadManifest(dir);
+  const int n = static_cast<int>(in.lines.size());
+  in.stats.resize(n);
   ParallelFor(n, 1, [&](int b, int e) {
-    for (int i = b; i < e; ++i) stats[i] = Measure(LoadSample(dir, lines[i]), lines[i]);
+    for (int i = b; i < e; ++i) in.stats[i] = Measure(LoadSample(dir, in.lines[i]), in.lines[i]);
   });
 
   // Worst agreement first; a sample with no pixel to compare (NaN) is worse than any.
-  std::vector<int> order(n);
-  std::iota(order.begin(), order.end(), 0);
-  std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
-    const double pa = stats[a].psnr, pb = stats[b].psnr;
+  in.order.resize(n);
+  std::iota(in.order.begin(), in.order.end(), 0);
+  std::stable_sort(in.order.begin(), in.order.end(), [&](int a, int b) {
+    const double pa = in.stats[a].psnr, pb = in.stats[b].psnr;
     if (std::isnan(pa) != std::isnan(pb)) return std::isnan(pa);
     return pa < pb;
   });
-  const int n_worst = std::clamp(opt.worst, 0, n);
+  in.n_worst = std::clamp(opt.worst, 0, n);
 
-  // Aggregates.
-  const std::vector<double>& edges = FlowMagnitudeBinEdges();
-  std::vector<long> hist(edges.size(), 0);
-  std::vector<double> occ, hole, psnr, valid, fmean, fmax;
-  long pixels = 0, valid_pixels = 0, mismatched = 0;
-  for (const SampleStats& s : stats) {
-    for (size_t k = 0; k < hist.size(); ++k) hist[k] += s.hist[k];
-    occ.push_back(s.occluded_fraction);
-    hole.push_back(s.hole_fraction);
-    psnr.push_back(s.psnr);
-    valid.push_back(s.valid_fraction);
-    fmean.push_back(s.flow_mean);
-    fmax.push_back(s.flow_max);
-    pixels += static_cast<long>(s.width) * s.height;
-    valid_pixels += std::lround(s.valid_fraction * s.width * s.height);
-    mismatched += !s.stats_match;
+  in.hist.assign(FlowMagnitudeBinEdges().size(), 0);
+  for (const SampleStats& s : in.stats) {
+    for (size_t k = 0; k < in.hist.size(); ++k) in.hist[k] += s.hist[k];
+    in.occ.push_back(s.occluded_fraction);
+    in.hole.push_back(s.hole_fraction);
+    in.psnr.push_back(s.psnr);
+    in.valid.push_back(s.valid_fraction);
+    in.fmean.push_back(s.flow_mean);
+    in.fmax.push_back(s.flow_max);
+    in.pixels += static_cast<long>(s.width) * s.height;
+    in.valid_pixels += std::lround(s.valid_fraction * s.width * s.height);
+    in.mismatched += !s.stats_match;
+    in.sources.insert(s.source);
   }
-  std::set<std::string> sources;
-  for (const SampleStats& s : stats) sources.insert(s.source);
+  return in;
+}
 
-  // Settings from the manifest.
-  auto sizes = Tally(lines, [](const nlohmann::json& j) { return JsonText(j, "width") + "x" + JsonText(j, "height"); });
-  auto kinds = Tally(lines, [](const nlohmann::json& j) { return JsonText(j, "depth_kind"); });
-  auto planes = Tally(lines, [](const nlohmann::json& j) { return JsonText(j, "planes"); });
-  auto intrinsics = Tally(lines, [](const nlohmann::json& j) { return JsonText(j, "intrinsics"); });
-  auto ranges = Tally(lines, [](const nlohmann::json& j) { return JsonText(j, "disparity_range"); });
-  auto sources_tally = Tally(lines, [](const nlohmann::json& j) { return JsonText(j, "source"); });
-  auto roles = Tally(lines, [](const nlohmann::json& j) {
+// The generation settings the manifest records, tallied over the samples.
+struct Settings {
+  std::map<std::string, int> sizes, kinds, planes, intrinsics, ranges, sources, roles, flow_files, layout;
+  nlohmann::json motion = nlohmann::json::object();
+  nlohmann::json json;
+};
+
+Settings TallySettings(const std::vector<ManifestLine>& lines) {
+  Settings st;
+  st.sizes = Tally(lines, [](const nlohmann::json& j) { return JsonText(j, "width") + "x" + JsonText(j, "height"); });
+  st.kinds = Tally(lines, [](const nlohmann::json& j) { return JsonText(j, "depth_kind"); });
+  st.planes = Tally(lines, [](const nlohmann::json& j) { return JsonText(j, "planes"); });
+  st.intrinsics = Tally(lines, [](const nlohmann::json& j) { return JsonText(j, "intrinsics"); });
+  st.ranges = Tally(lines, [](const nlohmann::json& j) { return JsonText(j, "disparity_range"); });
+  st.sources = Tally(lines, [](const nlohmann::json& j) { return JsonText(j, "source"); });
+  st.roles = Tally(lines, [](const nlohmann::json& j) {
     std::string r;
     for (const auto& [k, v] : j["files"].items()) r += (r.empty() ? "" : " ") + k;
     return r;
   });
-  auto flow_files = Tally(lines, [](const nlohmann::json& j) {
+  st.flow_files = Tally(lines, [](const nlohmann::json& j) {
     const std::string f = j["files"].value("flow", std::string());
     const size_t dot = f.rfind('.');
     return dot == std::string::npos ? std::string("?") : f.substr(dot);
   });
-  auto layout = Tally(lines, [](const nlohmann::json& j) {
+  st.layout = Tally(lines, [](const nlohmann::json& j) {
     const std::string f = j["files"].value("img1", std::string());
     return f.rfind(j["id"].get<std::string>() + "/", 0) == 0 ? std::string("samples") : std::string("flat");
   });
-  nlohmann::json motion = nlohmann::json::object();
   {
     const char* names[3] = {"tx", "ty", "tz"};
     std::vector<double> comp[3], rot;
@@ -289,53 +308,55 @@ DatasetReport InspectDataset(const std::string& dir, const ReportOptions& opt) {
         for (int k = 0; k < 3; ++k) comp[k].push_back(l.json["t"][k].get<double>());
       if (l.json.contains("R")) rot.push_back(RotationDegrees(l.json["R"]));
     }
-    for (int k = 0; k < 3; ++k) motion[names[k]] = SummaryJson(Summarize(comp[k]));
-    motion["rotation_deg"] = SummaryJson(Summarize(rot));
+    for (int k = 0; k < 3; ++k) st.motion[names[k]] = SummaryJson(Summarize(comp[k]));
+    st.motion["rotation_deg"] = SummaryJson(Summarize(rot));
   }
   auto tally_json = [](const std::map<std::string, int>& m) {
     nlohmann::json j = nlohmann::json::object();
     for (const auto& [k, v] : m) j[k] = v;
     return j;
   };
-  const nlohmann::json settings = {{"layout", tally_json(layout)},           {"flow_file", tally_json(flow_files)},
-                                   {"files", tally_json(roles)},             {"size", tally_json(sizes)},
-                                   {"depth_kind", tally_json(kinds)},        {"planes", tally_json(planes)},
-                                   {"intrinsics", tally_json(intrinsics)},   {"disparity_range", tally_json(ranges)},
-                                   {"source", tally_json(sources_tally)},    {"motion", motion}};
+  st.json = {{"layout", tally_json(st.layout)},         {"flow_file", tally_json(st.flow_files)},
+             {"files", tally_json(st.roles)},           {"size", tally_json(st.sizes)},
+             {"depth_kind", tally_json(st.kinds)},      {"planes", tally_json(st.planes)},
+             {"intrinsics", tally_json(st.intrinsics)}, {"disparity_range", tally_json(st.ranges)},
+             {"source", tally_json(st.sources)},        {"motion", st.motion}};
+  return st;
+}
 
-  // JSON.
-  DatasetReport rep;
-  nlohmann::json& j = rep.json;
+nlohmann::json ReportJson(const std::string& dir, const Inspection& in, const Settings& st) {
+  const int n = static_cast<int>(in.lines.size());
+  nlohmann::json j;
   j["dataset"] = dir;
   j["samples"] = n;
-  j["source_images"] = sources.size();
-  j["pixels"] = pixels;
-  j["valid_pixels"] = valid_pixels;
-  j["flow_magnitude_histogram"] = {{"edges_px", edges}, {"counts", hist},
+  j["source_images"] = in.sources.size();
+  j["pixels"] = in.pixels;
+  j["valid_pixels"] = in.valid_pixels;
+  j["flow_magnitude_histogram"] = {{"edges_px", FlowMagnitudeBinEdges()}, {"counts", in.hist},
                                    {"note", "valid pixels of all samples; bin k is [edges[k], edges[k+1]), the last open"}};
-  j["valid_fraction"] = SummaryJson(Summarize(valid));
-  j["occluded_fraction"] = SummaryJson(Summarize(occ));
-  j["occluded_fraction"]["histogram"] = FractionHistogram(occ);
-  j["hole_fraction"] = SummaryJson(Summarize(hole));
-  j["hole_fraction"]["histogram"] = FractionHistogram(hole);
-  j["flow_mean"] = SummaryJson(Summarize(fmean));
-  j["flow_max"] = SummaryJson(Summarize(fmax));
-  j["agreement_psnr"] = SummaryJson(Summarize(psnr));
+  j["valid_fraction"] = SummaryJson(Summarize(in.valid));
+  j["occluded_fraction"] = SummaryJson(Summarize(in.occ));
+  j["occluded_fraction"]["histogram"] = FractionHistogram(in.occ);
+  j["hole_fraction"] = SummaryJson(Summarize(in.hole));
+  j["hole_fraction"]["histogram"] = FractionHistogram(in.hole);
+  j["flow_mean"] = SummaryJson(Summarize(in.fmean));
+  j["flow_max"] = SummaryJson(Summarize(in.fmax));
+  j["agreement_psnr"] = SummaryJson(Summarize(in.psnr));
   j["agreement_psnr"]["note"] =
       "PSNR (peak 255, dB) of img1 against img2 sampled at x + F(x), over valid non-occluded pixels";
-  j["manifest_stats_mismatches"] = mismatched;
+  j["manifest_stats_mismatches"] = in.mismatched;
   nlohmann::json worst = nlohmann::json::array();
-  for (int k = 0; k < n_worst; ++k) worst.push_back(stats[order[k]].id);
+  for (int k = 0; k < in.n_worst; ++k) worst.push_back(in.stats[in.order[k]].id);
   j["worst"] = worst;
-  j["settings"] = settings;
+  j["settings"] = st.json;
   nlohmann::json per = nlohmann::json::array();
   for (int i = 0; i < n; ++i) {
-    const SampleStats& s = stats[i];
+    const SampleStats& s = in.stats[i];
     per.push_back({{"id", s.id},
                    {"source", s.source},
                    {"width", s.width},
                    {"height", s.height},
-                   {"seed", lines[i].json.value("seed", nlohmann::json())},
+                   {"seed", in.lines[i].json.value("seed", nlohmann::json())},
                    {"psnr", s.psnr},
                    {"agreement_pixels", s.agreement_pixels},
                    {"valid_fraction", s.valid_fraction},
@@ -347,45 +368,54 @@ DatasetReport InspectDataset(const std::string& dir, const ReportOptions& opt) {
                    {"manifest_stats_match", s.stats_match}});
   }
   j["per_sample"] = per;
+  return j;
+}
 
-  // HTML.
-  std::ostringstream h;
-  h << "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>FlowAnything dataset report: "
-    << HtmlEscape(dir) << "</title><style>" << kReportBaseStyle << kSampleStyle << "</style></head>\n<body>\n";
-  h << "<h1>FlowAnything dataset report</h1><p class=\"path\">" << HtmlEscape(dir) << "</p>\n";
+// ---- the HTML page, one function per section ----
+
+void HtmlCounts(std::ostream& h, const Inspection& in) {
   h << "<h2>Counts</h2><table><tr><th>what</th><th>value</th></tr>"
-    << "<tr><td>samples</td><td>" << n << "</td></tr><tr><td>source images</td><td>" << sources.size() << "</td></tr>"
-    << "<tr><td>pixels</td><td>" << pixels << "</td></tr><tr><td>valid flow pixels</td><td>" << valid_pixels << " ("
-    << FormatFixed(100.0 * valid_pixels / std::max(1L, pixels), 1) << " %)</td></tr>"
-    << "<tr><td>samples whose manifest stats differ from their files</td><td" << (mismatched ? " class=\"bad\"" : "") << ">"
-    << mismatched << "</td></tr></table>\n";
+    << "<tr><td>samples</td><td>" << in.lines.size() << "</td></tr><tr><td>source images</td><td>" << in.sources.size()
+    << "</td></tr>"
+    << "<tr><td>pixels</td><td>" << in.pixels << "</td></tr><tr><td>valid flow pixels</td><td>" << in.valid_pixels << " ("
+    << FormatFixed(100.0 * in.valid_pixels / std::max(1L, in.pixels), 1) << " %)</td></tr>"
+    << "<tr><td>samples whose manifest stats differ from their files</td><td" << (in.mismatched ? " class=\"bad\"" : "")
+    << ">" << in.mismatched << "</td></tr></table>\n";
+}
 
+void HtmlFlowMagnitude(std::ostream& h, const Inspection& in) {
+  const std::vector<double>& edges = FlowMagnitudeBinEdges();
   h << "<h2>Flow magnitude</h2><div class=\"charts\">";
   {
     std::vector<std::string> labels;
     std::vector<double> values;
-    const double total = std::max<double>(1, std::accumulate(hist.begin(), hist.end(), 0.0));
+    const double total = std::max<double>(1, std::accumulate(in.hist.begin(), in.hist.end(), 0.0));
     for (size_t k = 0; k < edges.size(); ++k) {
       labels.push_back(k + 1 < edges.size() ? FormatFixed(edges[k], edges[k] < 1 ? 2 : 0) : ">=" + FormatFixed(edges[k], 0));
-      values.push_back(100.0 * hist[k] / total);
+      values.push_back(100.0 * in.hist[k] / total);
     }
     h << BarChart("|F| over valid pixels (px, bins from the left edge)", labels, values, "% of pixels", 1);
   }
   h << "</div><table><tr><th>per sample</th><th>min</th><th>median</th><th>mean</th><th>max</th></tr>"
-    << SummaryRow("mean |F| (px)", Summarize(fmean), 2) << SummaryRow("max |F| (px)", Summarize(fmax), 2) << "</table>\n";
+    << SummaryRow("mean |F| (px)", Summarize(in.fmean), 2) << SummaryRow("max |F| (px)", Summarize(in.fmax), 2)
+    << "</table>\n";
+}
 
+void HtmlFractions(std::ostream& h, const Inspection& in) {
   h << "<h2>Occluded and hole fractions</h2><div class=\"charts\">";
   {
     std::vector<std::string> labels;
     for (int k = 0; k < 10; ++k) labels.push_back(std::to_string(k * 10) + "-" + std::to_string(k * 10 + 10));
     auto as_double = [](const std::vector<long>& v) { return std::vector<double>(v.begin(), v.end()); };
-    h << BarChart("occluded fraction of valid pixels (%)", labels, as_double(FractionHistogram(occ)), "samples", 0);
-    h << BarChart("hole fraction of img2 (%)", labels, as_double(FractionHistogram(hole)), "samples", 0);
+    h << BarChart("occluded fraction of valid pixels (%)", labels, as_double(FractionHistogram(in.occ)), "samples", 0);
+    h << BarChart("hole fraction of img2 (%)", labels, as_double(FractionHistogram(in.hole)), "samples", 0);
   }
   h << "</div><table><tr><th>per sample (%)</th><th>min</th><th>median</th><th>mean</th><th>max</th></tr>"
-    << SummaryRow("occluded", Summarize(occ), 2, 100) << SummaryRow("hole", Summarize(hole), 2, 100)
-    << SummaryRow("valid", Summarize(valid), 2, 100) << "</table>\n";
+    << SummaryRow("occluded", Summarize(in.occ), 2, 100) << SummaryRow("hole", Summarize(in.hole), 2, 100)
+    << SummaryRow("valid", Summarize(in.valid), 2, 100) << "</table>\n";
+}
 
+void HtmlAgreement(std::ostream& h, const Inspection& in) {
   h << "<h2>Label/image agreement</h2><p class=\"note\">PSNR (peak 255) of img1 against img2 sampled at x + F(x) "
        "over valid, non-occluded pixels. High means the flow label explains the rendered second frame.</p>";
   {
@@ -395,7 +425,7 @@ DatasetReport InspectDataset(const std::string& dir, const ReportOptions& opt) {
     for (size_t k = 0; k < std::size(psnr_edges); ++k)
       labels.push_back(k + 1 < std::size(psnr_edges) ? FormatFixed(psnr_edges[k], 0) : ">=" + FormatFixed(psnr_edges[k], 0));
     labels.push_back("none");
-    for (double p : psnr) {
+    for (double p : in.psnr) {
       if (std::isnan(p)) {
         ++values.back();
         continue;
@@ -407,14 +437,16 @@ DatasetReport InspectDataset(const std::string& dir, const ReportOptions& opt) {
       << "</div>";
   }
   h << "<table><tr><th>PSNR (dB)</th><th>min</th><th>median</th><th>mean</th><th>max</th></tr>"
-    << SummaryRow("per sample", Summarize(psnr), 2) << "</table>\n";
+    << SummaryRow("per sample", Summarize(in.psnr), 2) << "</table>\n";
+}
 
-  h << "<h2>Worst samples</h2><p class=\"note\">The " << n_worst
+void HtmlWorst(std::ostream& h, const std::string& dir, const Inspection& in, const ReportOptions& opt) {
+  h << "<h2>Worst samples</h2><p class=\"note\">The " << in.n_worst
     << " samples with the lowest agreement. Masks: occluded red, hole blue, invalid grey; warp error: |img1 - img2(x + F)| "
        "times 4, pixels not compared dark blue.</p>\n";
-  for (int k = 0; k < n_worst; ++k) {
-    const int i = order[k];
-    const LoadedSample s = LoadSample(dir, lines[i]);
+  for (int k = 0; k < in.n_worst; ++k) {
+    const int i = in.order[k];
+    const LoadedSample s = LoadSample(dir, in.lines[i]);
     const cv::Mat3b sheet = SampleSheet(s.img1, s.img2, s.flow, s.valid, s.occ, s.hole);
     const int w = s.img1.cols, hh = s.img1.rows;
     const cv::Mat3b colour = sheet(cv::Rect(0, hh, w, hh)), masks = sheet(cv::Rect(w, hh, w, hh));
@@ -425,7 +457,7 @@ DatasetReport InspectDataset(const std::string& dir, const ReportOptions& opt) {
     cv::Mat3b err;
     diff.convertTo(err, CV_8U, 4.0);
     err.setTo(cv::Scalar(80, 0, 0), (s.valid == 0) | (s.occ != 0));
-    const SampleStats& st = stats[i];
+    const SampleStats& st = in.stats[i];
     h << "<div class=\"sample\"><h3>" << HtmlEscape(st.id) << ": PSNR " << FormatFixed(st.psnr, 2) << " dB, mean |F| "
       << FormatFixed(st.flow_mean, 2) << " px, occluded " << FormatFixed(100 * st.occluded_fraction, 1) << " %, holes "
       << FormatFixed(100 * st.hole_fraction, 1) << " %</h3><div class=\"thumbs\">";
@@ -435,44 +467,75 @@ DatasetReport InspectDataset(const std::string& dir, const ReportOptions& opt) {
       h << "<figure>" << ImgTag(*img, opt.thumb_width, st.id + " " + name) << "<figcaption>" << name << "</figcaption></figure>";
     h << "</div></div>\n";
   }
+}
 
+void HtmlSettings(std::ostream& h, const Settings& st) {
   h << "<h2>Generation settings (from manifest.jsonl)</h2><table><tr><th>setting</th><th>values (samples)</th></tr>";
   const std::pair<const char*, const std::map<std::string, int>*> rows[] = {
-      {"layout", &layout},         {"flow file", &flow_files}, {"files", &roles},
-      {"size", &sizes},            {"depth kind", &kinds},     {"planes", &planes},
-      {"intrinsics", &intrinsics}, {"disparity range", &ranges}, {"source", &sources_tally}};
+      {"layout", &st.layout},         {"flow file", &st.flow_files},  {"files", &st.roles},
+      {"size", &st.sizes},            {"depth kind", &st.kinds},      {"planes", &st.planes},
+      {"intrinsics", &st.intrinsics}, {"disparity range", &st.ranges}, {"source", &st.sources}};
   for (const auto& [name, tally] : rows)
     h << "<tr><td>" << name << "</td><td style=\"text-align:left\">" << HtmlEscape(TallyText(*tally)) << "</td></tr>";
   h << "</table><table><tr><th>motion</th><th>min</th><th>median</th><th>mean</th><th>max</th></tr>";
   for (const char* k : {"tx", "ty", "tz", "rotation_deg"}) {
-    const nlohmann::json& m = motion[k];
+    const nlohmann::json& m = st.motion[k];
     auto v = [&](const char* f) { return m[f].is_number() ? m[f].get<double>() : kNaN; };
     h << "<tr><td>" << k << "</td><td>" << FormatFixed(v("min"), 4) << "</td><td>" << FormatFixed(v("median"), 4) << "</td><td>"
       << FormatFixed(v("mean"), 4) << "</td><td>" << FormatFixed(v("max"), 4) << "</td></tr>";
   }
   h << "</table>\n";
+}
 
+void HtmlAllSamples(std::ostream& h, const Inspection& in, const ReportOptions& opt) {
+  const int n = static_cast<int>(in.lines.size());
   h << "<h2>All samples</h2><table><tr><th>id</th><th>seed</th><th>size</th><th>PSNR (dB)</th><th>mean |F|</th>"
        "<th>max |F|</th><th>valid %</th><th>occluded %</th><th>hole %</th><th>t</th><th>rotation (deg)</th><th>manifest stats</th></tr>";
   for (int i = 0; i < std::min(n, opt.max_table_rows); ++i) {
-    const SampleStats& s = stats[i];
+    const SampleStats& s = in.stats[i];
+    const nlohmann::json& line = in.lines[i].json;
     std::string t = "-";
-    if (lines[i].json.contains("t") && lines[i].json["t"].is_array() && lines[i].json["t"].size() == 3) {
+    if (line.contains("t") && line["t"].is_array() && line["t"].size() == 3) {
       t.clear();
-      for (int k = 0; k < 3; ++k) t += (k ? ", " : "") + FormatFixed(lines[i].json["t"][k].get<double>(), 3);
+      for (int k = 0; k < 3; ++k) t += (k ? ", " : "") + FormatFixed(line["t"][k].get<double>(), 3);
     }
-    h << "<tr><td>" << HtmlEscape(s.id) << "</td><td>" << HtmlEscape(JsonText(lines[i].json, "seed")) << "</td><td>" << s.width
+    h << "<tr><td>" << HtmlEscape(s.id) << "</td><td>" << HtmlEscape(JsonText(line, "seed")) << "</td><td>" << s.width
       << "x" << s.height << "</td><td>" << FormatFixed(s.psnr, 2) << "</td><td>" << FormatFixed(s.flow_mean, 2) << "</td><td>"
       << FormatFixed(s.flow_max, 2) << "</td><td>" << FormatFixed(100 * s.valid_fraction, 1) << "</td><td>"
       << FormatFixed(100 * s.occluded_fraction, 1) << "</td><td>" << FormatFixed(100 * s.hole_fraction, 1) << "</td><td>" << t
-      << "</td><td>" << FormatFixed(RotationDegrees(lines[i].json.value("R", nlohmann::json())), 3) << "</td><td"
+      << "</td><td>" << FormatFixed(RotationDegrees(line.value("R", nlohmann::json())), 3) << "</td><td"
       << (s.stats_match ? ">match" : " class=\"bad\">differ") << "</td></tr>";
   }
   h << "</table>";
   if (n > opt.max_table_rows) h << "<p class=\"note\">" << n - opt.max_table_rows << " more in the JSON report.</p>";
+}
+
+std::string ReportHtml(const std::string& dir, const Inspection& in, const Settings& st, const ReportOptions& opt) {
+  std::ostringstream h;
+  h << "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>FlowAnything dataset report: "
+    << HtmlEscape(dir) << "</title><style>" << kReportBaseStyle << kSampleStyle << "</style></head>\n<body>\n";
+  h << "<h1>FlowAnything dataset report</h1><p class=\"path\">" << HtmlEscape(dir) << "</p>\n";
+  HtmlCounts(h, in);
+  HtmlFlowMagnitude(h, in);
+  HtmlFractions(h, in);
+  HtmlAgreement(h, in);
+  HtmlWorst(h, dir, in, opt);
+  HtmlSettings(h, st);
+  HtmlAllSamples(h, in, opt);
   h << "\n<p id=\"image-check\" class=\"note\">images not checked (needs JavaScript)</p>\n" << kImageCheckScript
     << "\n</body></html>\n";
-  rep.html = h.str();
+  return h.str();
+}
+
+}  // namespace
+
+// Measure every sample, tally the settings, then write the two reports from those.
+DatasetReport InspectDataset(const std::string& dir, const ReportOptions& opt) {
+  const Inspection in = Measure(dir, opt);
+  const Settings settings = TallySettings(in.lines);
+  DatasetReport rep;
+  rep.json = ReportJson(dir, in, settings);
+  rep.html = ReportHtml(dir, in, settings, opt);
   return rep;
 }
 
