@@ -90,6 +90,17 @@ train::TrainOptions Resolve(TrainArgs& a, CLI::App& c) {
 int RunTrain(TrainArgs& a, CLI::App& c) {
   train::TrainOptions o = Resolve(a, c);
   if (o.out.empty()) throw OptionError("out", ": give the run folder (--out RUN_DIR)");
+  if (o.resume && !a.quiet) {  // the run's own config.json decides; say which flags that overrides
+    std::string ignored;
+    for (const CLI::Option* opt : c.get_options())
+      if (opt->count() > 0 && !opt->get_lnames().empty()) {
+        const std::string& n = opt->get_lnames()[0];
+        if (n != "out" && n != "resume" && n != "threads" && n != "workers" && n != "quiet" && n != "help")
+          ignored += (ignored.empty() ? "--" : ", --") + n;
+      }
+    if (!ignored.empty())
+      std::fprintf(stderr, "flowanything: --resume uses %s/config.json; ignored: %s\n", o.out.c_str(), ignored.c_str());
+  }
   if (!o.resume) o.Check();  // on resume the run folder's config.json is checked instead
   std::string why;
   const TorchPluginApi* api = TorchPlugin(&why);
