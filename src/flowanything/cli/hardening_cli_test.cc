@@ -1,5 +1,6 @@
 // Issue #13 through the program as users run it: unbounded reads, photo sizes, the lock on --out,
-// numeric flags, webdataset keys, names that are not UTF-8, bad folder entries, -q and errors.
+// numeric flags, webdataset keys, names that are not UTF-8, bad folder entries, -q and errors, and a
+// photo over the memory limit.
 #include <gtest/gtest.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -346,6 +347,43 @@ TEST(HardeningCli, ManifestTypeErrorIsNotInternal) {
     EXPECT_EQ(RunCliBinary("viz --dataset " + ds + " --id " + id + " --out " + d + "/v.png", &err), 1) << field << err;
     EXPECT_EQ(err.find("internal"), std::string::npos) << err;
     EXPECT_NE(err.find(field), std::string::npos) << err;
+  }
+}
+
+// --- 9. a photo too large for the memory there is: a recorded failure, no hang, nothing half-written -
+
+TEST(HardeningCli, PhotoTooLargeForTheMemoryLimitIsARecordedFailure) {
+#if defined(__SANITIZE_ADDRESS__)
+  GTEST_SKIP() << "ASan reserves terabytes of address space: a ulimit -v run cannot start under it";
+#endif
+  const std::string d = MakeTempDir("oom-cli");
+  fs::create_directories(d + "/photos");
+  WritePhoto(d + "/photos/small.png", 1);
+  // 6000 x 4000 (24 MP, under the default --max-megapixels 40), a gradient. It needs
+  // over 3 GB of address space; the program itself ~344 MB at main() (of which OpenBLAS 0.3.21's
+  // start-up buffer is 128 MiB: below that it never gets to main, docs/hardening.md), the small
+  // photo some 40 MB more. A limit of 1 GB leaves the big one out of memory and the small one fine.
+  cv::Mat3b big(4000, 6000);
+  for (int y = 0; y < big.rows; ++y)
+    for (int x = 0; x < big.cols; ++x) big(y, x) = cv::Vec3b(uchar(x * 7), uchar(y * 3), uchar(x + y));
+  ASSERT_TRUE(cv::imwrite(d + "/photos/big.png", big));
+  big.release();
+  const std::string cmd = "sh -c \"ulimit -v 1000000; exec timeout 120 " + std::string(FA_CLI_PATH) + " generate --images " + d +
+                          "/photos --out " + d + "/ds\" > /dev/null 2> " + d + "/err.txt";
+  const int status = std::system(cmd.c_str());
+  ASSERT_TRUE(WIFEXITED(status));
+  const std::string err = ReadText(d + "/err.txt");
+  EXPECT_EQ(WEXITSTATUS(status), 1) << err;  // 124: timeout ran out (a hang)
+  EXPECT_NE(err.find("big.png: out of memory while "), std::string::npos) << err;
+  EXPECT_NE(err.find("--max-megapixels"), std::string::npos) << err;
+  EXPECT_EQ(err.find("internal"), std::string::npos) << err;
+  EXPECT_EQ(ManifestIds(d + "/ds/manifest.jsonl"), std::vector<std::string>{"small_000"});
+  const std::vector<JsonLine> failures = ReadJsonLines(d + "/ds/failures.jsonl", JsonLinesMode::kStrict);
+  ASSERT_EQ(failures.size(), 1u);
+  EXPECT_NE(failures[0].value["message"].get<std::string>().find("out of memory while "), std::string::npos);
+  for (const auto& e : fs::recursive_directory_iterator(d + "/ds")) {
+    EXPECT_EQ(e.path().filename().string().find("big"), std::string::npos) << e.path();
+    EXPECT_EQ(e.path().string().find(".partial"), std::string::npos) << e.path();
   }
 }
 

@@ -54,6 +54,12 @@ SampleInfo InfoFor(const LoadedScene& scene, uint64_t run_seed, int pair) {
   return info;
 }
 
+// The failure message of an input that ran out of memory in `stage` (load, render, write).
+std::string OutOfMemory(const InputItem& it, const std::string& stage) {
+  const char* doing = stage == "load" ? "loading" : stage == "render" ? "rendering" : "writing";
+  return it.image + ": out of memory while " + doing + " (try --max-megapixels or a smaller photo)";
+}
+
 }  // namespace
 
 void RunOptions::Check() const {
@@ -144,12 +150,10 @@ RunSummary RunDataset(const std::vector<InputItem>& inputs, const SceneLoader& l
           if (stage == "write") throw;
           fail(t, it, stage, made, e.what());  // bad input: recorded, the run goes on
         } catch (const std::bad_alloc&) {  // this photo needs more memory than there is: recorded
-          fail(t, it, stage, made,
-               it.image + ": out of memory while " + (stage == "load" ? "loading" : stage == "render" ? "rendering" : "writing") +
-                   " (try --max-megapixels or a smaller photo)");
+          fail(t, it, stage, made, OutOfMemory(it, stage));
         } catch (const cv::Exception& e) {  // OpenCV's allocation failure is one too; other errors are bugs
           if (e.code != cv::Error::StsNoMem) throw;
-          fail(t, it, stage, made, it.image + ": out of memory while " + stage + " (try --max-megapixels or a smaller photo)");
+          fail(t, it, stage, made, OutOfMemory(it, stage));
         }
       }
       std::lock_guard<std::mutex> lock(mutex);
@@ -163,7 +167,14 @@ RunSummary RunDataset(const std::vector<InputItem>& inputs, const SceneLoader& l
     }
   };
   std::vector<std::thread> pool;
-  for (int i = 1; i < workers; ++i) pool.emplace_back(worker);
+  pool.reserve(static_cast<size_t>(workers - 1));
+  for (int i = 1; i < workers; ++i) {
+    try {
+      pool.emplace_back(worker);
+    } catch (const std::exception&) {  // no thread to spare (address-space or process limit): fewer workers
+      break;
+    }
+  }
   worker();
   for (auto& th : pool) th.join();
   if (fatal) std::rethrow_exception(fatal);

@@ -28,6 +28,7 @@ TarWriter::~TarWriter() {
 }
 
 void TarWriter::Write(const void* p, size_t n) {
+  if (n == 0) return;  // an empty member's data() may be null, which fwrite must not get (UBSan)
   if (std::fwrite(p, 1, n, f_) != n) throw FileError(path_, "write failed (disk full?)");
 }
 

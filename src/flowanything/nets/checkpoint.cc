@@ -137,9 +137,10 @@ StateDict ReadPth(const std::string& path) {
       const ZipReader::Entry* rec = zip.Find(stem + "/data/" + storage_key);
       if (!rec) throw bad("storage record data/" + storage_key + " is missing");
       const size_t elem = torch::elementSize(kind->dtype);
-      if (rec->uncompressed_size != static_cast<uint64_t>(numel) * elem) {
+      uint64_t want = 0;  // numel is the file's: the product may overflow
+      if (__builtin_mul_overflow(static_cast<uint64_t>(numel), elem, &want) || rec->uncompressed_size != want) {
         throw bad("storage record data/" + storage_key + " has " + std::to_string(rec->uncompressed_size) +
-                  " bytes, expected " + std::to_string(numel * static_cast<int64_t>(elem)));
+                  " bytes, expected " + std::to_string(numel) + " x " + std::to_string(elem));
       }
       torch::Tensor storage = torch::empty({numel}, torch::TensorOptions().dtype(kind->dtype));
       if (rec->method == 0) {
@@ -153,12 +154,13 @@ StateDict ReadPth(const std::string& path) {
     } else if (it->second.scalar_type() != kind->dtype || it->second.numel() != numel) {
       throw bad("storage " + storage_key + " is used with two different types or sizes");
     }
-    // The view must stay inside its storage.
-    int64_t last = offset;
+    // The view must stay inside its storage. In 128 bits: sizes and strides go up to 2^40 each, the
+    // offset to 2^63 (int64_t overflowed here, undefined behaviour).
+    __int128 last = offset;
     bool empty = false;
     for (size_t d = 0; d < sizes.size(); ++d) {
       if (sizes[d] == 0) empty = true;
-      last += (sizes[d] - 1) * strides[d];
+      last += static_cast<__int128>(sizes[d] - 1) * strides[d];
     }
     if (!empty && last >= numel) throw bad("view runs past the end of its storage");
     out.entries.emplace_back(name, it->second.as_strided(sizes, strides, offset));

@@ -11,6 +11,7 @@
 
 #include "flowanything/nets/checkpoint.h"
 #include "flowanything/nets/flow_net.h"
+#include "flowanything/nets/pickle.h"
 #include "flowanything/nets/test_support.h"
 
 namespace fa::nets {
@@ -274,6 +275,32 @@ TEST(Checkpoint, NotACheckpoint) {
   e.Finish();
   WriteBytes(evil, e.bytes());
   ExpectCheckpointError([&] { ReadCheckpoint(evil); }, evil, {"os.system"});
+}
+
+// Sizes, strides and storage lengths whose products overflow 64 bits (the file's numbers): an
+// error naming the file, not a wrapped bounds check (undefined behaviour) and a torch error later.
+TEST(Checkpoint, OverflowingSizesAreErrors) {
+  const int64_t big = int64_t{1} << 40;  // the largest size or stride IntTuple accepts
+  struct Case {
+    PickledTensor tensor;
+    size_t bytes;  // of the storage record
+    std::string needle;
+  };
+  const std::vector<Case> cases = {
+      {{"w", "FloatStorage", "0", 6, 0, {big, big}, {big, big}}, 24, "view runs past the end"},
+      {{"w", "FloatStorage", "0", 6, 0, {big, big, 2}, {big, big, big}}, 24, "view runs past the end"},
+      {{"w", "FloatStorage", "0", int64_t{1} << 62, 0, {1}, {1}}, 0, "expected 4611686018427387904 x 4"},
+  };
+  for (size_t k = 0; k < cases.size(); ++k) {
+    ZipWriter z("");
+    z.Add("archive/data.pkl", PickleStateDict({cases[k].tensor}, {}));
+    z.Add("archive/data/0", std::string(cases[k].bytes, '\0'));
+    z.Add("archive/version", "3\n");
+    z.Finish();
+    const std::string path = (TempDir() / ("overflow" + std::to_string(k) + ".pth")).string();
+    WriteBytes(path, z.bytes());
+    ExpectCheckpointError([&] { ReadCheckpoint(path); }, path, {cases[k].needle});
+  }
 }
 
 // Truncations and byte flips: always a CheckpointError naming the file (or, for a flip the

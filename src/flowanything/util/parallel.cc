@@ -62,7 +62,13 @@ void ParallelFor(int count, int chunk, const std::function<void(int, int)>& body
   };
   std::vector<std::thread> pool;
   pool.reserve(threads - 1);
-  for (int i = 1; i < threads; ++i) pool.emplace_back(worker);
+  for (int i = 1; i < threads; ++i) {
+    try {
+      pool.emplace_back(worker);
+    } catch (const std::exception&) {  // no thread to spare (address-space or process limit): fewer threads
+      break;
+    }
+  }
   worker();
   for (auto& t : pool) t.join();
   if (error) std::rethrow_exception(error);

@@ -3,12 +3,17 @@
 #include <unistd.h>
 
 #include <cstdio>
+#include <exception>
 
 namespace fa {
 
 ProgressBar::ProgressBar(long total, std::string unit, bool quiet)
     : total_(total), unit_(std::move(unit)), quiet_(quiet), tty_(isatty(2)), t0_(std::chrono::steady_clock::now()) {
-  if (!quiet_) thread_ = std::thread([this] { Loop(); });
+  if (quiet_) return;
+  try {
+    thread_ = std::thread([this] { Loop(); });
+  } catch (const std::exception&) {  // no thread to spare (address-space or process limit): no progress lines
+  }
 }
 
 ProgressBar::~ProgressBar() { Finish(); }
