@@ -7,6 +7,7 @@
 
 #include "flowanything/dataset/dataset_reader.h"
 #include "flowanything/dataset/layout.h"
+#include "flowanything/io/dir_list.h"
 #include "flowanything/io/file.h"
 #include "flowanything/io/tar_writer.h"
 #include "flowanything/util/error.h"
@@ -15,24 +16,6 @@ namespace fs = std::filesystem;
 
 namespace fa {
 namespace {
-
-std::vector<fs::path> Sorted(const fs::path& dir, const std::string& ext) {
-  std::vector<fs::path> v;
-  std::error_code ec;
-  for (const auto& e : fs::directory_iterator(dir, ec))
-    if (e.is_regular_file(ec) && e.path().extension() == ext) v.push_back(e.path());
-  std::sort(v.begin(), v.end());
-  return v;
-}
-
-std::vector<fs::path> SortedDirs(const fs::path& dir) {
-  std::vector<fs::path> v;
-  std::error_code ec;
-  for (const auto& e : fs::directory_iterator(dir, ec))
-    if (e.is_directory(ec)) v.push_back(e.path());
-  std::sort(v.begin(), v.end());
-  return v;
-}
 
 bool Exists(const fs::path& p) {
   std::error_code ec;
@@ -44,7 +27,7 @@ std::vector<BenchmarkPair> Sintel(const fs::path& root_in, const std::string& pa
   const fs::path root = Exists(root_in / "training") ? root_in / "training" : root_in;
   std::vector<BenchmarkPair> out;
   for (const fs::path& scene : SortedDirs(root / pass)) {
-    const std::vector<fs::path> frames = Sorted(scene, ".png");
+    const std::vector<fs::path> frames = SortedFiles(scene, ".png");
     for (size_t i = 0; i + 1 < frames.size(); ++i) {
       const std::string s = scene.filename().string(), f = frames[i].stem().string();
       const fs::path gt = root / "flow" / s / (f + ".flo");
@@ -60,7 +43,7 @@ std::vector<BenchmarkPair> Sintel(const fs::path& root_in, const std::string& pa
 std::vector<BenchmarkPair> Kitti(const fs::path& root_in) {
   const fs::path root = Exists(root_in / "training") ? root_in / "training" : root_in;
   std::vector<BenchmarkPair> out;
-  for (const fs::path& gt : Sorted(root / "flow_occ", ".png")) {
+  for (const fs::path& gt : SortedFiles(root / "flow_occ", ".png")) {
     const std::string stem = gt.stem().string();  // NNNNNN_10
     if (!stem.ends_with("_10")) continue;
     const std::string id = stem.substr(0, stem.size() - 3);

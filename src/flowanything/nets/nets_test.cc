@@ -457,25 +457,6 @@ TEST(Api, TrainModeForwardBackwardAndFreezeBn) {
 // Train-mode forward: the step-0 losses of the official one-step training references
 // (batch = sintel_alley_128x160 + rubberwhale_128x160, fp32, no augmentation).
 
-struct TrainBatch {
-  torch::Tensor image1, image2, flow, valid;
-};
-TrainBatch ReferenceBatch() {
-  TrainBatch b;
-  std::vector<torch::Tensor> i1, i2, fl, va;
-  for (const char* name : {"sintel_alley_128x160", "rubberwhale_128x160"}) {
-    i1.push_back(RefImage(name, 1));
-    i2.push_back(RefImage(name, 2));
-    fl.push_back(testing::LoadNpy(RefDir() + "/inputs/" + name + "_flow_gt.npy").permute({2, 0, 1}).unsqueeze(0));
-    va.push_back(testing::LoadNpy(RefDir() + "/inputs/" + name + "_valid.npy").unsqueeze(0));
-  }
-  b.image1 = torch::cat(i1, 0);
-  b.image2 = torch::cat(i2, 0);
-  b.flow = torch::cat(fl, 0).contiguous();
-  b.valid = torch::cat(va, 0);
-  return b;
-}
-
 double JsonLoss(const std::string& file) {
   return nlohmann::json::parse(testing::ReadText(RefDir() + "/" + file))["loss_step0"].get<double>();
 }
@@ -489,7 +470,7 @@ void ExpectRaftTrainLoss(const std::string& model, bool small, bool freeze_bn, c
   LoadWeights(*net, RefWeights(model + ".pth"));
   net->train();
   if (freeze_bn) net->FreezeBn();
-  const TrainBatch b = ReferenceBatch();
+  const testing::TrainBatch b = testing::ReferenceTrainBatch();
   ForwardOptions fo;
   fo.iters = 12;
   const FlowOutput out = net->Forward(b.image1, b.image2, fo);
@@ -528,7 +509,7 @@ TEST(TrainReference, SeaRaftSLoss) {
   auto net = std::make_shared<SeaRaft>(SeaRaftConfig::Preset("S"));
   LoadWeights(*net, RefWeights("sea_raft_S_seed0.pth"));
   net->train();
-  const TrainBatch b = ReferenceBatch();
+  const testing::TrainBatch b = testing::ReferenceTrainBatch();
   const FlowOutput out = net->Forward(b.image1, b.image2);
   const auto mag = torch::sum(b.flow * b.flow, 1).sqrt();
   const auto valid = ((b.valid >= 0.5) & (mag < 400)).unsqueeze(1);

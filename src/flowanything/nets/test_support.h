@@ -130,4 +130,25 @@ inline std::string ReadText(const std::string& path) {
   return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
 }
 
+// The batch of the official one-step training references: sintel_alley_128x160 and
+// rubberwhale_128x160, images (N,3,H,W) 0..255, flow (N,2,H,W) from *_flow_gt.npy, valid (N,H,W).
+struct TrainBatch {
+  torch::Tensor image1, image2, flow, valid;
+};
+inline TrainBatch ReferenceTrainBatch() {
+  TrainBatch b;
+  std::vector<torch::Tensor> i1, i2, fl, va;
+  for (const char* name : {"sintel_alley_128x160", "rubberwhale_128x160"}) {
+    i1.push_back(RefImage(name, 1));
+    i2.push_back(RefImage(name, 2));
+    fl.push_back(LoadNpy(RefDir() + "/inputs/" + name + "_flow_gt.npy").permute({2, 0, 1}).unsqueeze(0));
+    va.push_back(LoadNpy(RefDir() + "/inputs/" + name + "_valid.npy").unsqueeze(0));
+  }
+  b.image1 = torch::cat(i1, 0);
+  b.image2 = torch::cat(i2, 0);
+  b.flow = torch::cat(fl, 0).contiguous();
+  b.valid = torch::cat(va, 0);
+  return b;
+}
+
 }  // namespace fa::nets::testing

@@ -22,25 +22,6 @@ using testing::RefDir;
 using testing::RefImage;
 using testing::RefWeights;
 
-struct Batch {
-  torch::Tensor image1, image2, flow, valid;
-};
-Batch ReferenceBatch() {
-  Batch b;
-  std::vector<torch::Tensor> i1, i2, fl, va;
-  for (const char* name : {"sintel_alley_128x160", "rubberwhale_128x160"}) {
-    i1.push_back(RefImage(name, 1));
-    i2.push_back(RefImage(name, 2));
-    fl.push_back(testing::LoadNpy(RefDir() + "/inputs/" + name + "_flow_gt.npy").permute({2, 0, 1}).unsqueeze(0));
-    va.push_back(testing::LoadNpy(RefDir() + "/inputs/" + name + "_valid.npy").unsqueeze(0));
-  }
-  b.image1 = torch::cat(i1, 0);
-  b.image2 = torch::cat(i2, 0);
-  b.flow = torch::cat(fl, 0).contiguous();
-  b.valid = torch::cat(va, 0);
-  return b;
-}
-
 nlohmann::json Json(const std::string& rel) { return nlohmann::json::parse(testing::ReadText(RefDir() + "/" + rel)); }
 
 double Rel(double a, double b) { return std::abs(a - b) / std::max(std::abs(b), 1e-30); }
@@ -73,7 +54,7 @@ void RunOfficialStep(StepCase c) {
   EXPECT_LE(Rel(lr0, ref["lr_used_for_step0"].get<double>()), 1e-12);
   EXPECT_LE(Rel(OneCycleLr(1, total, max_lr), ref["lr_after_scheduler_step"].get<double>()), 1e-12);
 
-  const Batch b = ReferenceBatch();
+  const testing::TrainBatch b = testing::ReferenceTrainBatch();
   LossOptions lo;
   lo.gamma = args["gamma"].get<double>();
   ForwardOptions fo;

@@ -5,6 +5,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "flowanything/io/dir_list.h"
 #include "flowanything/train/dataset_lists.h"
 #include "flowanything/util/error.h"
 
@@ -21,27 +22,6 @@ bool Exists(const fs::path& p) {
 bool IsDir(const fs::path& p) {
   std::error_code ec;
   return fs::is_directory(p, ec);
-}
-
-// Regular files of `dir` whose names end with `suffix`, sorted (Python's sorted(glob(...))).
-std::vector<fs::path> Files(const fs::path& dir, const std::string& suffix) {
-  std::vector<fs::path> v;
-  std::error_code ec;
-  for (const auto& e : fs::directory_iterator(dir, ec)) {
-    const std::string name = e.path().filename().string();
-    if (e.is_regular_file(ec) && name.size() >= suffix.size() && name.ends_with(suffix)) v.push_back(e.path());
-  }
-  std::sort(v.begin(), v.end());
-  return v;
-}
-
-std::vector<fs::path> Dirs(const fs::path& dir) {
-  std::vector<fs::path> v;
-  std::error_code ec;
-  for (const auto& e : fs::directory_iterator(dir, ec))
-    if (e.is_directory(ec)) v.push_back(e.path());
-  std::sort(v.begin(), v.end());
-  return v;
 }
 
 FileRef Ref(const fs::path& p) { return FileRef{p.string(), -1, 0, ""}; }
@@ -88,7 +68,7 @@ std::vector<SampleRef> ListChairs(const std::string& root_in) {
       split = ReadSplit(p);
       break;
     }
-  const std::vector<fs::path> flows = Files(data, "_flow.flo");
+  const std::vector<fs::path> flows = SortedFiles(data, "_flow.flo");
   if (!split.empty() && split.size() != flows.size())
     throw FileError(data.string(), "holds " + std::to_string(flows.size()) + " flows but chairs_split.txt has " +
                                        std::to_string(split.size()) + " lines");
@@ -111,11 +91,11 @@ std::vector<SampleRef> ListThings(const std::string& root_in, bool clean, bool f
   const std::string kind = final_pass ? "things" : "things-clean";
   for (const std::string& pass : passes)
     for (const std::string direction : {"into_future", "into_past"})
-      for (const fs::path& letter : Dirs(root / pass / "TRAIN"))
-        for (const fs::path& seq : Dirs(letter)) {
+      for (const fs::path& letter : SortedDirs(root / pass / "TRAIN"))
+        for (const fs::path& seq : SortedDirs(letter)) {
           const fs::path rel = fs::path(letter.filename()) / seq.filename();
-          const std::vector<fs::path> images = Files(seq / "left", ".png");
-          const std::vector<fs::path> flows = Files(root / "optical_flow" / "TRAIN" / rel / direction / "left", ".pfm");
+          const std::vector<fs::path> images = SortedFiles(seq / "left", ".png");
+          const std::vector<fs::path> flows = SortedFiles(root / "optical_flow" / "TRAIN" / rel / direction / "left", ".pfm");
           const size_t n = std::min(images.size(), flows.size());
           for (size_t i = 0; i + 1 < n; ++i) {
             const bool future = direction == "into_future";
@@ -135,8 +115,8 @@ std::vector<SampleRef> ListSintel(const std::string& root_in, bool clean, bool f
   if (final_pass) passes.push_back("final");
   const std::string kind = clean && final_pass ? "sintel" : clean ? "sintel-clean" : "sintel-final";
   for (const std::string& pass : passes)
-    for (const fs::path& scene : Dirs(root / pass)) {
-      const std::vector<fs::path> frames = Files(scene, ".png");
+    for (const fs::path& scene : SortedDirs(root / pass)) {
+      const std::vector<fs::path> frames = SortedFiles(scene, ".png");
       const std::string s = scene.filename().string();
       for (size_t i = 0; i + 1 < frames.size(); ++i) {
         const fs::path gt = root / "flow" / s / (frames[i].stem().string() + ".flo");
@@ -150,7 +130,7 @@ std::vector<SampleRef> ListSintel(const std::string& root_in, bool clean, bool f
 std::vector<SampleRef> ListKitti(const std::string& root_in) {
   const fs::path root = Sub(fs::path(root_in), "training");
   std::vector<SampleRef> out;
-  for (const fs::path& gt : Files(root / "flow_occ", "_10.png")) {
+  for (const fs::path& gt : SortedFiles(root / "flow_occ", "_10.png")) {
     const std::string stem = gt.stem().string();
     const std::string id = stem.substr(0, stem.size() - 3);
     const fs::path i1 = root / "image_2" / (id + "_10.png"), i2 = root / "image_2" / (id + "_11.png");
@@ -163,8 +143,8 @@ std::vector<SampleRef> ListKitti(const std::string& root_in) {
 std::vector<SampleRef> ListHd1k(const std::string& root_in) {
   const fs::path root(root_in);
   std::vector<SampleRef> out;
-  const std::vector<fs::path> all_flows = Files(root / "hd1k_flow_gt" / "flow_occ", ".png");
-  const std::vector<fs::path> all_images = Files(root / "hd1k_input" / "image_2", ".png");
+  const std::vector<fs::path> all_flows = SortedFiles(root / "hd1k_flow_gt" / "flow_occ", ".png");
+  const std::vector<fs::path> all_images = SortedFiles(root / "hd1k_input" / "image_2", ".png");
   for (int seq = 0;; ++seq) {
     char prefix[16];
     std::snprintf(prefix, sizeof prefix, "%06d_", seq);
@@ -192,9 +172,9 @@ std::vector<SampleRef> ListSpring(const std::string& root_in) {
     std::snprintf(name, sizeof name, "flow_%s_%s_%04zu.flo5", dir, cam.c_str(), frame);
     return scene / ("flow_" + std::string(dir) + "_" + cam) / name;
   };
-  for (const fs::path& scene : Dirs(root))
+  for (const fs::path& scene : SortedDirs(root))
     for (const std::string cam : {"left", "right"}) {
-      const std::vector<fs::path> images = Files(scene / ("frame_" + cam), ".png");
+      const std::vector<fs::path> images = SortedFiles(scene / ("frame_" + cam), ".png");
       const std::string s = scene.filename().string();
       auto add = [&](const char* dir, size_t a, size_t b, size_t frame) {
         SampleRef r = Sample("spring/" + s + "/" + cam + "/" + dir + "/" + images[a].stem().string(), "spring", images[a],
