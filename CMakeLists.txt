@@ -36,6 +36,8 @@ find_package(Threads REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(SPNG REQUIRED IMPORTED_TARGET spng)
 pkg_check_modules(TURBOJPEG REQUIRED IMPORTED_TARGET libturbojpeg)
+# zlib: CRC-32 and Adler-32 of the PNG writer (io/deflate.cc has its own encoder).
+find_package(ZLIB REQUIRED)
 
 # LibTorch (Debian: libtorch-dev) builds the plugin libflowanything_torch.so (TorchScript models, the
 # flow networks, training). Without it everything else builds and the torch tests are not built.
@@ -55,7 +57,7 @@ include(cmake/FlowAnythingModules.cmake)
 fa_module(util PUBLIC Threads::Threads opencv_core PRIVATE ${CMAKE_DL_LIBS})
 target_compile_definitions(fa_util PRIVATE FLOWANYTHING_PLUGIN_DIR="${CMAKE_BINARY_DIR}")
 fa_module(geometry PUBLIC fa_util)
-fa_module(io PUBLIC fa_util opencv_imgproc PRIVATE PkgConfig::SPNG PkgConfig::TURBOJPEG)
+fa_module(io PUBLIC fa_util opencv_imgproc PRIVATE PkgConfig::SPNG PkgConfig::TURBOJPEG ZLIB::ZLIB)
 fa_module(depth PUBLIC fa_io)
 fa_module(mpi PUBLIC fa_util opencv_imgproc)
 fa_module(render PUBLIC fa_mpi fa_geometry PRIVATE opencv_photo)

@@ -2,6 +2,7 @@
 
 #include <spng.h>
 #include <turbojpeg.h>
+#include <zlib.h>
 
 #include <cstdlib>
 #include <cstring>
@@ -9,6 +10,7 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "flowanything/io/deflate.h"
 #include "flowanything/io/image_io.h"
 #include "flowanything/util/error.h"
 #include "flowanything/util/plugin.h"
@@ -158,39 +160,82 @@ cv::Mat DecodeImage(const std::vector<unsigned char>& bytes, const std::string& 
   return m;
 }
 
+namespace {
+
+// One row of a BGR(A) or grey image in PNG's sample order: RGB(A), 16-bit samples big-endian.
+void PngRow(const unsigned char* src, int cols, int ch, bool wide, unsigned char* dst) {
+  if (!wide && ch == 1) {
+    std::memcpy(dst, src, cols);
+  } else if (!wide && ch == 3) {
+    for (int x = 0; x < cols; ++x, src += 3, dst += 3) dst[0] = src[2], dst[1] = src[1], dst[2] = src[0];
+  } else if (!wide) {
+    for (int x = 0; x < cols; ++x, src += 4, dst += 4) dst[0] = src[2], dst[1] = src[1], dst[2] = src[0], dst[3] = src[3];
+  } else {
+    for (int x = 0; x < cols; ++x, src += 2 * ch, dst += 2 * ch)
+      for (int c = 0; c < ch; ++c) {
+        const int from = (ch >= 3 && c < 3) ? 2 - c : c;
+        uint16_t v;
+        std::memcpy(&v, src + 2 * from, 2);
+        dst[2 * c] = static_cast<unsigned char>(v >> 8), dst[2 * c + 1] = static_cast<unsigned char>(v);
+      }
+  }
+}
+
+}  // namespace
+
 std::vector<unsigned char> EncodePngBytes(const cv::Mat& image, PngContent content) {
   const int ch = image.channels();
   if (image.empty() || (image.depth() != CV_8U && image.depth() != CV_16U) || (ch != 1 && ch != 3 && ch != 4))
     throw Error("PNG encoding: unsupported image (" + std::to_string(image.cols) + "x" + std::to_string(image.rows) + ", type " +
                 std::to_string(image.type()) + ")");
-  cv::Mat rgb;
-  if (ch == 3)
-    cv::cvtColor(image, rgb, cv::COLOR_BGR2RGB);
-  else if (ch == 4)
-    cv::cvtColor(image, rgb, cv::COLOR_BGRA2RGBA);
-  else
-    rgb = image.isContinuous() ? image : image.clone();
-  SpngCtx c(SPNG_CTX_ENCODER);
-  if (!c.ctx) throw Error("out of memory");
-  spng_set_option(c.ctx, SPNG_ENCODE_TO_BUFFER, 1);
-  spng_set_option(c.ctx, SPNG_IMG_COMPRESSION_LEVEL, 1);
-  const bool mask = content == PngContent::kMask;
-  spng_set_option(c.ctx, SPNG_IMG_COMPRESSION_STRATEGY, mask ? 0 : 2);  // Z_DEFAULT_STRATEGY : Z_HUFFMAN_ONLY
-  spng_set_option(c.ctx, SPNG_FILTER_CHOICE, mask ? SPNG_FILTER_CHOICE_NONE : SPNG_FILTER_CHOICE_UP);
-  spng_ihdr ihdr{};
-  ihdr.width = static_cast<uint32_t>(image.cols);
-  ihdr.height = static_cast<uint32_t>(image.rows);
-  ihdr.bit_depth = image.depth() == CV_16U ? 16 : 8;
-  ihdr.color_type = ch == 1 ? SPNG_COLOR_TYPE_GRAYSCALE : ch == 3 ? SPNG_COLOR_TYPE_TRUECOLOR : SPNG_COLOR_TYPE_TRUECOLOR_ALPHA;
-  int err = spng_set_ihdr(c.ctx, &ihdr);
-  if (!err) err = spng_encode_image(c.ctx, rgb.data, rgb.total() * rgb.elemSize(), SPNG_FMT_PNG, SPNG_ENCODE_FINALIZE);
-  if (err) throw Error(std::string("PNG encoding failed (") + spng_strerror(err) + ")");
-  size_t len = 0;
-  void* buf = spng_get_png_buffer(c.ctx, &len, &err);
-  if (!buf || err) throw Error("PNG encoding failed");
-  std::vector<unsigned char> out(static_cast<unsigned char*>(buf), static_cast<unsigned char*>(buf) + len);
-  std::free(buf);
-  return out;
+  const bool wide = image.depth() == CV_16U;
+  const size_t row_bytes = size_t(image.cols) * image.elemSize();
+  const size_t line = 1 + row_bytes;  // filter type, then the row
+  // The scanlines in PNG order (RGB(A), big-endian samples), Up-filtered for photos: each byte
+  // minus the one above it (row 0 unfiltered).
+  std::vector<unsigned char> lines(line * image.rows);
+  std::vector<unsigned char> rows[2] = {std::vector<unsigned char>(row_bytes), std::vector<unsigned char>(row_bytes)};
+  const bool up = content == PngContent::kPhoto;
+  for (int y = 0; y < image.rows; ++y) {
+    unsigned char* raw = rows[y & 1].data();
+    PngRow(image.ptr<unsigned char>(y), image.cols, ch, wide, raw);
+    unsigned char* out = lines.data() + line * y;
+    const unsigned char* above = rows[(y + 1) & 1].data();
+    if (up && y > 0) {
+      out[0] = 2;
+      for (size_t i = 0; i < row_bytes; ++i) out[1 + i] = static_cast<unsigned char>(raw[i] - above[i]);
+    } else {
+      out[0] = 0;
+      std::memcpy(out + 1, raw, row_bytes);
+    }
+  }
+  std::vector<unsigned char> png;
+  png.reserve(lines.size() + 1024);
+  auto put32 = [&](uint32_t v) {
+    for (int b = 3; b >= 0; --b) png.push_back(static_cast<unsigned char>(v >> (8 * b)));
+  };
+  // A chunk: length, type and data, then the CRC of type and data.
+  auto chunk = [&](const char* type, auto&& write_data) {
+    const size_t at = png.size();
+    put32(0);
+    png.insert(png.end(), type, type + 4);
+    write_data();
+    const size_t len = png.size() - at - 8;
+    for (int b = 3; b >= 0; --b) png[at + 3 - b] = static_cast<unsigned char>(len >> (8 * b));
+    put32(static_cast<uint32_t>(crc32_z(crc32(0L, Z_NULL, 0), png.data() + at + 4, len + 4)));
+  };
+  static const unsigned char kSignature[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+  png.insert(png.end(), kSignature, kSignature + 8);
+  chunk("IHDR", [&] {
+    put32(static_cast<uint32_t>(image.cols));
+    put32(static_cast<uint32_t>(image.rows));
+    png.push_back(wide ? 16 : 8);
+    png.push_back(ch == 1 ? 0 : ch == 3 ? 2 : 6);  // grey, RGB, RGBA
+    png.push_back(0), png.push_back(0), png.push_back(0);  // deflate, adaptive filters, no interlace
+  });
+  chunk("IDAT", [&] { AppendZlibStream(lines.data(), lines.size(), &png); });
+  chunk("IEND", [] {});
+  return png;
 }
 
 std::vector<unsigned char> EncodeJpegBytes(const cv::Mat& image, int quality) {

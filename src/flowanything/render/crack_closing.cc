@@ -93,20 +93,33 @@ int CloseCracks(TargetView& v, const CrackClosingOptions& o) {
   // The neighbour sums are needed at the cracks only. Where they are exact in double (nearly
   // always: colours in 0..255, depths within 2^29 of each other), summing each window directly
   // gives what the whole-image box filters give; otherwise those are run.
-  double c_lo = std::numeric_limits<double>::infinity(), c_hi = 0, z_lo = c_lo, z_hi = 0;
-  for (int y = 0; y < covered.rows; ++y)
+  // The magnitude ranges of the straight colours and depths of covered pixels (nonzero ones), in
+  // float (exact: they are floats) with a flag for anything not finite, in a loop that vectorises.
+  float c_lo = std::numeric_limits<float>::infinity(), c_hi = 0, z_lo = c_lo, z_hi = 0;
+  bool finite = true;
+  for (int y = 0; y < covered.rows; ++y) {
+    const uchar* m = covered[y];
+    const float* a = v.coverage[y];
+    const float* col = v.colour[y][0].val;
+    const float* z = v.depth[y];
     for (int x = 0; x < covered.cols; ++x) {
-      if (!covered(y, x)) continue;
-      const cv::Vec3f c = v.colour(y, x) / v.coverage(y, x);
+      const bool in = m[x] != 0;
+      const float inv = 1.f / a[x];  // as cv::Vec3f / float: times the reciprocal
       for (int k = 0; k < 3; ++k) {
-        const double a = std::abs(c[k]);
-        if (a > 0) c_lo = std::min(c_lo, a), c_hi = std::max(c_hi, a);
-        if (!std::isfinite(a)) c_hi = a;
+        const float c = std::abs(col[3 * x + k] * inv);
+        const bool use = in && c > 0;
+        c_lo = use && c < c_lo ? c : c_lo;
+        c_hi = use && c > c_hi ? c : c_hi;
+        finite = finite && !(in && !(c <= std::numeric_limits<float>::max()));
       }
-      const double z = std::abs(v.depth(y, x));
-      if (z > 0) z_lo = std::min(z_lo, z), z_hi = std::max(z_hi, z);
-      if (!std::isfinite(z)) z_hi = z;
+      const float d = std::abs(z[x]);
+      const bool use = in && d > 0;
+      z_lo = use && d < z_lo ? d : z_lo;
+      z_hi = use && d > z_hi ? d : z_hi;
+      finite = finite && !(in && !(d <= std::numeric_limits<float>::max()));
     }
+  }
+  if (!finite) c_hi = z_hi = std::numeric_limits<float>::infinity();
   const int side = 2 * o.radius + 1;
   if (!SumsAreExact(c_lo, c_hi, side * side) || !SumsAreExact(z_lo, z_hi, side * side)) return CloseCracksWholeImage(v, o);
   // Every crack's statistics first, from the view as rendered; then the writes.

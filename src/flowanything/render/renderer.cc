@@ -4,6 +4,10 @@
 #include <cmath>
 #include <vector>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #include "flowanything/util/parallel.h"
 
 namespace fa {
@@ -23,23 +27,46 @@ struct PlaneWarp {
   bool usable;
 };
 
+// Four floats side by side (a premultiplied sample, or an accumulator), with SSE where there is
+// SSE: each lane gets the same IEEE operations as the scalar code, so the same values.
+#if defined(__SSE2__)
+struct F4 {
+  __m128 v;
+  static F4 Zero() { return {_mm_setzero_ps()}; }
+  static F4 Load(const float* p) { return {_mm_loadu_ps(p)}; }
+  void Store(float* p) const { _mm_storeu_ps(p, v); }
+  F4 PlusTimes(F4 a, float w) const { return {_mm_add_ps(v, _mm_mul_ps(a.v, _mm_set1_ps(w)))}; }  // this + a * w
+  float Last() const { return _mm_cvtss_f32(_mm_shuffle_ps(v, v, _MM_SHUFFLE(3, 3, 3, 3))); }
+};
+#else
+struct F4 {
+  float v[4];
+  static F4 Zero() { return {{0, 0, 0, 0}}; }
+  static F4 Load(const float* p) { return {{p[0], p[1], p[2], p[3]}}; }
+  void Store(float* p) const { std::copy(v, v + 4, p); }
+  F4 PlusTimes(F4 a, float w) const { return {{v[0] + a.v[0] * w, v[1] + a.v[1] * w, v[2] + a.v[2] * w, v[3] + a.v[3] * w}}; }
+  float Last() const { return v[3]; }
+};
+#endif
+
 // Adds weight * sample(x, y .. x+1) of one source row to acc, the left tap first; taps outside
 // the row's runs are transparent and add nothing.
-inline void AccumulateRow(const MpiPlane& p, int x0, int y, float wx0, float wx1, float wy, cv::Vec4f& acc) {
+inline void AccumulateRow(const MpiPlane& p, int x0, int y, float wx0, float wx1, float wy, F4& acc) {
   const MpiRun* r = p.RunsBegin(y);
   const MpiRun* const e = p.RunsEnd(y);
   while (r != e && r->x_end <= x0) ++r;  // the first run ending after x0
   if (r == e || r->x_begin > x0 + 1) return;
   const Rgba* row = p.samples.data() + r->offset - r->x_begin;
-  if (x0 >= r->x_begin) acc += row[x0] * (wx0 * wy);
+  if (x0 >= r->x_begin) acc = acc.PlusTimes(F4::Load(row[x0].val), wx0 * wy);
   if (x0 + 1 < r->x_end) {
-    acc += row[x0 + 1] * (wx1 * wy);
+    acc = acc.PlusTimes(F4::Load(row[x0 + 1].val), wx1 * wy);
   } else if (++r != e && r->x_begin == x0 + 1) {
-    acc += p.samples[r->offset] * (wx1 * wy);
+    acc = acc.PlusTimes(F4::Load(p.samples[r->offset].val), wx1 * wy);
   }
 }
 
 constexpr int kBlock = MpiPlane::kOccupancyBlock;  // the sub-tiles the occupancy index is tested for
+static_assert(kTile % kBlock == 0);
 
 // The source box (floor of the corners' positions, widened by a pixel for rounding) that the
 // target box [x0, x1) x [y0, y1) maps into under h, or false where part of it lies behind the
@@ -79,18 +106,23 @@ TargetView RenderTarget(const Mpi& mpi, const ViewPair& views) {
   }
   const int tiles_x = (tw + kTile - 1) / kTile, tiles_y = (th + kTile - 1) / kTile;
   ParallelFor(tiles_x * tiles_y, 4, [&](int begin, int end) {
-    float T[kTile * kTile], cb[kTile * kTile], cg[kTile * kTile], cr[kTile * kTile], cov[kTile * kTile],
-        zs[kTile * kTile];
+    // Per pixel of the tile: transmittance, the premultiplied colour and coverage (b, g, r, a side
+    // by side) and the coverage-weighted depth.
+    float T[kTile * kTile], zs[kTile * kTile];
+    alignas(16) float acc[kTile * kTile * 4];
     for (int tile = begin; tile < end; ++tile) {
       const int x0 = (tile % tiles_x) * kTile, y0 = (tile / tiles_x) * kTile;
       const int x1 = std::min(tw, x0 + kTile), y1 = std::min(th, y0 + kTile);
       const int tcols = x1 - x0, count = tcols * (y1 - y0);
       std::fill(T, T + count, 1.f);
-      std::fill(cb, cb + count, 0.f);
-      std::fill(cg, cg + count, 0.f);
-      std::fill(cr, cr + count, 0.f);
-      std::fill(cov, cov + count, 0.f);
+      std::fill(acc, acc + 4 * count, 0.f);
       std::fill(zs, zs + count, 0.f);
+      // The largest transmittance left in each kBlock x kBlock part: a part below kOpaque is done.
+      constexpr int kParts = kTile / kBlock;
+      float part_t[kParts * kParts];
+      for (int py = 0; py < kParts; ++py)
+        for (int px = 0; px < kParts; ++px)
+          part_t[py * kParts + px] = x0 + px * kBlock < x1 && y0 + py * kBlock < y1 ? 1.f : 0.f;  // 0: outside
       for (int n = 0; n < planes; ++n) {
         if (!warps[n].usable) continue;
         const float* h = warps[n].h;
@@ -101,11 +133,12 @@ TargetView RenderTarget(const Mpi& mpi, const ViewPair& views) {
             (!plane.Touches(tb[0], tb[1], tb[2], tb[3]) || !plane.MayHold(tb[0], tb[1], tb[2], tb[3])))
           continue;
         const float depth = plane.depth;
-        float max_t = 0;
-        // Then, within the tile, each kBlock x kBlock part whose footprint holds no opacity: every
-        // tap there is transparent, which adds nothing.
+        // Then, within the tile, each part already opaque, or whose footprint holds no opacity:
+        // every tap there is transparent, which adds nothing.
         for (int by = y0; by < y1; by += kBlock)
         for (int bx = x0; bx < x1; bx += kBlock) {
+        float& part_max = part_t[((by - y0) / kBlock) * kParts + (bx - x0) / kBlock];
+        if (part_max < kOpaque) continue;
         const int bx1 = std::min(x1, bx + kBlock), by1 = std::min(y1, by + kBlock);
         int box[4];
         if (SourceFootprint(h, bx, by, bx1, by1, mpi.width, mpi.height, box) &&
@@ -134,22 +167,23 @@ TargetView RenderTarget(const Mpi& mpi, const ViewPair& views) {
             const int ix = xs < 0 ? -1 : static_cast<int>(xs), iy = ys < 0 ? -1 : static_cast<int>(ys);
             if (!plane.MayHold2x2(ix, iy)) continue;  // four transparent taps add nothing
             const float fx = xs - ix, fy = ys - iy;
-            cv::Vec4f s(0, 0, 0, 0);
+            F4 s = F4::Zero();
             AccumulateRow(plane, ix, iy, 1 - fx, fx, 1 - fy, s);
             AccumulateRow(plane, ix, iy + 1, 1 - fx, fx, fy, s);
-            if (s[3] <= 0) continue;
+            const float alpha = s.Last();
+            if (alpha <= 0) continue;
             const float t = T[i];
-            cb[i] += t * s[0];
-            cg[i] += t * s[1];
-            cr[i] += t * s[2];
-            cov[i] += t * s[3];
-            zs[i] += t * s[3] * depth / w;
-            T[i] = t * (1 - std::min(s[3], 1.f));
+            F4::Load(acc + 4 * i).PlusTimes(s, t).Store(acc + 4 * i);
+            zs[i] += t * alpha * depth / w;
+            T[i] = t * (1 - std::min(alpha, 1.f));
           }
         }
+        float m = 0;
+        for (int y = by; y < by1; ++y)
+          for (int i = (y - y0) * tcols + (bx - x0), e = i + (bx1 - bx); i < e; ++i) m = std::max(m, T[i]);
+        part_max = m;
         }
-        for (int i = 0; i < count; ++i) max_t = std::max(max_t, T[i]);
-        if (max_t < kOpaque) break;
+        if (*std::max_element(part_t, part_t + kParts * kParts) < kOpaque) break;
       }
       for (int y = y0; y < y1; ++y) {
         cv::Vec3f* c = out.colour[y];
@@ -157,9 +191,10 @@ TargetView RenderTarget(const Mpi& mpi, const ViewPair& views) {
         float* z = out.depth[y];
         for (int x = x0; x < x1; ++x) {
           const int i = (y - y0) * tcols + (x - x0);
-          c[x] = cv::Vec3f(cb[i], cg[i], cr[i]);
-          a[x] = cov[i];
-          z[x] = cov[i] > 0 ? zs[i] / cov[i] : 0.f;
+          const float* p = acc + 4 * i;
+          c[x] = cv::Vec3f(p[0], p[1], p[2]);
+          a[x] = p[3];
+          z[x] = p[3] > 0 ? zs[i] / p[3] : 0.f;
         }
       }
     }
@@ -240,43 +275,55 @@ cv::Mat1b OcclusionMask(const SourceView& source, const TargetView& target, doub
   const int w = source.flow.cols, h = source.flow.rows;
   const int tw = target.depth.cols, th = target.depth.rows;
   cv::Mat1b occ(h, w, uchar(0));
-  // 1 / depth of each target pixel, once (each is read by up to four source points).
-  cv::Mat1d inverse(th, tw);
+  // Per target pixel, once (each is read by up to four source points): its coverage where it holds
+  // content (coverage and depth > 0, else 0) and 1 / depth, side by side.
+  struct Tap {
+    float coverage;
+    double inverse;
+  };
+  std::vector<Tap> taps(size_t(tw) * th);
   ParallelFor(th, 16, [&](int begin, int end) {
-    for (int y = begin; y < end; ++y)
-      for (int x = 0; x < tw; ++x) {
-        const float z = target.depth(y, x);
-        inverse(y, x) = z > 0 ? 1.0 / z : 0.0;
-      }
+    for (int y = begin; y < end; ++y) {
+      const float* a = target.coverage[y];
+      const float* z = target.depth[y];
+      Tap* t = taps.data() + size_t(y) * tw;
+      for (int x = 0; x < tw; ++x)
+        t[x] = {a[x] > 0 && z[x] > 0 ? a[x] : 0.f, z[x] > 0 ? 1.0 / z[x] : 0.0};
+    }
   });
   ParallelFor(h, 16, [&](int begin, int end) {
-    for (int y = begin; y < end; ++y)
+    for (int y = begin; y < end; ++y) {
+      const uchar* valid = source.valid[y];
+      const cv::Vec2f* flow = source.flow[y];
+      const float* own_depth = source.target_depth[y];
+      uchar* o = occ[y];
       for (int x = 0; x < w; ++x) {
-        if (!source.valid(y, x)) continue;
-        const float xt = x + source.flow(y, x)[0], yt = y + source.flow(y, x)[1];
+        if (!valid[x]) continue;
+        const float xt = x + flow[x][0], yt = y + flow[x][1];
         if (!(xt >= 0 && yt >= 0 && xt <= tw - 1 && yt <= th - 1)) {
-          occ(y, x) = 1;
+          o[x] = 1;
           continue;
         }
         const int ix = std::max(0, std::min(static_cast<int>(xt), tw - 2)), iy = std::max(0, std::min(static_cast<int>(yt), th - 2));
         const float fx = xt - ix, fy = yt - iy;
         double num = 0, den = 0;
         const float wts[4] = {(1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy};
+        const Tap* row0 = taps.data() + size_t(iy) * tw + ix;
+        const Tap* quad[4] = {row0, row0 + 1, row0 + tw, row0 + tw + 1};
         for (int k = 0; k < 4; ++k) {
-          const int xx = ix + (k & 1), yy = iy + (k >> 1);
-          const float a = target.coverage(yy, xx), z = target.depth(yy, xx);
-          if (a > 0 && z > 0 && wts[k] > 0) {
-            num = std::max(num, inverse(yy, xx));  // the nearest content any tap sees
-            den += wts[k] * a;
+          if (quad[k]->coverage > 0 && wts[k] > 0) {
+            num = std::max(num, quad[k]->inverse);  // the nearest content any tap sees
+            den += wts[k] * quad[k]->coverage;
           }
         }
         if (den < 0.5) {  // a hole: the point itself is not seen there either
-          occ(y, x) = 1;
+          o[x] = 1;
           continue;
         }
-        const double seen = num, own = 1.0 / source.target_depth(y, x);
-        if (seen > own + disparity_tolerance) occ(y, x) = 1;
+        const double seen = num, own = 1.0 / own_depth[x];
+        if (seen > own + disparity_tolerance) o[x] = 1;
       }
+    }
   });
   return occ;
 }
