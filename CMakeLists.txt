@@ -36,7 +36,8 @@ find_package(Threads REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(SPNG REQUIRED IMPORTED_TARGET spng)
 pkg_check_modules(TURBOJPEG REQUIRED IMPORTED_TARGET libturbojpeg)
-# zlib: CRC-32 and Adler-32 of the PNG writer (io/deflate.cc has its own encoder).
+# libdeflate: PNG decoding and checksums (io/deflate.cc has its own encoder); zlib: its tests' decoder.
+pkg_check_modules(DEFLATE REQUIRED IMPORTED_TARGET libdeflate)
 find_package(ZLIB REQUIRED)
 
 # LibTorch (Debian: libtorch-dev) builds the plugin libflowanything_torch.so (TorchScript models, the
@@ -57,7 +58,7 @@ include(cmake/FlowAnythingModules.cmake)
 fa_module(util PUBLIC Threads::Threads opencv_core PRIVATE ${CMAKE_DL_LIBS})
 target_compile_definitions(fa_util PRIVATE FLOWANYTHING_PLUGIN_DIR="${CMAKE_BINARY_DIR}")
 fa_module(geometry PUBLIC fa_util)
-fa_module(io PUBLIC fa_util opencv_imgproc PRIVATE PkgConfig::SPNG PkgConfig::TURBOJPEG ZLIB::ZLIB)
+fa_module(io PUBLIC fa_util opencv_imgproc PRIVATE PkgConfig::SPNG PkgConfig::TURBOJPEG PkgConfig::DEFLATE)
 fa_module(depth PUBLIC fa_io)
 fa_module(mpi PUBLIC fa_util opencv_imgproc)
 fa_module(render PUBLIC fa_mpi fa_geometry PRIVATE opencv_photo)
@@ -142,7 +143,7 @@ if(FLOWANYTHING_BUILD_TESTS)
                                                 FA_CLI_PATH="$<TARGET_FILE:flowanything>")
   # One test process per module (fast: no per-test start-up); cli end-to-end tests are labelled.
   fa_module_test(geometry)
-  fa_module_test(io)
+  fa_module_test(io DEPS ZLIB::ZLIB)
   if(HDF5_FOUND)
     target_compile_definitions(fa_io_test PRIVATE FA_BUILT_WITH_HDF5=1)
   endif()

@@ -13,7 +13,7 @@ $SUDO apt-get update -qq
 $SUDO apt-get install -y -qq --no-install-recommends \
   build-essential cmake pkg-config \
   libopencv-dev libcli11-dev nlohmann-json3-dev \
-  libgtest-dev libbenchmark-dev libhdf5-dev chromium libspng-dev zlib1g-dev libturbojpeg0-dev ccache \
+  libgtest-dev libbenchmark-dev libhdf5-dev chromium libspng-dev libdeflate-dev zlib1g-dev libturbojpeg0-dev ccache \
   libtorch-dev libgloo-dev libopenblas0-openmp python3-torch python3-torchvision xz-utils >/dev/null
 cmake -S . -B build -DCMAKE_BUILD_TYPE=Release >/dev/null
 cmake --build build -j "$(nproc)"

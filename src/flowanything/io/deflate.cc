@@ -1,6 +1,6 @@
 #include "flowanything/io/deflate.h"
 
-#include <zlib.h>
+#include <libdeflate.h>
 
 #include <algorithm>
 #include <array>
@@ -293,7 +293,7 @@ void AppendZlibStream(const unsigned char* data, size_t size, std::vector<unsign
   }
   w.AlignToByte();
   unsigned char* e = w.end();
-  const uLong adler = adler32_z(adler32(0L, Z_NULL, 0), data, size);
+  const uint32_t adler = libdeflate_adler32(1, data, size);
   for (int b = 3; b >= 0; --b) *e++ = static_cast<unsigned char>(adler >> (8 * b));
   out->resize(static_cast<size_t>(e - out->data()));
 }

@@ -2,7 +2,7 @@
 
 #include <spng.h>
 #include <turbojpeg.h>
-#include <zlib.h>
+#include <libdeflate.h>
 
 #include <cstdlib>
 #include <cstring>
@@ -53,9 +53,110 @@ struct SpngCtx {
   ~SpngCtx() { spng_ctx_free(ctx); }
 };
 
+// Undoes PNG filter `type` on one row of n bytes in place (RFC 2083 6), `prior` the row above
+// (unfiltered; zeros for the first row), bpp bytes per pixel. False for an unknown filter type.
+bool Unfilter(int type, unsigned char* row, const unsigned char* prior, size_t n, int bpp) {
+  switch (type) {
+    case 0: return true;
+    case 1:
+      for (size_t i = bpp; i < n; ++i) row[i] = static_cast<unsigned char>(row[i] + row[i - bpp]);
+      return true;
+    case 2:
+      for (size_t i = 0; i < n; ++i) row[i] = static_cast<unsigned char>(row[i] + prior[i]);
+      return true;
+    case 3:
+      for (size_t i = 0; i < n; ++i) {
+        const int left = i >= size_t(bpp) ? row[i - bpp] : 0;
+        row[i] = static_cast<unsigned char>(row[i] + ((left + prior[i]) >> 1));
+      }
+      return true;
+    case 4:
+      for (size_t i = 0; i < n; ++i) {
+        const int a = i >= size_t(bpp) ? row[i - bpp] : 0, b = prior[i], c = i >= size_t(bpp) ? prior[i - bpp] : 0;
+        const int p = a + b - c, pa = std::abs(p - a), pb = std::abs(p - b), pc = std::abs(p - c);
+        row[i] = static_cast<unsigned char>(row[i] + (pa <= pb && pa <= pc ? a : pb <= pc ? b : c));
+      }
+      return true;
+    default: return false;
+  }
+}
+
+// The common PNG (8-bit grey, RGB or RGBA, not interlaced, no palette or tRNS, every CRC right,
+// one zlib stream filling the IDAT chunks exactly) through libdeflate, 2-3x faster than libspng
+// with zlib. False for anything else, which libspng then decodes (or reports).
+bool DecodeCommonPng(const std::vector<unsigned char>& bytes, cv::Mat* out) {
+  const unsigned char* d = bytes.data();
+  const size_t n = bytes.size();
+  if (n < 33 || d[24] != 8 || d[28] != 0) return false;  // 8-bit, not interlaced
+  const int type = d[25];
+  const int ch = type == 0 ? 1 : type == 2 ? 3 : type == 6 ? 4 : 0;
+  const uint32_t w = Be32(d + 16), h = Be32(d + 20);
+  if (ch == 0 || w == 0 || h == 0 || w > uint32_t(kMaxImageSide) || h > uint32_t(kMaxImageSide)) return false;
+  // Walk the chunks: critical ones must be IHDR, IDAT (consecutive), IEND with correct CRCs;
+  // ancillary ones are skipped as libspng skips them (tRNS changes the channels: not here).
+  std::vector<unsigned char> idat;  // the IDAT data, copied when it spans chunks
+  const unsigned char* stream = nullptr;
+  size_t stream_size = 0;
+  bool seen_idat = false, idat_done = false, end = false;
+  for (size_t off = 8; off + 12 <= n && !end;) {
+    const uint32_t len = Be32(d + off);
+    if (len > n - off - 12) return false;
+    const unsigned char* t = d + off + 4;
+    const bool critical = (t[0] & 0x20) == 0;
+    if (std::memcmp(t, "tRNS", 4) == 0 || std::memcmp(t, "PLTE", 4) == 0) return false;
+    if (critical && libdeflate_crc32(0, t, len + 4) != Be32(t + 4 + len)) return false;
+    if (std::memcmp(t, "IDAT", 4) == 0) {
+      if (idat_done) return false;
+      if (seen_idat && idat.empty()) idat.assign(stream, stream + stream_size);
+      if (!seen_idat) stream = t + 4, stream_size = len;
+      else idat.insert(idat.end(), t + 4, t + 4 + len);
+      seen_idat = true;
+    } else {
+      if (seen_idat) idat_done = true;
+      if (std::memcmp(t, "IEND", 4) == 0) end = true;
+      else if (critical && std::memcmp(t, "IHDR", 4) != 0) return false;  // an unknown critical chunk
+      if (std::memcmp(t, "IHDR", 4) == 0 && off != 8) return false;
+    }
+    off += 12 + static_cast<size_t>(len);
+  }
+  if (!end || !seen_idat) return false;
+  const size_t row_bytes = size_t(w) * ch, line = row_bytes + 1;
+  if (!idat.empty()) stream = idat.data(), stream_size = idat.size();
+  const std::unique_ptr<unsigned char[]> raw(new unsigned char[line * h]);  // every byte is written
+  struct Decompressor {
+    libdeflate_decompressor* p = libdeflate_alloc_decompressor();
+    ~Decompressor() { libdeflate_free_decompressor(p); }
+  } dec;
+  size_t used = 0, got = 0;
+  if (!dec.p || libdeflate_zlib_decompress_ex(dec.p, stream, stream_size, raw.get(), line * h, &used, &got) !=
+                    LIBDEFLATE_SUCCESS ||
+      used != stream_size || got != line * h)
+    return false;
+  cv::Mat m(static_cast<int>(h), static_cast<int>(w), CV_8UC(ch));
+  const std::vector<unsigned char> zeros(row_bytes, 0);
+  for (uint32_t y = 0; y < h; ++y) {
+    unsigned char* r = raw.get() + line * y + 1;
+    const unsigned char* prior = y == 0 ? zeros.data() : r - line;
+    if (!Unfilter(r[-1], r, prior, row_bytes, ch)) return false;
+    unsigned char* o = m.ptr<unsigned char>(static_cast<int>(y));
+    if (ch == 1) {
+      std::memcpy(o, r, row_bytes);
+    } else if (ch == 3) {
+      for (uint32_t x = 0; x < w; ++x) o[3 * x] = r[3 * x + 2], o[3 * x + 1] = r[3 * x + 1], o[3 * x + 2] = r[3 * x];
+    } else {
+      for (uint32_t x = 0; x < w; ++x)
+        o[4 * x] = r[4 * x + 2], o[4 * x + 1] = r[4 * x + 1], o[4 * x + 2] = r[4 * x], o[4 * x + 3] = r[4 * x + 3];
+    }
+  }
+  *out = m;
+  return true;
+}
+
 cv::Mat DecodePng(const std::vector<unsigned char>& bytes, const std::string& what) {
   ImageHeader h;
   if (!PeekPng(bytes.data(), bytes.size(), &h)) throw FileError(what, "not a readable image (corrupt PNG header)");
+  cv::Mat fast;
+  if (DecodeCommonPng(bytes, &fast)) return fast;
   SpngCtx c(0);
   if (!c.ctx) throw Error("out of memory");
   spng_set_image_limits(c.ctx, kMaxImageSide, kMaxImageSide);
@@ -222,7 +323,7 @@ std::vector<unsigned char> EncodePngBytes(const cv::Mat& image, PngContent conte
     write_data();
     const size_t len = png.size() - at - 8;
     for (int b = 3; b >= 0; --b) png[at + 3 - b] = static_cast<unsigned char>(len >> (8 * b));
-    put32(static_cast<uint32_t>(crc32_z(crc32(0L, Z_NULL, 0), png.data() + at + 4, len + 4)));
+    put32(libdeflate_crc32(0, png.data() + at + 4, len + 4));
   };
   static const unsigned char kSignature[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
   png.insert(png.end(), kSignature, kSignature + 8);

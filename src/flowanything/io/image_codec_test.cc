@@ -111,5 +111,25 @@ TEST(ImageCodec, CorruptAndHugeHeadersAreErrors) {
   }
 }
 
+// The fast decoding path (libdeflate) and libspng agree on every filter type and on damage: one
+// flipped bit anywhere in the image data, or a cut file, is an error, never other pixels.
+TEST(ImageCodec, DamagedPngsAreErrorsOnEitherPath) {
+  for (int type : {CV_8UC1, CV_8UC3, CV_8UC4}) {
+    const cv::Mat m = Random(29, 41, type, 100 + type);
+    std::vector<unsigned char> cv_png;  // libpng's adaptive filters: all five types appear
+    ASSERT_TRUE(cv::imencode(".png", m, cv_png, {cv::IMWRITE_PNG_COMPRESSION, 9}));
+    ExpectSame(DecodeImage(cv_png, "cv.png"), m, "OpenCV-written, type " + std::to_string(type));
+    for (const std::vector<unsigned char>& good : {cv_png, EncodePngBytes(m)}) {
+      for (size_t at = 41; at + 16 < good.size(); at += 97) {
+        std::vector<unsigned char> bad = good;
+        bad[at] ^= 0x10;
+        EXPECT_THROW(DecodeImage(bad, "flipped.png"), Error) << "byte " << at << " of " << good.size();
+      }
+      const std::vector<unsigned char> cut(good.begin(), good.begin() + good.size() / 2);
+      EXPECT_THROW(DecodeImage(cut, "cut.png"), Error);
+    }
+  }
+}
+
 }  // namespace
 }  // namespace fa
