@@ -49,18 +49,41 @@ struct F4 {
 };
 #endif
 
+// The runs of one source row of a plane, with a cursor remembered between lookups: along a
+// target row the source x mostly grows, so the run found last is where the next search starts.
+class RunCursor {
+ public:
+  explicit RunCursor(const MpiPlane& p) : p_(p) {}
+  // The first run of row y ending after x (the only one that can hold x or x + 1), or nullptr.
+  const MpiRun* Find(int x, int y) {
+    if (y != y_) {
+      y_ = y;
+      begin_ = cur_ = p_.RunsBegin(y);
+      end_ = p_.RunsEnd(y);
+    } else if (cur_ != begin_ && cur_[-1].x_end > x) {
+      cur_ = begin_;  // x went back: search from the row's start
+    }
+    while (cur_ != end_ && cur_->x_end <= x) ++cur_;
+    return cur_ == end_ ? nullptr : cur_;
+  }
+  const MpiRun* end() const { return end_; }
+
+ private:
+  const MpiPlane& p_;
+  int y_ = -2;  // no row (row -1 is a real query, above the image)
+  const MpiRun *begin_ = nullptr, *end_ = nullptr, *cur_ = nullptr;
+};
+
 // Adds weight * sample(x, y .. x+1) of one source row to acc, the left tap first; taps outside
 // the row's runs are transparent and add nothing.
-inline void AccumulateRow(const MpiPlane& p, int x0, int y, float wx0, float wx1, float wy, F4& acc) {
-  const MpiRun* r = p.RunsBegin(y);
-  const MpiRun* const e = p.RunsEnd(y);
-  while (r != e && r->x_end <= x0) ++r;  // the first run ending after x0
-  if (r == e || r->x_begin > x0 + 1) return;
+inline void AccumulateRow(const MpiPlane& p, RunCursor& runs, int x0, int y, float wx0, float wx1, float wy, F4& acc) {
+  const MpiRun* r = runs.Find(x0, y);
+  if (!r || r->x_begin > x0 + 1) return;
   const Rgba* row = p.samples.data() + r->offset - r->x_begin;
   if (x0 >= r->x_begin) acc = acc.PlusTimes(F4::Load(row[x0].val), wx0 * wy);
   if (x0 + 1 < r->x_end) {
     acc = acc.PlusTimes(F4::Load(row[x0 + 1].val), wx1 * wy);
-  } else if (++r != e && r->x_begin == x0 + 1) {
+  } else if (++r != runs.end() && r->x_begin == x0 + 1) {
     acc = acc.PlusTimes(F4::Load(p.samples[r->offset].val), wx1 * wy);
   }
 }
@@ -156,6 +179,7 @@ TargetView RenderTarget(const Mpi& mpi, const ViewPair& views) {
             xss[j] = (h[0] * x + h[1] * y + h[2]) / w;
             yss[j] = (h[3] * x + h[4] * y + h[5]) / w;
           }
+          RunCursor upper(plane), lower(plane);  // rows iy and iy + 1
           for (int x = bx; x < bx1; ++x) {
             const int i = base + (x - x0);
             if (T[i] < kOpaque) continue;
@@ -168,8 +192,8 @@ TargetView RenderTarget(const Mpi& mpi, const ViewPair& views) {
             if (!plane.MayHold2x2(ix, iy)) continue;  // four transparent taps add nothing
             const float fx = xs - ix, fy = ys - iy;
             F4 s = F4::Zero();
-            AccumulateRow(plane, ix, iy, 1 - fx, fx, 1 - fy, s);
-            AccumulateRow(plane, ix, iy + 1, 1 - fx, fx, fy, s);
+            AccumulateRow(plane, upper, ix, iy, 1 - fx, fx, 1 - fy, s);
+            AccumulateRow(plane, lower, ix, iy + 1, 1 - fx, fx, fy, s);
             const float alpha = s.Last();
             if (alpha <= 0) continue;
             const float t = T[i];
@@ -211,6 +235,8 @@ SourceView RenderSource(const Mpi& mpi, const ViewPair& views) {
   ParallelFor(h, 16, [&](int begin, int end) {
     std::vector<float> T(w), ws(w), fu(w), fv(w), zt(w);
     std::vector<uint8_t> behind(w);
+    std::vector<double> run_hz(w);
+    std::vector<float> run_u(w), run_v(w), run_z(w);
     for (int y = begin; y < end; ++y) {
       std::fill(T.begin(), T.end(), 1.f);
       std::fill(ws.begin(), ws.end(), 0.f);
@@ -224,23 +250,31 @@ SourceView RenderSource(const Mpi& mpi, const ViewPair& views) {
         const cv::Matx33d& H = hs[n];
         const double d = p.depth;
         for (const MpiRun *run = p.RunsBegin(y), *run_end = p.RunsEnd(y); run != run_end; ++run) {
+        // The run's flows first, in a loop without branches (the divisions vectorise); a value
+        // where hz <= 0 is computed but never used.
+        for (int x = run->x_begin; x < run->x_end; ++x) {
+          const double hx = H(0, 0) * x + H(0, 1) * y + H(0, 2);
+          const double hy = H(1, 0) * x + H(1, 1) * y + H(1, 2);
+          const double hz = H(2, 0) * x + H(2, 1) * y + H(2, 2);
+          run_hz[x] = hz;
+          run_u[x] = static_cast<float>(hx / hz - x);
+          run_v[x] = static_cast<float>(hy / hz - y);
+          run_z[x] = static_cast<float>(d * hz);
+        }
         const Rgba* row = p.samples.data() + run->offset - run->x_begin;
         for (int x = run->x_begin; x < run->x_end; ++x) {
           const float a = row[x][3];
           if (a <= 0 || T[x] <= 0) continue;
           const float wgt = a * T[x];
           T[x] *= 1 - a;
-          const double hx = H(0, 0) * x + H(0, 1) * y + H(0, 2);
-          const double hy = H(1, 0) * x + H(1, 1) * y + H(1, 2);
-          const double hz = H(2, 0) * x + H(2, 1) * y + H(2, 2);
-          if (!(hz > 1e-12)) {
+          if (!(run_hz[x] > 1e-12)) {
             behind[x] = 1;
             continue;
           }
           ws[x] += wgt;
-          fu[x] += wgt * static_cast<float>(hx / hz - x);
-          fv[x] += wgt * static_cast<float>(hy / hz - y);
-          zt[x] += wgt * static_cast<float>(d * hz);
+          fu[x] += wgt * run_u[x];
+          fv[x] += wgt * run_v[x];
+          zt[x] += wgt * run_z[x];
         }
         }
       }
