@@ -1,9 +1,11 @@
 // Google Benchmark of the hot stages on the built-in scene at 640x480, 64 planes:
-// MPI build, target rendering, source (flow) rendering. `flowanything bench` gives the per-pair
+// MPI build, target rendering, source (flow) rendering, occlusion, pull-push fill, PNG coding. `flowanything bench` gives the per-pair
 // stage table; this binary isolates each stage.
 #include <benchmark/benchmark.h>
 
 #include "flowanything/depth/scene_depth.h"
+#include "flowanything/inpaint/inpainter.h"
+#include "flowanything/io/image_codec.h"
 #include "flowanything/mpi/rgbd_mpi.h"
 #include "flowanything/render/renderer.h"
 #include "flowanything/scene/demo_scene.h"
@@ -53,12 +55,58 @@ void BM_RenderSource(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(fa::RenderSource(mpi, views));
 }
 
+// The per-pair stages after the target view: occlusion from both views, the pull-push fill of the
+// view's holes, and PNG encoding and decoding of the filled view.
+struct PairFixture {
+  fa::Mpi mpi;
+  fa::TargetView target;
+  fa::SourceView source;
+  cv::Mat3b view;
+  cv::Mat1b hole;
+  std::vector<unsigned char> png;
+  PairFixture() {
+    fa::RgbdMpiOptions o;
+    o.close_gap = 4;
+    mpi = fa::BuildRgbdMpi(F().demo.image, F().depth.disparity, F().depth.p_min, F().depth.p_max, o);
+    const auto views = fa::ViewPair::Same(F().demo.intrinsics, 640, 480, F().motion);
+    target = fa::RenderTarget(mpi, views);
+    source = fa::RenderSource(mpi, views);
+    view = fa::TargetImage(target);
+    hole = target.coverage < 0.5f;
+    view = fa::PullPushFill(view, hole == 0);
+    png = fa::EncodePngBytes(view);
+  }
+};
+const PairFixture& P() {
+  static PairFixture p;
+  return p;
+}
+void BM_OcclusionMask(benchmark::State& state) {
+  fa::SetNumThreads(1);
+  for (auto _ : state) benchmark::DoNotOptimize(fa::OcclusionMask(P().source, P().target, 0.01));
+}
+void BM_PullPushFill(benchmark::State& state) {
+  fa::SetNumThreads(1);
+  const cv::Mat3b unfilled = fa::TargetImage(P().target);
+  for (auto _ : state) benchmark::DoNotOptimize(fa::PullPushFill(unfilled, P().hole == 0));
+}
+void BM_EncodePng(benchmark::State& state) {
+  for (auto _ : state) benchmark::DoNotOptimize(fa::EncodePngBytes(P().view));
+}
+void BM_DecodePng(benchmark::State& state) {
+  for (auto _ : state) benchmark::DoNotOptimize(fa::DecodeImage(P().png, "view.png"));
+}
+
 }  // namespace
 
 BENCHMARK(BM_BuildMpi)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_BuildMpiWithBackground)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_RenderTarget)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_RenderSource)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_OcclusionMask)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_PullPushFill)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_EncodePng)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_DecodePng)->Unit(benchmark::kMillisecond);
 int main(int argc, char** argv) {
   fa::ConfigureAllocatorForThroughput();
   benchmark::Initialize(&argc, argv);

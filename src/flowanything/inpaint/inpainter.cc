@@ -58,12 +58,17 @@ cv::Mat3b PullPushFill(const cv::Mat3b& image, const cv::Mat1b& known) {
   // Level 0: premultiplied colour and weight (1 where known).
   std::vector<cv::Mat3f> colour{cv::Mat3f(image.size())};
   std::vector<cv::Mat1f> weight{cv::Mat1f(image.size())};
-  for (int y = 0; y < image.rows; ++y)
+  for (int y = 0; y < image.rows; ++y) {
+    const cv::Vec3b* in = image[y];
+    const uchar* k = known[y];
+    float* wt = weight[0][y];
+    cv::Vec3f* c = colour[0][y];
     for (int x = 0; x < image.cols; ++x) {
-      const float w = known(y, x) ? 1.f : 0.f;
-      weight[0](y, x) = w;
-      colour[0](y, x) = cv::Vec3f(image(y, x)) * w;
+      const float w = k[x] ? 1.f : 0.f;
+      wt[x] = w;
+      c[x] = cv::Vec3f(in[x]) * w;
     }
+  }
   // Pull: 2x2 box sums, weights clamped to 1 so that well-known cells stay pixel-exact.
   while (colour.back().cols > 1 || colour.back().rows > 1) {
     const cv::Mat3f& c = colour.back();
@@ -71,11 +76,19 @@ cv::Mat3b PullPushFill(const cv::Mat3b& image, const cv::Mat1b& known) {
     const int cw = (c.cols + 1) / 2, ch = (c.rows + 1) / 2;
     cv::Mat3f nc(ch, cw, cv::Vec3f(0, 0, 0));
     cv::Mat1f nw(ch, cw, 0.f);
-    for (int y = 0; y < c.rows; ++y)
-      for (int x = 0; x < c.cols; ++x) {
-        nc(y / 2, x / 2) += c(y, x);
-        nw(y / 2, x / 2) += w(y, x);
+    // Each cell sums its 2x2 block in row-major order, as accumulating the pixels in scan order did.
+    for (int y = 0; y < ch; ++y) {
+      cv::Vec3f* oc = nc[y];
+      float* ow = nw[y];
+      for (int yy = 2 * y; yy < std::min(c.rows, 2 * y + 2); ++yy) {
+        const cv::Vec3f* ic = c[yy];
+        const float* iw = w[yy];
+        for (int x = 0; x < c.cols; ++x) {
+          oc[x / 2] += ic[x];
+          ow[x / 2] += iw[x];
+        }
       }
+    }
     for (int y = 0; y < ch; ++y)
       for (int x = 0; x < cw; ++x)
         if (nw(y, x) > 1.f) {
@@ -96,21 +109,26 @@ cv::Mat3b PullPushFill(const cv::Mat3b& image, const cv::Mat1b& known) {
     cv::Mat3f& c = colour[l];
     cv::Mat1f& w = weight[l];
     const cv::Mat3f& up = colour[l + 1];
-    for (int y = 0; y < c.rows; ++y)
+    for (int y = 0; y < c.rows; ++y) {
+      cv::Vec3f* cr = c[y];
+      float* wr = w[y];
+      const cv::Vec3f* ur = up[y / 2];
       for (int x = 0; x < c.cols; ++x) {
-        const float missing = 1.f - std::min(w(y, x), 1.f);
-        if (missing > 0) c(y, x) += up(y / 2, x / 2) * missing;
-        if (w(y, x) > 1.f) c(y, x) /= w(y, x);
-        w(y, x) = 1.f;
+        const float missing = 1.f - std::min(wr[x], 1.f);
+        if (missing > 0) cr[x] += ur[x / 2] * missing;
+        if (wr[x] > 1.f) cr[x] /= wr[x];
+        wr[x] = 1.f;
       }
+    }
   }
   cv::Mat3b out = image.clone();
-  for (int y = 0; y < image.rows; ++y)
+  for (int y = 0; y < image.rows; ++y) {
+    const uchar* k = known[y];
+    const cv::Vec3f* c = colour[0][y];
+    cv::Vec3b* o = out[y];
     for (int x = 0; x < image.cols; ++x)
-      if (!known(y, x)) {
-        const cv::Vec3f v = colour[0](y, x);
-        out(y, x) = cv::Vec3b(cv::saturate_cast<uchar>(v[0]), cv::saturate_cast<uchar>(v[1]), cv::saturate_cast<uchar>(v[2]));
-      }
+      if (!k[x]) o[x] = cv::Vec3b(cv::saturate_cast<uchar>(c[x][0]), cv::saturate_cast<uchar>(c[x][1]), cv::saturate_cast<uchar>(c[x][2]));
+  }
   return out;
 }
 

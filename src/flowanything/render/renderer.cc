@@ -309,27 +309,29 @@ cv::Mat1b OcclusionMask(const SourceView& source, const TargetView& target, doub
   const int w = source.flow.cols, h = source.flow.rows;
   const int tw = target.depth.cols, th = target.depth.rows;
   cv::Mat1b occ(h, w, uchar(0));
-  // Per target pixel, once (each is read by up to four source points): its coverage where it holds
-  // content (coverage and depth > 0, else 0) and 1 / depth, side by side.
-  struct Tap {
-    float coverage;
-    double inverse;
-  };
-  std::vector<Tap> taps(size_t(tw) * th);
+  // Per target pixel, once (each is read by up to four source points), in loops that vectorise:
+  // its coverage where it holds content (coverage and depth > 0, else 0) and 1 / depth.
+  std::vector<float> held(size_t(tw) * th);
+  std::vector<double> inverse(size_t(tw) * th);
   ParallelFor(th, 16, [&](int begin, int end) {
     for (int y = begin; y < end; ++y) {
       const float* a = target.coverage[y];
       const float* z = target.depth[y];
-      Tap* t = taps.data() + size_t(y) * tw;
-      for (int x = 0; x < tw; ++x)
-        t[x] = {a[x] > 0 && z[x] > 0 ? a[x] : 0.f, z[x] > 0 ? 1.0 / z[x] : 0.0};
+      float* hr = held.data() + size_t(y) * tw;
+      double* ir = inverse.data() + size_t(y) * tw;
+      for (int x = 0; x < tw; ++x) {
+        hr[x] = a[x] > 0 && z[x] > 0 ? a[x] : 0.f;
+        ir[x] = z[x] > 0 ? 1.0 / z[x] : 0.0;
+      }
     }
   });
   ParallelFor(h, 16, [&](int begin, int end) {
+    std::vector<double> own(w);
     for (int y = begin; y < end; ++y) {
       const uchar* valid = source.valid[y];
       const cv::Vec2f* flow = source.flow[y];
       const float* own_depth = source.target_depth[y];
+      for (int x = 0; x < w; ++x) own[x] = 1.0 / own_depth[x];  // used only where valid and seen
       uchar* o = occ[y];
       for (int x = 0; x < w; ++x) {
         if (!valid[x]) continue;
@@ -342,20 +344,18 @@ cv::Mat1b OcclusionMask(const SourceView& source, const TargetView& target, doub
         const float fx = xt - ix, fy = yt - iy;
         double num = 0, den = 0;
         const float wts[4] = {(1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy};
-        const Tap* row0 = taps.data() + size_t(iy) * tw + ix;
-        const Tap* quad[4] = {row0, row0 + 1, row0 + tw, row0 + tw + 1};
-        for (int k = 0; k < 4; ++k) {
-          if (quad[k]->coverage > 0 && wts[k] > 0) {
-            num = std::max(num, quad[k]->inverse);  // the nearest content any tap sees
-            den += wts[k] * quad[k]->coverage;
-          }
+        const size_t at = size_t(iy) * tw + ix;
+        const size_t quad[4] = {at, at + 1, at + tw, at + tw + 1};
+        for (int k = 0; k < 4; ++k) {  // selects, not branches: taps at edges are unpredictable
+          const bool use = held[quad[k]] > 0 && wts[k] > 0;
+          num = use ? std::max(num, inverse[quad[k]]) : num;  // the nearest content any tap sees
+          den = use ? den + wts[k] * held[quad[k]] : den;
         }
         if (den < 0.5) {  // a hole: the point itself is not seen there either
           o[x] = 1;
           continue;
         }
-        const double seen = num, own = 1.0 / own_depth[x];
-        if (seen > own + disparity_tolerance) o[x] = 1;
+        if (num > own[x] + disparity_tolerance) o[x] = 1;
       }
     }
   });
