@@ -2,7 +2,8 @@
 // The plugin also carries the other OpenCV parts that link imgcodecs: videoio, optflow (DeepFlow),
 // ximgproc (graph segmentation).
 // Image codecs without OpenCV's imgcodecs (which links GDAL and a hundred libraries, ~0.3 s per
-// process): PNG through libspng, JPEG through libjpeg-turbo, both also faster. Other formats
+// process): PNG decoding through libdeflate (8-bit grey/RGB/RGBA) or libspng (every other PNG),
+// PNG encoding through our own deflate (io/deflate.h), JPEG through libjpeg-turbo, all faster. Other formats
 // (TIFF, BMP, WebP, EXR, PNM...) go through a plugin opened on first use
 // (libflowanything_cvcodecs.so, OpenCV imgcodecs). Decoded pixels follow OpenCV's
 // IMREAD_UNCHANGED exactly: native channel count (grey 1; grey+alpha, or any image with a tRNS
@@ -28,12 +29,12 @@ bool PeekImageHeader(const unsigned char* data, size_t size, ImageHeader* header
 // data is not a readable image.
 cv::Mat DecodeImage(const std::vector<unsigned char>& bytes, const std::string& what);
 
-// How a PNG is compressed; the decoded pixels are the same either way.
+// How a PNG is compressed (io/deflate.h: runs + one Huffman table per block); the decoded pixels
+// are the same either way.
 enum class PngContent {
-  kPhoto,  // Up filter + Huffman-only zlib level 1: on a 640x480 rendered view 7.2 ms instead of
-           // 10.9 with Paeth (4-30% larger), which was 40% faster than libpng's adaptive filters
-  kMask,   // few distinct values (0/255 masks): no filter, LZ77 at level 1: 8x faster and 13x
-           // smaller than the photo setting
+  kPhoto,  // Up filter: a 640x480 rendered view in 2.8 ms (zlib's Huffman-only took 6.9 ms for
+           // the same size)
+  kMask,   // few distinct values (0/255 masks): no filter, so that rows are runs
 };
 // PNG of an 8- or 16-bit image with 1, 3 (BGR) or 4 (BGRA) channels.
 std::vector<unsigned char> EncodePngBytes(const cv::Mat& image, PngContent content = PngContent::kPhoto);
