@@ -159,7 +159,7 @@ class BitWriter {
     fill_ = 0;
   }
   void Bytes(const unsigned char* p, size_t n) {  // after AlignToByte
-    std::memcpy(out_, p, n);
+    if (n > 0) std::memcpy(out_, p, n);
     out_ += n;
   }
   unsigned char* end() const { return out_; }

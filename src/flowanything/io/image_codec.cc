@@ -87,7 +87,8 @@ bool Unfilter(int type, unsigned char* row, const unsigned char* prior, size_t n
 bool DecodeCommonPng(const std::vector<unsigned char>& bytes, cv::Mat* out) {
   const unsigned char* d = bytes.data();
   const size_t n = bytes.size();
-  if (n < 33 || d[24] != 8 || d[28] != 0) return false;  // 8-bit, not interlaced
+  // 8-bit, a 13-byte IHDR, deflate, filter method 0, not interlaced (libspng rejects other methods).
+  if (n < 33 || Be32(d + 8) != 13 || d[24] != 8 || d[26] != 0 || d[27] != 0 || d[28] != 0) return false;
   const int type = d[25];
   const int ch = type == 0 ? 1 : type == 2 ? 3 : type == 6 ? 4 : 0;
   const uint32_t w = Be32(d + 16), h = Be32(d + 20);
@@ -100,8 +101,10 @@ bool DecodeCommonPng(const std::vector<unsigned char>& bytes, cv::Mat* out) {
   bool seen_idat = false, idat_done = false, end = false;
   for (size_t off = 8; off + 12 <= n && !end;) {
     const uint32_t len = Be32(d + off);
-    if (len > n - off - 12) return false;
+    if (len > n - off - 12 || len > 0x7fffffffu) return false;
     const unsigned char* t = d + off + 4;
+    for (int k = 0; k < 4; ++k)  // letters, the reserved bit clear: libspng refuses anything else
+      if (!((t[k] >= 'A' && t[k] <= 'Z') || (t[k] >= 'a' && t[k] <= 'z')) || (k == 2 && (t[k] & 0x20))) return false;
     const bool critical = (t[0] & 0x20) == 0;
     if (std::memcmp(t, "tRNS", 4) == 0 || std::memcmp(t, "PLTE", 4) == 0) return false;
     if (critical && libdeflate_crc32(0, t, len + 4) != Be32(t + 4 + len)) return false;
@@ -310,8 +313,11 @@ std::vector<unsigned char> EncodePngBytes(const cv::Mat& image, PngContent conte
       std::memcpy(out + 1, raw, row_bytes);
     }
   }
+  std::vector<unsigned char> stream;
+  AppendZlibStream(lines.data(), lines.size(), &stream);
+  std::vector<unsigned char>().swap(lines);
   std::vector<unsigned char> png;
-  png.reserve(lines.size() + 1024);
+  png.reserve(stream.size() + 1024);
   auto put32 = [&](uint32_t v) {
     for (int b = 3; b >= 0; --b) png.push_back(static_cast<unsigned char>(v >> (8 * b)));
   };
@@ -334,7 +340,9 @@ std::vector<unsigned char> EncodePngBytes(const cv::Mat& image, PngContent conte
     png.push_back(ch == 1 ? 0 : ch == 3 ? 2 : 6);  // grey, RGB, RGBA
     png.push_back(0), png.push_back(0), png.push_back(0);  // deflate, adaptive filters, no interlace
   });
-  chunk("IDAT", [&] { AppendZlibStream(lines.data(), lines.size(), &png); });
+  constexpr size_t kMaxChunk = size_t(1) << 30;  // a chunk holds < 2^31 bytes
+  for (size_t at = 0; at < stream.size(); at += kMaxChunk)
+    chunk("IDAT", [&] { png.insert(png.end(), stream.begin() + at, stream.begin() + std::min(stream.size(), at + kMaxChunk)); });
   chunk("IEND", [] {});
   return png;
 }

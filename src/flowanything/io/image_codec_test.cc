@@ -3,6 +3,8 @@
 #include "flowanything/io/image_codec.h"
 
 #include <gtest/gtest.h>
+#include <cstring>
+#include <zlib.h>
 
 #include <opencv2/imgcodecs.hpp>
 
@@ -129,6 +131,33 @@ TEST(ImageCodec, DamagedPngsAreErrorsOnEitherPath) {
       EXPECT_THROW(DecodeImage(cut, "cut.png"), Error);
     }
   }
+}
+
+// PNGs libspng refuses although every CRC is right are refused by the fast path too; what it
+// skips, the fast path leaves to it.
+TEST(ImageCodec, PngsLibspngRefusesStayErrors) {
+  const cv::Mat m = Random(8, 8, CV_8UC3, 5);
+  const std::vector<unsigned char> good = EncodePngBytes(m);
+  auto fix_crc = [](std::vector<unsigned char>& png, size_t chunk) {  // chunk: offset of its length
+    const uint32_t len = uint32_t(png[chunk]) << 24 | png[chunk + 1] << 16 | png[chunk + 2] << 8 | png[chunk + 3];
+    const uLong crc = crc32(0, png.data() + chunk + 4, len + 4);
+    for (int b = 0; b < 4; ++b) png[chunk + 8 + len + b] = static_cast<unsigned char>(crc >> (24 - 8 * b));
+  };
+  for (int byte : {26, 27}) {  // compression method, filter method
+    std::vector<unsigned char> bad = good;
+    bad[byte] = 1;
+    fix_crc(bad, 8);
+    EXPECT_THROW(DecodeImage(bad, "method.png"), Error) << "IHDR byte " << byte;
+  }
+  // An unknown ancillary chunk ("abcd", reserved bit set) with a right CRC before IDAT: the fast
+  // path leaves it to libspng, which skips it.
+  std::vector<unsigned char> odd(good.size() + 12, 0);
+  std::memcpy(odd.data(), good.data(), 33);
+  std::memcpy(odd.data() + 37, "abcd", 4);
+  std::memcpy(odd.data() + 45, good.data() + 33, good.size() - 33);
+  fix_crc(odd, 33);
+  ExpectSame(DecodeImage(odd, "odd.png"), m, "unknown ancillary chunk");
+  ExpectSame(DecodeImage(good, "good.png"), m, "the file before the damage");
 }
 
 }  // namespace

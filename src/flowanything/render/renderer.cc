@@ -140,9 +140,11 @@ TargetView RenderTarget(const Mpi& mpi, const ViewPair& views) {
       std::fill(T, T + count, 1.f);
       std::fill(acc, acc + 4 * count, 0.f);
       std::fill(zs, zs + count, 0.f);
-      // The largest transmittance left in each kBlock x kBlock part: a part below kOpaque is done.
+      // The largest transmittance left in each kBlock x kBlock part: a part below kOpaque is done,
+      // unless it holds a NaN transmittance (from NaN opacity), which the pixel test lets through.
       constexpr int kParts = kTile / kBlock;
       float part_t[kParts * kParts];
+      bool part_nan[kParts * kParts] = {};
       for (int py = 0; py < kParts; ++py)
         for (int px = 0; px < kParts; ++px)
           part_t[py * kParts + px] = x0 + px * kBlock < x1 && y0 + py * kBlock < y1 ? 1.f : 0.f;  // 0: outside
@@ -160,8 +162,8 @@ TargetView RenderTarget(const Mpi& mpi, const ViewPair& views) {
         // every tap there is transparent, which adds nothing.
         for (int by = y0; by < y1; by += kBlock)
         for (int bx = x0; bx < x1; bx += kBlock) {
-        float& part_max = part_t[((by - y0) / kBlock) * kParts + (bx - x0) / kBlock];
-        if (part_max < kOpaque) continue;
+        const int part = ((by - y0) / kBlock) * kParts + (bx - x0) / kBlock;
+        if (part_t[part] < kOpaque && !part_nan[part]) continue;
         const int bx1 = std::min(x1, bx + kBlock), by1 = std::min(y1, by + kBlock);
         int box[4];
         if (SourceFootprint(h, bx, by, bx1, by1, mpi.width, mpi.height, box) &&
@@ -203,9 +205,14 @@ TargetView RenderTarget(const Mpi& mpi, const ViewPair& views) {
           }
         }
         float m = 0;
+        bool nan = false;
         for (int y = by; y < by1; ++y)
-          for (int i = (y - y0) * tcols + (bx - x0), e = i + (bx1 - bx); i < e; ++i) m = std::max(m, T[i]);
-        part_max = m;
+          for (int i = (y - y0) * tcols + (bx - x0), e = i + (bx1 - bx); i < e; ++i) {
+            m = std::max(m, T[i]);  // ignores NaN, as the tile test always did
+            nan = nan || T[i] != T[i];
+          }
+        part_t[part] = m;
+        part_nan[part] = nan;
         }
         if (*std::max_element(part_t, part_t + kParts * kParts) < kOpaque) break;
       }
