@@ -16,6 +16,7 @@
 #include "flowanything/dataset/jsonl.h"
 #include "flowanything/io/file.h"
 #include "flowanything/io/flow_io.h"
+#include "flowanything/io/tar_reader.h"
 #include "flowanything/io/tar_writer.h"
 #include "flowanything/testing/test_data.h"
 #include "flowanything/util/dir_lock.h"

@@ -23,6 +23,7 @@
 #include "flowanything/io/file.h"
 #include "flowanything/io/flow_io.h"
 #include "flowanything/io/image_io.h"
+#include "flowanything/io/tar_reader.h"
 #include "flowanything/io/tar_writer.h"
 #include "flowanything/scene/demo_scene.h"
 #include "flowanything/testing/test_data.h"

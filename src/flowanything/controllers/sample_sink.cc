@@ -3,6 +3,7 @@
 #include <filesystem>
 
 #include "flowanything/dataset/jsonl.h"
+#include "flowanything/io/tar_reader.h"
 #include "flowanything/io/tar_writer.h"
 #include "flowanything/util/error.h"
 
@@ -63,8 +64,10 @@ TarShardSink::TarShardSink(std::string dir, const RunPlan& plan, Manifest* manif
 TarShardSink::~TarShardSink() = default;
 
 void TarShardSink::RecoverLines(long tar) {
-  for (const auto& [name, data] : ReadTar(dir_ + "/" + plan_.TarName(tar))) {
-    if (!name.ends_with(".json")) continue;
+  const std::string path = dir_ + "/" + plan_.TarName(tar);
+  for (const TarMember& m : ListTar(path)) {  // in archive order; only the small .json members are read
+    if (!m.name.ends_with(".json")) continue;
+    const std::vector<unsigned char> data = ReadFileRange(path, m.offset, m.size, 1 << 24, path + ":" + m.name);
     const nlohmann::json line = nlohmann::json::parse(std::string(data.begin(), data.end()));
     if (!manifest_->Done(line.at("id").get<std::string>())) manifest_->Append(line);
   }

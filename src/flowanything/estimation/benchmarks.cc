@@ -9,7 +9,7 @@
 #include "flowanything/dataset/layout.h"
 #include "flowanything/io/dir_list.h"
 #include "flowanything/io/file.h"
-#include "flowanything/io/tar_writer.h"
+#include "flowanything/io/tar_reader.h"
 #include "flowanything/util/error.h"
 
 namespace fs = std::filesystem;

@@ -15,6 +15,7 @@
 #include "flowanything/io/flow_formats.h"
 #include "flowanything/io/flow_io.h"
 #include "flowanything/io/image_io.h"
+#include "flowanything/io/tar_reader.h"
 #include "flowanything/io/tar_writer.h"
 #include "flowanything/testing/test_data.h"
 #include "flowanything/util/error.h"
@@ -131,8 +132,15 @@ TEST(ReadTar, HugeOrNegativeSizeIsAnError) {
     std::vector<unsigned char> b = good;
     std::fill(b.begin() + 124, b.begin() + 136, 0);
     std::memcpy(b.data() + 124, field, std::min<size_t>(12, std::strlen(field)));
+    // A right header checksum, so that it is the size field that is judged.
+    std::memset(b.data() + 148, ' ', 8);
+    unsigned sum = 0;
+    for (int i = 0; i < 512; ++i) sum += b[i];
+    std::snprintf(reinterpret_cast<char*>(b.data()) + 148, 8, "%06o", sum);
     WriteFileBytes(d + "/bad.tar", b);
-    EXPECT_NE(ErrorOf([&] { ReadTar(d + "/bad.tar"); }).find("truncated tar member"), std::string::npos) << field;
+    const std::string e = ErrorOf([&] { ReadTar(d + "/bad.tar"); });
+    EXPECT_NE(e.find("bad.tar"), std::string::npos) << field << ": " << e;
+    EXPECT_TRUE(e.find("runs past the end") != std::string::npos || e.find("bad member size") != std::string::npos) << field << ": " << e;
   }
 }
 

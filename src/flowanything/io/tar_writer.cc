@@ -3,7 +3,6 @@
 #include <cerrno>
 #include <cstring>
 
-#include "flowanything/io/file.h"
 #include "flowanything/util/error.h"
 
 namespace fa {
@@ -62,24 +61,6 @@ void TarWriter::Finish() {
   if (std::fflush(f_) != 0) throw FileError(path_, "write failed (disk full?)");
   std::fclose(f_);
   f_ = nullptr;
-}
-
-std::vector<std::pair<std::string, std::vector<unsigned char>>> ReadTar(const std::string& path) {
-  const std::vector<unsigned char> b = ReadFileBytes(path, uint64_t{16} << 30);  // a tar shard: many samples
-  std::vector<std::pair<std::string, std::vector<unsigned char>>> out;
-  size_t pos = 0;
-  while (pos + kBlock <= b.size()) {
-    const unsigned char* h = b.data() + pos;
-    if (h[0] == 0) break;  // end of archive
-    const std::string name(reinterpret_cast<const char*>(h), strnlen(reinterpret_cast<const char*>(h), 100));
-    const size_t size = std::strtoull(std::string(reinterpret_cast<const char*>(h + 124), 12).c_str(), nullptr, 8);
-    pos += kBlock;
-    // size - not pos + size: a huge (or negative, wrapped) size field must not overflow the check (fa_fuzz).
-    if (size > b.size() - pos) throw FileError(path, "truncated tar member " + name);
-    out.emplace_back(name, std::vector<unsigned char>(b.begin() + pos, b.begin() + pos + size));
-    pos += (size + kBlock - 1) / kBlock * kBlock;
-  }
-  return out;
 }
 
 }  // namespace fa

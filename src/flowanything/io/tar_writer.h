@@ -26,7 +26,6 @@ class TarWriter {
   FILE* f_ = nullptr;
 };
 
-// The members of a tar file as (name, data), for tests and tools. Throws fa::Error on a malformed archive.
-std::vector<std::pair<std::string, std::vector<unsigned char>>> ReadTar(const std::string& path);
+// Reading tars: io/tar_reader.h.
 
 }  // namespace fa

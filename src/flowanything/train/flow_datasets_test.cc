@@ -16,7 +16,7 @@
 #include "flowanything/io/image_io.h"
 #include "flowanything/io/tar_writer.h"
 #include "flowanything/testing/test_data.h"
-#include "flowanything/train/tar_index.h"
+#include "flowanything/io/tar_reader.h"
 #include "flowanything/train/train_test_helpers.h"
 #include "flowanything/util/error.h"
 

@@ -6,7 +6,7 @@
 #include "flowanything/dataset/dataset_reader.h"
 #include "flowanything/dataset/layout.h"
 #include "flowanything/train/dataset_lists.h"
-#include "flowanything/train/tar_index.h"
+#include "flowanything/io/tar_reader.h"
 #include "flowanything/util/error.h"
 
 namespace fa::train {

@@ -12,7 +12,7 @@
 #include "flowanything/io/image_codec.h"
 #include "flowanything/io/image_io.h"
 #include "flowanything/train/pnm.h"
-#include "flowanything/train/tar_index.h"
+#include "flowanything/io/tar_reader.h"
 #include "flowanything/util/error.h"
 
 namespace fa::train {

@@ -1,6 +1,6 @@
 // fa_fuzz: an in-process, deterministic fuzz loop over every reader of untrusted bytes (flow files
 // .flo .pfm .npy KITTI .png, manifest lines via ReadJsonLines + ManifestRecord::FromJson, tar
-// shards via ReadTar and via the training side's in-place index IndexTar + ReadFileRange, binary
+// shards via ReadTar and via the in-place index IndexTar + ReadFileRange, binary
 // PPM/PGM via train::DecodePnm, and torch .pth checkpoints: the zip (nets/zip.h) and the unpickling
 // of data.pkl (nets/pickle.h), both torch-free, stored and deflate entries). Each iteration mutates
 // a valid seed file (bit flips, interesting bytes and 32-bit values, insertions, deletions,
@@ -29,11 +29,11 @@
 #include "flowanything/io/file.h"
 #include "flowanything/io/flow_formats.h"
 #include "flowanything/io/flow_io.h"
+#include "flowanything/io/tar_reader.h"
 #include "flowanything/io/tar_writer.h"
 #include "flowanything/nets/pickle.h"
 #include "flowanything/nets/zip.h"
 #include "flowanything/train/pnm.h"
-#include "flowanything/train/tar_index.h"
 #include "flowanything/util/error.h"
 
 namespace fa {
@@ -299,7 +299,7 @@ std::vector<Target> Targets(const std::string& dir) {
     TarMember(tar, "a_002.json", Bytes("{}"), '0', "prefix/dir");
     tar.resize(tar.size() + 1024, 0);
     t.push_back({"tarindex", ".tar", tar, [](const std::string& p, const auto&) {
-                   for (const auto& [name, m] : train::IndexTar(p)) train::ReadFileRange(p, m.offset, m.size, 1 << 20, p + ":" + name);
+                   for (const auto& [name, m] : IndexTar(p)) ReadFileRange(p, m.offset, m.size, 1 << 20, p + ":" + name);
                  }});
   }
   {

@@ -1,4 +1,4 @@
-#include "flowanything/train/tar_index.h"
+#include "flowanything/io/tar_reader.h"
 
 #include <fcntl.h>
 #include <sys/stat.h>
@@ -9,7 +9,7 @@
 
 #include "flowanything/util/error.h"
 
-namespace fa::train {
+namespace fa {
 namespace {
 
 constexpr int64_t kBlock = 512;
@@ -99,9 +99,9 @@ std::string PaxPath(const std::string& data) {
 
 }  // namespace
 
-std::map<std::string, TarMember> IndexTar(const std::string& path) {
+std::vector<TarMember> ListTar(const std::string& path) {
   const Fd fd(path, path);
-  std::map<std::string, TarMember> out;
+  std::vector<TarMember> out;
   std::string long_name;  // from a preceding GNU 'L' or pax 'x' entry
   unsigned char h[kBlock];
   int64_t pos = 0;
@@ -126,13 +126,19 @@ std::map<std::string, TarMember> IndexTar(const std::string& path) {
     } else {
       if (type == '0' || type == '\0' || type == '7') {
         if (!long_name.empty()) name = long_name;
-        out[name] = TarMember{data, size};
+        out.push_back(TarMember{name, data, size});
       }
       long_name.clear();
     }
     pos = data + (size + kBlock - 1) / kBlock * kBlock;
   }
   if (pos < fd.size() && pos + kBlock > fd.size()) throw FileError(path, "truncated tar (a partial header at the end)");
+  return out;
+}
+
+std::map<std::string, TarMember> IndexTar(const std::string& path) {
+  std::map<std::string, TarMember> out;
+  for (TarMember& m : ListTar(path)) out[m.name] = std::move(m);
   return out;
 }
 
@@ -148,4 +154,11 @@ std::vector<unsigned char> ReadFileRange(const std::string& path, int64_t offset
   return out;
 }
 
-}  // namespace fa::train
+std::vector<std::pair<std::string, std::vector<unsigned char>>> ReadTar(const std::string& path) {
+  std::vector<std::pair<std::string, std::vector<unsigned char>>> out;
+  for (const TarMember& m : ListTar(path))
+    out.emplace_back(m.name, ReadFileRange(path, m.offset, m.size, uint64_t{1} << 34, path + ":" + m.name));
+  return out;
+}
+
+}  // namespace fa
