@@ -35,14 +35,17 @@ std::vector<unsigned char> EncodeFlo(const cv::Mat2f& flow, const cv::Mat1b& val
   Append(out, kFloTag);
   Append(out, static_cast<int32_t>(flow.cols));
   Append(out, static_cast<int32_t>(flow.rows));
+  out.resize(12 + flow.total() * 8);
+  std::vector<float> row(2 * static_cast<size_t>(flow.cols));
   for (int y = 0; y < flow.rows; ++y) {
     const cv::Vec2f* f = flow[y];
     const uint8_t* v = valid.empty() ? nullptr : valid[y];
     for (int x = 0; x < flow.cols; ++x) {
       const bool ok = !v || v[x];
-      Append(out, ok ? f[x][0] : kUnknownFlow);
-      Append(out, ok ? f[x][1] : kUnknownFlow);
+      row[2 * x] = ok ? f[x][0] : kUnknownFlow;
+      row[2 * x + 1] = ok ? f[x][1] : kUnknownFlow;
     }
+    std::memcpy(out.data() + 12 + size_t(y) * flow.cols * 8, row.data(), row.size() * sizeof(float));
   }
   return out;
 }
