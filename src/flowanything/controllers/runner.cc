@@ -91,13 +91,13 @@ RunSummary RunDataset(const std::vector<InputItem>& inputs, const SceneLoader& l
   for (size_t k = 0; k < plan.todo.size(); ++k)
     for (int p : plan.todo[k].pairs) tasks.emplace_back(k, p);
   std::unique_ptr<SampleSink> sink;
+  std::vector<long> expected;  // the ordinals in the run's order
+  for (const auto& [k, p] : tasks) expected.push_back(plan.Ordinal(plan.todo[k].index, p));
   if (tar) {
-    auto shards = std::make_unique<TarShardSink>(out, plan, &manifest);
+    auto shards = std::make_unique<TarShardSink>(out, plan, &manifest, expected);
     for (long t : plan.tars_to_recover) shards->RecoverLines(t);
     sink = std::move(shards);
   } else {
-    std::vector<long> expected;
-    for (const auto& [k, p] : tasks) expected.push_back(plan.Ordinal(plan.todo[k].index, p));
     sink = std::make_unique<DirectorySink>(out, o.writer, &manifest, std::move(expected));
   }
   FailureLog failures(out + "/" + FailuresName(o.shard), plan.kept_failures);

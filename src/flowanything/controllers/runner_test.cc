@@ -130,6 +130,21 @@ TEST(Runner, ResultsDoNotDependOnTheThreadCount) {
   EXPECT_NE(err.find("--resume"), std::string::npos) << err;
 }
 
+// Webdataset tars too: members in sample order and tars' lines in tar order, so tars and
+// manifest are the same bytes at any thread count.
+TEST(Runner, TarShardsDoNotDependOnTheThreadCount) {
+  const Folder f = MakeFolder(5, 160, 120);
+  const std::string a = MakeTempDir("tar1"), b = MakeTempDir("tar3");
+  ASSERT_EQ(RunCliBinary(Args(f, a) + " --layout webdataset --shard-size 4 --threads 1"), 0);
+  ASSERT_EQ(RunCliBinary(Args(f, b) + " --layout webdataset --shard-size 4 --threads 3 --workers 3"), 0);
+  const auto tars = Files(a);
+  EXPECT_EQ(tars, Files(b));
+  int n = 0;
+  for (const auto& [name, bytes] : tars) n += name.ends_with(".tar");
+  EXPECT_EQ(n, 3) << "10 samples in tars of 4";
+  EXPECT_EQ(ReadFileBytes(a + "/manifest.jsonl"), ReadFileBytes(b + "/manifest.jsonl"));
+}
+
 TEST(Runner, PairsOfOnePhotoShareTheWorkersWithTheSameResult) {
   const Folder f = MakeFolder(1, 160, 120);
   const std::string a = MakeTempDir("one1"), b = MakeTempDir("one2");

@@ -1,8 +1,10 @@
 #include "flowanything/controllers/sample_sink.h"
 
+#include <algorithm>
 #include <filesystem>
 
 #include "flowanything/dataset/jsonl.h"
+#include "flowanything/dataset/layout.h"
 #include "flowanything/io/tar_reader.h"
 #include "flowanything/io/tar_writer.h"
 #include "flowanything/util/error.h"
@@ -53,13 +55,22 @@ void DirectorySink::Flush() {
 
 struct TarShardSink::State {
   std::unique_ptr<TarWriter> writer;
-  std::vector<nlohmann::json> lines;
+  std::vector<std::pair<long, nlohmann::json>> lines;  // (ordinal, line) of the samples written
   std::set<long> accounted;
+  std::map<long, std::optional<EncodedSample>> held;  // accounted for, waiting for earlier ones
+  std::set<long> early;                                // written before their turn
+  size_t next = 0;                                     // order_[t][next]: the next to write
   bool broken = false;
 };
 
-TarShardSink::TarShardSink(std::string dir, const RunPlan& plan, Manifest* manifest)
-    : dir_(std::move(dir)), plan_(plan), manifest_(manifest) {}
+TarShardSink::TarShardSink(std::string dir, const RunPlan& plan, Manifest* manifest, const std::vector<long>& expected)
+    : dir_(std::move(dir)), plan_(plan), manifest_(manifest) {
+  for (long o : expected) {
+    const long t = o / plan_.tar_shard_size;
+    if (order_.find(t) == order_.end()) tars_.push_back(t);
+    order_[t].push_back(o);
+  }
+}
 
 TarShardSink::~TarShardSink() = default;
 
@@ -74,48 +85,100 @@ void TarShardSink::RecoverLines(long tar) {
 }
 
 void TarShardSink::Put(long ordinal, EncodedSample sample) {
-  const long t = ordinal / plan_.tar_shard_size;
-  sample.line["shard"] = plan_.TarName(t);
-  const std::string json = JsonLineText(sample.line);
+  sample.line["shard"] = plan_.TarName(ordinal / plan_.tar_shard_size);
   // Check every member name before writing any, so a sample goes in whole or not at all.
   for (const EncodedFile& f : sample.files)
     if (f.rel_path.size() > 100) throw Error("tar member name over 100 bytes: " + f.rel_path);
-  const std::string json_name = DatasetLayout::WebDatasetKey(sample.id) + ".json";
+  Accounted(ordinal, std::move(sample));
+}
+
+void TarShardSink::Fail(long ordinal) { Accounted(ordinal, std::nullopt); }
+
+void TarShardSink::Accounted(long ordinal, std::optional<EncodedSample> sample) {
+  const long t = ordinal / plan_.tar_shard_size;
   std::lock_guard<std::mutex> lock(mutex_);
   auto& slot = open_[t];
   if (!slot) slot = std::make_unique<State>();
   State& s = *slot;
   if (!s.accounted.insert(ordinal).second) return;
+  s.held[ordinal] = std::move(sample);
+  if (s.broken) {  // a write failed: the run is stopping, and this tar stays debris
+    s.held.clear();
+    Finalize(t, s);
+    return;
+  }
+  const std::vector<long>& order = order_[t];
   try {
-    if (!s.writer) s.writer = std::make_unique<TarWriter>(dir_ + "/" + plan_.TarName(t) + ".partial");
-    for (const EncodedFile& f : sample.files) s.writer->Add(f.rel_path, f.bytes);
-    s.writer->Add(json_name, std::vector<unsigned char>(json.begin(), json.end() - 1));  // no newline
+    while (s.next < order.size()) {
+      if (s.early.erase(order[s.next])) {
+        ++s.next;
+        continue;
+      }
+      const auto it = s.held.find(order[s.next]);
+      if (it == s.held.end()) break;
+      if (it->second) Write(t, s, it->first, *it->second);
+      s.held.erase(it);
+      ++s.next;
+    }
+    // Many samples behind one slow one: give up the order rather than hold their bytes. (And
+    // when the tar is complete, nothing is left to wait for.)
+    const long expected = std::min<long>(plan_.tar_shard_size, plan_.total - t * plan_.tar_shard_size);
+    if (s.held.size() > kMaxHeld || static_cast<long>(s.accounted.size()) >= expected) {
+      for (auto& [o, held] : s.held) {
+        if (held) Write(t, s, o, *held);
+        s.early.insert(o);
+      }
+      s.held.clear();
+    }
   } catch (...) {
     s.broken = true;  // the tar may hold half a member: never rename it
+    s.held.clear();
     Finalize(t, s);
     throw;
   }
-  s.lines.push_back(std::move(sample.line));
   Finalize(t, s);
 }
 
-void TarShardSink::Fail(long ordinal) {
-  const long t = ordinal / plan_.tar_shard_size;
-  std::lock_guard<std::mutex> lock(mutex_);
-  auto& slot = open_[t];
-  if (!slot) slot = std::make_unique<State>();
-  if (slot->accounted.insert(ordinal).second) Finalize(t, *slot);
+void TarShardSink::Write(long t, State& s, long ordinal, EncodedSample& sample) {
+  const std::string json = JsonLineText(sample.line);
+  const std::string json_name = DatasetLayout::WebDatasetKey(sample.id) + ".json";
+  if (!s.writer) s.writer = std::make_unique<TarWriter>(dir_ + "/" + plan_.TarName(t) + ".partial");
+  for (const EncodedFile& f : sample.files) s.writer->Add(f.rel_path, f.bytes);
+  s.writer->Add(json_name, std::vector<unsigned char>(json.begin(), json.end() - 1));  // no newline
+  s.lines.emplace_back(ordinal, std::move(sample.line));
 }
 
 void TarShardSink::Finalize(long t, State& s) {
   const long expected = std::min<long>(plan_.tar_shard_size, plan_.total - t * plan_.tar_shard_size);
-  if (static_cast<long>(s.accounted.size()) < expected) return;
+  if (static_cast<long>(s.accounted.size()) < expected || !s.held.empty()) return;
   std::unique_ptr<State> done = std::move(open_[t]);
   open_.erase(t);
-  if (!done->writer || done->broken) return;
-  done->writer->Finish();
-  fs::rename(dir_ + "/" + plan_.TarName(t) + ".partial", dir_ + "/" + plan_.TarName(t));
-  for (const nlohmann::json& line : done->lines) manifest_->Append(line);
+  std::vector<nlohmann::json>& lines = finished_[t];  // empty for a tar not renamed
+  if (done->writer && !done->broken) {
+    done->writer->Finish();
+    fs::rename(dir_ + "/" + plan_.TarName(t) + ".partial", dir_ + "/" + plan_.TarName(t));
+    std::sort(done->lines.begin(), done->lines.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+    for (auto& [o, line] : done->lines) lines.push_back(std::move(line));
+  }
+  AppendFinishedLines();
+}
+
+void TarShardSink::AppendFinishedLines() {
+  while (next_tar_ < tars_.size()) {
+    const auto it = finished_.find(tars_[next_tar_]);
+    if (it == finished_.end()) break;
+    for (const nlohmann::json& line : it->second) manifest_->Append(line);
+    finished_.erase(it);
+    ++next_tar_;
+  }
+}
+
+void TarShardSink::Flush() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  AppendFinishedLines();
+  for (const auto& [t, lines] : finished_)  // renamed tars behind an unfinished one
+    for (const nlohmann::json& line : lines) manifest_->Append(line);
+  finished_.clear();
 }
 
 }  // namespace fa

@@ -54,25 +54,37 @@ class DirectorySink : public SampleSink {
 // webdataset: sample ordinal o belongs to tar o / size; a tar is written as NAME.partial while
 // samples arrive, renamed when every ordinal in it is accounted for (written or failed), and only
 // then are its manifest lines appended. A tar with a write error is never renamed: it stays
-// debris that a resume removes and redoes.
+// debris that a resume removes and redoes. Members go into a tar in the order of `expected` (the
+// run's ordinals) and tars' lines into the manifest in tar order, whatever order workers finish
+// in, so tars and manifest do not depend on the thread count (unless more than kMaxHeld samples
+// of a tar wait behind one slow sample: then those go in as they are).
 class TarShardSink : public SampleSink {
  public:
-  TarShardSink(std::string dir, const RunPlan& plan, Manifest* manifest);
+  TarShardSink(std::string dir, const RunPlan& plan, Manifest* manifest, const std::vector<long>& expected);
   ~TarShardSink() override;
   void Put(long ordinal, EncodedSample sample) override;
   void Fail(long ordinal) override;
+  void Flush() override;
   // A kill between renaming a tar and appending its lines leaves lines missing: take them from
   // the tar's own json members.
   void RecoverLines(long tar);
 
  private:
   struct State;
+  void Accounted(long ordinal, std::optional<EncodedSample> sample);
+  void Write(long t, State& s, long ordinal, EncodedSample& sample);
   void Finalize(long t, State& s);
+  void AppendFinishedLines();
   std::string dir_;
   const RunPlan& plan_;
   Manifest* manifest_;
+  std::map<long, std::vector<long>> order_;  // per tar: its ordinals in this run, in order
+  std::vector<long> tars_;                   // the tars of this run, in order
+  size_t next_tar_ = 0;                      // tars_[next_tar_]: the next whose lines go in
+  std::map<long, std::vector<nlohmann::json>> finished_;  // renamed tars' lines, waiting for earlier tars
   std::mutex mutex_;
   std::map<long, std::unique_ptr<State>> open_;
+  static constexpr size_t kMaxHeld = 8;  // samples of one tar waiting (about 3 MB each at 640x480)
 };
 
 }  // namespace fa

@@ -1,6 +1,7 @@
 // The dataset format's one owner: layout paths, manifest records to and from JSON, JSON lines.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
 
 #include "flowanything/dataset/dataset_reader.h"
@@ -8,6 +9,7 @@
 #include "flowanything/dataset/layout.h"
 #include "flowanything/dataset/manifest.h"
 #include "flowanything/dataset/manifest_record.h"
+#include "flowanything/dataset/sample.h"
 #include "flowanything/io/file.h"
 #include "flowanything/testing/test_data.h"
 #include "flowanything/util/error.h"
@@ -151,6 +153,42 @@ TEST(DatasetReader, PathsOutsideTheFolderAreRefused) {
     } catch (const Error& e) {
       EXPECT_NE(std::string(e.what()).find("m.jsonl: line 2"), std::string::npos) << e.what();
     }
+  }
+}
+
+}  // namespace
+}  // namespace fa
+
+namespace fa {
+namespace {
+
+// The manifest's flow statistics, against std::hypot summed in scan order: exact, over flows from
+// tiny to huge and with invalid, occluded and hole pixels.
+TEST(PairStats, ExactAgainstHypot) {
+  cv::RNG rng(11);
+  for (double scale : {1e-30, 1e-3, 1.0, 300.0, 1e30}) {
+    cv::Mat2f flow(37, 53);
+    rng.fill(flow, cv::RNG::NORMAL, 0, scale);
+    cv::Mat1b valid(flow.size()), occ(flow.size()), hole(flow.size());
+    rng.fill(valid, cv::RNG::UNIFORM, 0, 2);
+    rng.fill(occ, cv::RNG::UNIFORM, 0, 2);
+    rng.fill(hole, cv::RNG::UNIFORM, 0, 2);
+    double sum = 0, max = 0;
+    long n = 0, n_occ = 0;
+    for (int y = 0; y < flow.rows; ++y)
+      for (int x = 0; x < flow.cols; ++x) {
+        if (!valid(y, x)) continue;
+        const double m = std::hypot(flow(y, x)[0], flow(y, x)[1]);
+        sum += m;
+        max = std::max(max, m);
+        ++n;
+        n_occ += occ(y, x) != 0;
+      }
+    const PairStats s = ComputeStats(flow, valid, occ, hole);
+    EXPECT_EQ(s.flow_mean, sum / n) << scale;
+    EXPECT_EQ(s.flow_max, max) << scale;
+    EXPECT_EQ(s.occluded_fraction, static_cast<double>(n_occ) / n) << scale;
+    EXPECT_EQ(s.hole_fraction, cv::countNonZero(hole) / static_cast<double>(hole.total())) << scale;
   }
 }
 

@@ -5,6 +5,18 @@
 
 namespace fa {
 
+namespace {
+
+// std::hypot(float, float) without the libm call: glibc's hypotf squares and sums in double (each
+// square exact, the sum rounded once, FMA or not) and rounds the square root to float; so does
+// this, for finite values.
+inline float Magnitude(float u, float v) {
+  if (!std::isfinite(u) || !std::isfinite(v)) return std::hypot(u, v);
+  return static_cast<float>(std::sqrt(static_cast<double>(u) * u + static_cast<double>(v) * v));
+}
+
+}  // namespace
+
 PairStats ComputeStats(const cv::Mat2f& flow, const cv::Mat1b& valid, const cv::Mat1b& occ, const cv::Mat1b& hole) {
   PairStats s;
   double sum = 0;
@@ -12,7 +24,7 @@ PairStats ComputeStats(const cv::Mat2f& flow, const cv::Mat1b& valid, const cv::
   for (int y = 0; y < flow.rows; ++y)
     for (int x = 0; x < flow.cols; ++x) {
       if (!valid(y, x)) continue;
-      const double m = std::hypot(flow(y, x)[0], flow(y, x)[1]);
+      const double m = Magnitude(flow(y, x)[0], flow(y, x)[1]);
       sum += m;
       s.flow_max = std::max(s.flow_max, m);
       ++n;

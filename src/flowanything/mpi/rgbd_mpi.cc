@@ -147,14 +147,16 @@ Mpi BuildRgbdMpi(const cv::Mat3b& image, const cv::Mat1f& disparity, double p_mi
     int wall_end;  // planes n0 + 2 .. wall_end - 1 hold the pixel's colour, opaque (close_gap)
   };
   std::vector<PixelPlanes> px(static_cast<size_t>(w) * h);
+  // Out of the loops: cv::Mat::empty is not inline in OpenCV 4.6 (a call per pixel cost 40% here).
+  const bool with_bg = !bg.disparity.empty(), all_members = member.empty();
   ParallelFor(h, 16, [&](int y0, int y1) {
     for (int y = y0; y < y1; ++y)
       for (int x = 0; x < w; ++x) {
         PixelPlanes& p = px[static_cast<size_t>(y) * w + x];
         p = {-1, -1, 0.f, 0.f, 0};
-        const bool has_bg = !bg.disparity.empty() && bg.disparity(y, x) > 0;
+        const bool has_bg = with_bg && bg.disparity(y, x) > 0;
         const Bracket g = has_bg ? PlaneBracket(bg.disparity(y, x), p_min, p_max, planes) : Bracket{-1, 0.f};
-        if (member.empty() || member(y, x)) {
+        if (all_members || member(y, x)) {
           const Bracket s = PlaneBracket(disparity(y, x), p_min, p_max, planes);
           p.n0 = s.n0;
           p.frac = s.frac;
@@ -164,7 +166,7 @@ Mpi BuildRgbdMpi(const cv::Mat3b& image, const cv::Mat1f& disparity, double p_mi
             // (The smallest qualifying disparity: the order of the neighbours does not matter.)
             const float limit = static_cast<float>(disparity(y, x) - options.close_gap * step);
             float far = disparity(y, x);
-            if (member.empty() && x > 0 && y > 0 && x < w - 1 && y < h - 1) {
+            if (all_members && x > 0 && y > 0 && x < w - 1 && y < h - 1) {
               for (int yy = y - 1; yy <= y + 1; ++yy) {
                 const float* row = disparity[yy];
                 for (int xx = x - 1; xx <= x + 1; ++xx) {
@@ -176,7 +178,7 @@ Mpi BuildRgbdMpi(const cv::Mat3b& image, const cv::Mat1f& disparity, double p_mi
               for (int dy = -1; dy <= 1; ++dy)
                 for (int dx = -1; dx <= 1; ++dx) {
                   const int xx = x + dx, yy = y + dy;
-                  if (xx < 0 || yy < 0 || xx >= w || yy >= h || (!member.empty() && !member(yy, xx))) continue;
+                  if (xx < 0 || yy < 0 || xx >= w || yy >= h || (!all_members && !member(yy, xx))) continue;
                   const float q = disparity(yy, xx);
                   if (q < far && q >= limit) far = q;
                 }
