@@ -103,7 +103,7 @@ bool DecodeCommonPng(const std::vector<unsigned char>& bytes, cv::Mat* out) {
     const uint32_t len = Be32(d + off);
     if (len > n - off - 12 || len > 0x7fffffffu) return false;
     const unsigned char* t = d + off + 4;
-    for (int k = 0; k < 4; ++k)  // letters, the reserved bit clear: libspng refuses anything else
+    for (int k = 0; k < 4; ++k)  // letters, the reserved bit clear: anything else goes to libspng
       if (!((t[k] >= 'A' && t[k] <= 'Z') || (t[k] >= 'a' && t[k] <= 'z')) || (k == 2 && (t[k] & 0x20))) return false;
     const bool critical = (t[0] & 0x20) == 0;
     if (std::memcmp(t, "tRNS", 4) == 0 || std::memcmp(t, "PLTE", 4) == 0) return false;

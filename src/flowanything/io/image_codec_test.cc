@@ -1,5 +1,6 @@
-// The PNG/JPEG codecs (libspng, libjpeg-turbo) against OpenCV's imgcodecs, which they replace:
-// decoded pixels must be identical for every kind of file the program reads.
+// The PNG/JPEG codecs (our deflate, libdeflate/libspng, libjpeg-turbo) against OpenCV's
+// imgcodecs, which they replace: decoded pixels must be identical for every kind of file the
+// program reads.
 #include "flowanything/io/image_codec.h"
 
 #include <gtest/gtest.h>

@@ -21,7 +21,7 @@ cv::Mat DecodeImageFile(const std::string& path, std::vector<unsigned char>* byt
 cv::Mat3b ReadPhoto(const std::string& path, std::string* note = nullptr, std::vector<unsigned char>* png = nullptr,
                     double max_megapixels = 0);
 
-// Encodes (libspng) and writes; throws fa::Error naming the file on failure.
+// Encodes (our deflate, io/deflate.h) and writes; throws fa::Error naming the file on failure.
 void WritePng(const std::string& path, const cv::Mat& image);
 // The PNG bytes of an image (lossless; zlib level 1 with Huffman-only coding, which on photos is
 // both faster and smaller than the default LZ77 strategy at level 1).

@@ -287,7 +287,7 @@ std::vector<Target> Targets(const std::string& dir) {
     t.push_back({"tar", ".tar", ReadFileBytes(seed_tar), [](const std::string& p, const auto&) { ReadTar(p); }});
   }
   {
-    // train/tar_index.h: the member index of a shard, then every member's bytes read in place.
+    // io/tar_reader.h: the member index of a shard, then every member's bytes read in place.
     std::vector<unsigned char> tar;
     TarMember(tar, "a_000.img1.png", std::vector<unsigned char>(700, 3));
     TarMember(tar, "PaxHeaders/a_000", Bytes(PaxRecord("mtime", "0") + PaxRecord("path", "long/pax/name/a_000.flow.flo")), 'x');
