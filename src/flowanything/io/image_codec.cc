@@ -316,7 +316,8 @@ std::vector<unsigned char> EncodePngBytes(const cv::Mat& image, PngContent conte
   std::vector<unsigned char> stream;
   AppendZlibStream(lines.data(), lines.size(), &stream);
   std::vector<unsigned char>().swap(lines);
-  std::vector<unsigned char> png;
+  static const unsigned char kSignature[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+  std::vector<unsigned char> png(kSignature, kSignature + 8);
   png.reserve(stream.size() + 1024);
   auto put32 = [&](uint32_t v) {
     for (int b = 3; b >= 0; --b) png.push_back(static_cast<unsigned char>(v >> (8 * b)));
@@ -325,14 +326,12 @@ std::vector<unsigned char> EncodePngBytes(const cv::Mat& image, PngContent conte
   auto chunk = [&](const char* type, auto&& write_data) {
     const size_t at = png.size();
     put32(0);
-    png.insert(png.end(), type, type + 4);
+    for (int k = 0; k < 4; ++k) png.push_back(static_cast<unsigned char>(type[k]));
     write_data();
     const size_t len = png.size() - at - 8;
     for (int b = 3; b >= 0; --b) png[at + 3 - b] = static_cast<unsigned char>(len >> (8 * b));
     put32(libdeflate_crc32(0, png.data() + at + 4, len + 4));
   };
-  static const unsigned char kSignature[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
-  png.insert(png.end(), kSignature, kSignature + 8);
   chunk("IHDR", [&] {
     put32(static_cast<uint32_t>(image.cols));
     put32(static_cast<uint32_t>(image.rows));
