@@ -88,11 +88,13 @@ RunSummary RunDataset(const std::vector<InputItem>& inputs, const SceneLoader& l
   for (const std::string& d : plan.debris) fs::remove_all(out + "/" + d, ec);
   // The work, in the run's order: one task per pair to make, (todo index, pair index).
   std::vector<std::pair<size_t, int>> tasks;
+  std::vector<long> expected;  // their ordinals, in the run's order
   for (size_t k = 0; k < plan.todo.size(); ++k)
-    for (int p : plan.todo[k].pairs) tasks.emplace_back(k, p);
+    for (int p : plan.todo[k].pairs) {
+      tasks.emplace_back(k, p);
+      expected.push_back(plan.Ordinal(plan.todo[k].index, p));
+    }
   std::unique_ptr<SampleSink> sink;
-  std::vector<long> expected;  // the ordinals in the run's order
-  for (const auto& [k, p] : tasks) expected.push_back(plan.Ordinal(plan.todo[k].index, p));
   if (tar) {
     auto shards = std::make_unique<TarShardSink>(out, plan, &manifest, expected);
     for (long t : plan.tars_to_recover) shards->RecoverLines(t);

@@ -22,44 +22,20 @@ void DirectorySink::Fail(long ordinal) { Accounted(ordinal, std::nullopt); }
 
 void DirectorySink::Accounted(long ordinal, std::optional<nlohmann::json> line) {
   std::lock_guard<std::mutex> lock(mutex_);
-  ready_[ordinal] = std::move(line);
-  while (next_ < expected_.size()) {
-    if (early_.erase(expected_[next_])) {  // appended out of order already
-      ++next_;
-      continue;
-    }
-    const auto it = ready_.find(expected_[next_]);
-    if (it == ready_.end()) break;
-    if (it->second) manifest_->Append(*it->second);
-    ready_.erase(it);
-    ++next_;
-  }
-  // A sample held back is redone after a kill: when one slow pair holds back many (a huge photo
-  // loading), give up the order rather than let the loss grow.
-  if (ready_.size() > kMaxHeld) {
-    for (const auto& [o, l] : ready_) {
-      if (l) manifest_->Append(*l);
-      early_.insert(o);
-    }
-    ready_.clear();
-  }
+  lines_.Add(ordinal, std::move(line), [&](long, const nlohmann::json& l) { manifest_->Append(l); });
 }
 
 void DirectorySink::Flush() {
   std::lock_guard<std::mutex> lock(mutex_);
-  for (const auto& [ordinal, line] : ready_)
-    if (line) manifest_->Append(*line);
-  ready_.clear();
-  early_.clear();
+  lines_.ReleaseAll([&](long, const nlohmann::json& l) { manifest_->Append(l); });
 }
 
 struct TarShardSink::State {
+  explicit State(std::vector<long> order) : samples(std::move(order), kMaxHeld) {}
   std::unique_ptr<TarWriter> writer;
   std::vector<std::pair<long, nlohmann::json>> lines;  // (ordinal, line) of the samples written
   std::set<long> accounted;
-  std::map<long, std::optional<EncodedSample>> held;  // accounted for, waiting for earlier ones
-  std::set<long> early;                                // written before their turn
-  size_t next = 0;                                     // order_[t][next]: the next to write
+  InOrder<EncodedSample> samples;  // accounted for, waiting for earlier ones
   bool broken = false;
 };
 
@@ -98,43 +74,20 @@ void TarShardSink::Accounted(long ordinal, std::optional<EncodedSample> sample) 
   const long t = ordinal / plan_.tar_shard_size;
   std::lock_guard<std::mutex> lock(mutex_);
   auto& slot = open_[t];
-  if (!slot) slot = std::make_unique<State>();
+  if (!slot) slot = std::make_unique<State>(order_[t]);
   State& s = *slot;
   if (!s.accounted.insert(ordinal).second) return;
-  s.held[ordinal] = std::move(sample);
-  if (s.broken) {  // a write failed: the run is stopping, and this tar stays debris
-    s.held.clear();
-    Finalize(t, s);
-    return;
-  }
-  const std::vector<long>& order = order_[t];
-  try {
-    while (s.next < order.size()) {
-      if (s.early.erase(order[s.next])) {
-        ++s.next;
-        continue;
-      }
-      const auto it = s.held.find(order[s.next]);
-      if (it == s.held.end()) break;
-      if (it->second) Write(t, s, it->first, *it->second);
-      s.held.erase(it);
-      ++s.next;
+  if (!s.broken) {  // after a failed write the run is stopping, and this tar stays debris
+    const auto write = [&](long o, EncodedSample& e) { Write(t, s, o, e); };
+    try {
+      s.samples.Add(ordinal, std::move(sample), write);
+      if (static_cast<long>(s.accounted.size()) >= TarSize(t)) s.samples.ReleaseAll(write);  // nothing more can come
+    } catch (...) {
+      s.broken = true;  // the tar may hold half a member: never rename it
+      s.samples.Drop();
+      Finalize(t, s);
+      throw;
     }
-    // Many samples behind one slow one: give up the order rather than hold their bytes. (And
-    // when the tar is complete, nothing is left to wait for.)
-    const long expected = std::min<long>(plan_.tar_shard_size, plan_.total - t * plan_.tar_shard_size);
-    if (s.held.size() > kMaxHeld || static_cast<long>(s.accounted.size()) >= expected) {
-      for (auto& [o, held] : s.held) {
-        if (held) Write(t, s, o, *held);
-        s.early.insert(o);
-      }
-      s.held.clear();
-    }
-  } catch (...) {
-    s.broken = true;  // the tar may hold half a member: never rename it
-    s.held.clear();
-    Finalize(t, s);
-    throw;
   }
   Finalize(t, s);
 }
@@ -149,8 +102,7 @@ void TarShardSink::Write(long t, State& s, long ordinal, EncodedSample& sample) 
 }
 
 void TarShardSink::Finalize(long t, State& s) {
-  const long expected = std::min<long>(plan_.tar_shard_size, plan_.total - t * plan_.tar_shard_size);
-  if (static_cast<long>(s.accounted.size()) < expected || !s.held.empty()) return;
+  if (static_cast<long>(s.accounted.size()) < TarSize(t)) return;
   std::unique_ptr<State> done = std::move(open_[t]);
   open_.erase(t);
   std::vector<nlohmann::json>& lines = finished_[t];  // empty for a tar not renamed
@@ -175,8 +127,7 @@ void TarShardSink::AppendFinishedLines() {
 
 void TarShardSink::Flush() {
   std::lock_guard<std::mutex> lock(mutex_);
-  AppendFinishedLines();
-  for (const auto& [t, lines] : finished_)  // renamed tars behind an unfinished one
+  for (const auto& [t, lines] : finished_)  // in tar order, also those behind an unfinished tar
     for (const nlohmann::json& line : lines) manifest_->Append(line);
   finished_.clear();
 }

@@ -2,6 +2,7 @@
 // Where encoded samples go, one implementation per layout family: a folder tree (samples, flat)
 // or tar shards (webdataset). A sink appends a sample's manifest line only once the sample is
 // complete on disk.
+#include <algorithm>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -10,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "flowanything/controllers/in_order.h"
 #include "flowanything/controllers/run_plan.h"
 #include "flowanything/dataset/manifest.h"
 #include "flowanything/dataset/sample_writer.h"
@@ -34,21 +36,18 @@ class SampleSink {
 class DirectorySink : public SampleSink {
  public:
   DirectorySink(const std::string& out, const WriterOptions& options, Manifest* manifest, std::vector<long> expected)
-      : writer_(out, options), manifest_(manifest), expected_(std::move(expected)) {}
+      : writer_(out, options), manifest_(manifest), lines_(std::move(expected), kMaxHeld) {}
   void Put(long ordinal, EncodedSample sample) override;
   void Fail(long ordinal) override;
   void Flush() override;
 
  private:
   void Accounted(long ordinal, std::optional<nlohmann::json> line);
+  static constexpr size_t kMaxHeld = 64;  // more waiting: appended out of order
   SampleWriter writer_;
   Manifest* manifest_;
-  std::vector<long> expected_;
-  size_t next_ = 0;  // expected_[next_] is the next line to append
   std::mutex mutex_;
-  std::map<long, std::optional<nlohmann::json>> ready_;  // accounted for, waiting for earlier ones
-  static constexpr size_t kMaxHeld = 64;                  // more waiting: appended out of order
-  std::set<long> early_;                                  // appended before their turn
+  InOrder<nlohmann::json> lines_;  // accounted for, waiting for earlier ones
 };
 
 // webdataset: sample ordinal o belongs to tar o / size; a tar is written as NAME.partial while
@@ -75,6 +74,7 @@ class TarShardSink : public SampleSink {
   void Write(long t, State& s, long ordinal, EncodedSample& sample);
   void Finalize(long t, State& s);
   void AppendFinishedLines();
+  long TarSize(long t) const { return std::min<long>(plan_.tar_shard_size, plan_.total - t * plan_.tar_shard_size); }
   std::string dir_;
   const RunPlan& plan_;
   Manifest* manifest_;

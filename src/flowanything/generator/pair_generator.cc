@@ -163,18 +163,17 @@ Pair ImageScene::Sample(uint64_t seed, StageTimes* times) const {
   FillRecord rec;
   if (!options_.motion && b.max_fill < 1 && kept.hole_fraction > b.max_fill) {
     // Redraw from derived seeds (the objects stay those of the pair seed), keep the least filling.
-    PairMotion best = m;
-    double best_fill = kept.hole_fraction;
     bool fits = false;
     for (int k = 1; k <= b.max_redraws && !fits; ++k) {
       PairMotion r = MotionFor(RedrawSeed(seed, k));
       r.seed = m.seed;
       Targets t = RenderTargets(r, segmented);
       rec.redraws = k;
-      if (t.hole_fraction < best_fill) best = r, best_fill = t.hole_fraction, kept = std::move(t);
-      fits = best_fill <= b.max_fill;
+      if (t.hole_fraction < kept.hole_fraction) kept = std::move(t);
+      fits = kept.hole_fraction <= b.max_fill;
     }
     // Then scale the least filling draw down until it fits.
+    const PairMotion best = kept.motion;
     for (int k = 1; k <= b.max_scale_steps && !fits; ++k) {
       const double s = std::pow(b.scale_step, k);
       PairMotion r = best;

@@ -224,6 +224,8 @@ void Block(const unsigned char* d, size_t begin, size_t end, bool final, BitWrit
   const LengthTable& lt = Lengths();
   std::array<uint32_t, kLitLenCodes> freq{};
   uint64_t extra_bits = 0, matches = 0;
+  // The block is cut into tokens twice, to count them and then to write them, instead of storing a
+  // token per byte in between (cutting is a 4-byte compare per byte).
   Tokenize(d, begin, end, [&](int lit, int len) {
     if (lit >= 0) {
       ++freq[lit];

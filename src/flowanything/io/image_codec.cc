@@ -53,6 +53,26 @@ struct SpngCtx {
   ~SpngCtx() { spng_ctx_free(ctx); }
 };
 
+// One row of a BGR(A) or grey image in PNG's sample order: RGB(A), 16-bit samples big-endian. The
+// reordering is its own inverse, so it also turns a decoded PNG row back into OpenCV's order.
+void PngRow(const unsigned char* src, int cols, int ch, bool wide, unsigned char* dst) {
+  if (!wide && ch == 1) {
+    std::memcpy(dst, src, cols);
+  } else if (!wide && ch == 3) {
+    for (int x = 0; x < cols; ++x, src += 3, dst += 3) dst[0] = src[2], dst[1] = src[1], dst[2] = src[0];
+  } else if (!wide) {
+    for (int x = 0; x < cols; ++x, src += 4, dst += 4) dst[0] = src[2], dst[1] = src[1], dst[2] = src[0], dst[3] = src[3];
+  } else {
+    for (int x = 0; x < cols; ++x, src += 2 * ch, dst += 2 * ch)
+      for (int c = 0; c < ch; ++c) {
+        const int from = (ch >= 3 && c < 3) ? 2 - c : c;
+        uint16_t v;
+        std::memcpy(&v, src + 2 * from, 2);
+        dst[2 * c] = static_cast<unsigned char>(v >> 8), dst[2 * c + 1] = static_cast<unsigned char>(v);
+      }
+  }
+}
+
 // Undoes PNG filter `type` on one row of n bytes in place (RFC 2083 6), `prior` the row above
 // (unfiltered; zeros for the first row), bpp bytes per pixel. False for an unknown filter type.
 bool Unfilter(int type, unsigned char* row, const unsigned char* prior, size_t n, int bpp) {
@@ -95,10 +115,8 @@ bool DecodeCommonPng(const std::vector<unsigned char>& bytes, cv::Mat* out) {
   if (ch == 0 || w == 0 || h == 0 || w > uint32_t(kMaxImageSide) || h > uint32_t(kMaxImageSide)) return false;
   // Walk the chunks: critical ones must be IHDR, IDAT (consecutive), IEND with correct CRCs;
   // ancillary ones are skipped as libspng skips them (tRNS changes the channels: not here).
-  std::vector<unsigned char> idat;  // the IDAT data, copied when it spans chunks
-  const unsigned char* stream = nullptr;
-  size_t stream_size = 0;
-  bool seen_idat = false, idat_done = false, end = false;
+  std::vector<std::pair<const unsigned char*, size_t>> idat;  // the IDAT chunks' data, in order
+  bool idat_done = false, end = false;
   for (size_t off = 8; off + 12 <= n && !end;) {
     const uint32_t len = Be32(d + off);
     if (len > n - off - 12 || len > 0x7fffffffu) return false;
@@ -110,21 +128,25 @@ bool DecodeCommonPng(const std::vector<unsigned char>& bytes, cv::Mat* out) {
     if (critical && libdeflate_crc32(0, t, len + 4) != Be32(t + 4 + len)) return false;
     if (std::memcmp(t, "IDAT", 4) == 0) {
       if (idat_done) return false;
-      if (seen_idat && idat.empty()) idat.assign(stream, stream + stream_size);
-      if (!seen_idat) stream = t + 4, stream_size = len;
-      else idat.insert(idat.end(), t + 4, t + 4 + len);
-      seen_idat = true;
+      idat.emplace_back(t + 4, len);
     } else {
-      if (seen_idat) idat_done = true;
+      if (!idat.empty()) idat_done = true;
       if (std::memcmp(t, "IEND", 4) == 0) end = true;
       else if (critical && std::memcmp(t, "IHDR", 4) != 0) return false;  // an unknown critical chunk
       if (std::memcmp(t, "IHDR", 4) == 0 && off != 8) return false;
     }
     off += 12 + static_cast<size_t>(len);
   }
-  if (!end || !seen_idat) return false;
+  if (!end || idat.empty()) return false;
   const size_t row_bytes = size_t(w) * ch, line = row_bytes + 1;
-  if (!idat.empty()) stream = idat.data(), stream_size = idat.size();
+  // One zlib stream: the chunk's data in place, or the chunks joined.
+  std::vector<unsigned char> joined;
+  const unsigned char* stream = idat[0].first;
+  size_t stream_size = idat[0].second;
+  if (idat.size() > 1) {
+    for (const auto& [p, len] : idat) joined.insert(joined.end(), p, p + len);
+    stream = joined.data(), stream_size = joined.size();
+  }
   const std::unique_ptr<unsigned char[]> raw(new unsigned char[line * h]);  // every byte is written
   struct Decompressor {
     libdeflate_decompressor* p = libdeflate_alloc_decompressor();
@@ -141,15 +163,7 @@ bool DecodeCommonPng(const std::vector<unsigned char>& bytes, cv::Mat* out) {
     unsigned char* r = raw.get() + line * y + 1;
     const unsigned char* prior = y == 0 ? zeros.data() : r - line;
     if (!Unfilter(r[-1], r, prior, row_bytes, ch)) return false;
-    unsigned char* o = m.ptr<unsigned char>(static_cast<int>(y));
-    if (ch == 1) {
-      std::memcpy(o, r, row_bytes);
-    } else if (ch == 3) {
-      for (uint32_t x = 0; x < w; ++x) o[3 * x] = r[3 * x + 2], o[3 * x + 1] = r[3 * x + 1], o[3 * x + 2] = r[3 * x];
-    } else {
-      for (uint32_t x = 0; x < w; ++x)
-        o[4 * x] = r[4 * x + 2], o[4 * x + 1] = r[4 * x + 1], o[4 * x + 2] = r[4 * x], o[4 * x + 3] = r[4 * x + 3];
-    }
+    PngRow(r, static_cast<int>(w), ch, false, m.ptr<unsigned char>(static_cast<int>(y)));
   }
   *out = m;
   return true;
@@ -264,28 +278,6 @@ cv::Mat DecodeImage(const std::vector<unsigned char>& bytes, const std::string& 
   return m;
 }
 
-namespace {
-
-// One row of a BGR(A) or grey image in PNG's sample order: RGB(A), 16-bit samples big-endian.
-void PngRow(const unsigned char* src, int cols, int ch, bool wide, unsigned char* dst) {
-  if (!wide && ch == 1) {
-    std::memcpy(dst, src, cols);
-  } else if (!wide && ch == 3) {
-    for (int x = 0; x < cols; ++x, src += 3, dst += 3) dst[0] = src[2], dst[1] = src[1], dst[2] = src[0];
-  } else if (!wide) {
-    for (int x = 0; x < cols; ++x, src += 4, dst += 4) dst[0] = src[2], dst[1] = src[1], dst[2] = src[0], dst[3] = src[3];
-  } else {
-    for (int x = 0; x < cols; ++x, src += 2 * ch, dst += 2 * ch)
-      for (int c = 0; c < ch; ++c) {
-        const int from = (ch >= 3 && c < 3) ? 2 - c : c;
-        uint16_t v;
-        std::memcpy(&v, src + 2 * from, 2);
-        dst[2 * c] = static_cast<unsigned char>(v >> 8), dst[2 * c + 1] = static_cast<unsigned char>(v);
-      }
-  }
-}
-
-}  // namespace
 
 std::vector<unsigned char> EncodePngBytes(const cv::Mat& image, PngContent content) {
   const int ch = image.channels();

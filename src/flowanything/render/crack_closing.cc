@@ -39,13 +39,8 @@ bool SumsAreExact(double lo, double hi, int terms) {
   return e_hi - (e_lo - 24) <= 52;
 }
 
-}  // namespace
-
-int CloseCracksWholeImage(TargetView& v, const CrackClosingOptions& o) {
-  o.Check();
-  if (o.radius == 0 || o.max_disparity_gap <= 0) return 0;
-  const cv::Mat1b covered = v.coverage >= o.covered;
-  const cv::Mat1b cracks = Cracks(covered, o.radius);
+// The whole-image formulation, given the covered pixels and the cracks among the rest.
+int CloseWithBoxFilters(TargetView& v, const CrackClosingOptions& o, const cv::Mat1b& covered, const cv::Mat1b& cracks) {
   if (cv::countNonZero(cracks) == 0) return 0;
   const cv::Mat kernel = cv::getStructuringElement(cv::MORPH_RECT, {2 * o.radius + 1, 2 * o.radius + 1});
   // Neighbour statistics over the covered pixels only: disparity range, colour and depth means.
@@ -82,6 +77,15 @@ int CloseCracksWholeImage(TargetView& v, const CrackClosingOptions& o) {
   return n;
 }
 
+}  // namespace
+
+int CloseCracksWholeImage(TargetView& v, const CrackClosingOptions& o) {
+  o.Check();
+  if (o.radius == 0 || o.max_disparity_gap <= 0) return 0;
+  const cv::Mat1b covered = v.coverage >= o.covered;
+  return CloseWithBoxFilters(v, o, covered, Cracks(covered, o.radius));
+}
+
 int CloseCracks(TargetView& v, const CrackClosingOptions& o) {
   o.Check();
   if (o.radius == 0 || o.max_disparity_gap <= 0) return 0;
@@ -97,6 +101,12 @@ int CloseCracks(TargetView& v, const CrackClosingOptions& o) {
   // float (exact: they are floats) with a flag for anything not finite, in a loop that vectorises.
   float c_lo = std::numeric_limits<float>::infinity(), c_hi = 0, z_lo = c_lo, z_hi = 0;
   bool finite = true;
+  auto widen = [&finite](bool in, float m, float& lo, float& hi) {  // m: a magnitude
+    const bool use = in && m > 0;
+    lo = use && m < lo ? m : lo;
+    hi = use && m > hi ? m : hi;
+    finite = finite && !(in && !(m <= std::numeric_limits<float>::max()));
+  };
   for (int y = 0; y < covered.rows; ++y) {
     const uchar* m = covered[y];
     const float* a = v.coverage[y];
@@ -105,23 +115,14 @@ int CloseCracks(TargetView& v, const CrackClosingOptions& o) {
     for (int x = 0; x < covered.cols; ++x) {
       const bool in = m[x] != 0;
       const float inv = 1.f / a[x];  // as cv::Vec3f / float: times the reciprocal
-      for (int k = 0; k < 3; ++k) {
-        const float c = std::abs(col[3 * x + k] * inv);
-        const bool use = in && c > 0;
-        c_lo = use && c < c_lo ? c : c_lo;
-        c_hi = use && c > c_hi ? c : c_hi;
-        finite = finite && !(in && !(c <= std::numeric_limits<float>::max()));
-      }
-      const float d = std::abs(z[x]);
-      const bool use = in && d > 0;
-      z_lo = use && d < z_lo ? d : z_lo;
-      z_hi = use && d > z_hi ? d : z_hi;
-      finite = finite && !(in && !(d <= std::numeric_limits<float>::max()));
+      for (int k = 0; k < 3; ++k) widen(in, std::abs(col[3 * x + k] * inv), c_lo, c_hi);
+      widen(in, std::abs(z[x]), z_lo, z_hi);
     }
   }
   if (!finite) c_hi = z_hi = std::numeric_limits<float>::infinity();
   const int side = 2 * o.radius + 1;
-  if (!SumsAreExact(c_lo, c_hi, side * side) || !SumsAreExact(z_lo, z_hi, side * side)) return CloseCracksWholeImage(v, o);
+  if (!SumsAreExact(c_lo, c_hi, side * side) || !SumsAreExact(z_lo, z_hi, side * side))
+    return CloseWithBoxFilters(v, o, covered, cracks);
   // Every crack's statistics first, from the view as rendered; then the writes.
   struct Closed {
     cv::Point p;

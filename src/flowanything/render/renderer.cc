@@ -152,10 +152,11 @@ TargetView RenderTarget(const Mpi& mpi, const ViewPair& views) {
         if (!warps[n].usable) continue;
         const float* h = warps[n].h;
         const MpiPlane& plane = mpi.planes[n];
-        // Skip the plane where the tile's source footprint holds no run, or no opacity.
+        // Skip the plane where the tile's source footprint holds no opacity (the index, constant
+        // time) or no run.
         int tb[4];
         if (SourceFootprint(h, x0, y0, x1, y1, mpi.width, mpi.height, tb) &&
-            (!plane.Touches(tb[0], tb[1], tb[2], tb[3]) || !plane.MayHold(tb[0], tb[1], tb[2], tb[3])))
+            (!plane.MayHold(tb[0], tb[1], tb[2], tb[3]) || !plane.Touches(tb[0], tb[1], tb[2], tb[3])))
           continue;
         const float depth = plane.depth;
         // Then, within the tile, each part already opaque, or whose footprint holds no opacity:
