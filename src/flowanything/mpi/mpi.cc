@@ -16,24 +16,34 @@ bool MpiPlane::Touches(int x0, int y0, int x1, int y1) const {
   return false;
 }
 
-void MpiPlane::IndexOccupancy(int width, int height) {
+void MpiPlane::ClearOpaque(int width, int height) {
+  // Bits 0 .. width + 1 per row; MayHold2x2 reads the byte after bit x + 1's too, so one spare word
+  // ends the last row.
+  opaque_stride = (width + 2 + 63) / 64;
+  opaque.assign(static_cast<size_t>(opaque_stride) * (height + 2) + 1, 0);
+}
+
+void MpiPlane::IndexBlocks(int width, int height) {
   constexpr int b = kOccupancyBlock;
+  static_assert(64 % b == 0);
   occupancy_cols = (width + b - 1) / b;
   occupancy_rows = (height + b - 1) / b;
   const int stride = occupancy_cols + 1;
   occupancy.assign(static_cast<size_t>(stride) * (occupancy_rows + 1), 0);
-  opaque_stride = (width + 2 + 63) / 64 + 1;  // one spare word: MayHold2x2 reads a word past bit width + 1
-  opaque.assign(static_cast<size_t>(opaque_stride) * height, 0);
+  // Word k holds bits 64k .. 64k + 63, pixels x = 64k - 1 .. 64k + 62: blocks 64k / b - 1 (its
+  // lowest bit alone) to 64k / b + 64 / b - 1.
+  constexpr int kPerWord = 64 / b;
+  constexpr uint64_t kBlockBits = (uint64_t{1} << b) - 1;
   for (int y = row_begin; y < row_end; ++y) {
     int* cell = &occupancy[static_cast<size_t>(y / b + 1) * stride + 1];
-    uint64_t* bits = &opaque[static_cast<size_t>(y) * opaque_stride];
-    for (const MpiRun *r = RunsBegin(y), *e = RunsEnd(y); r != e; ++r) {
-      const Rgba* row = samples.data() + r->offset - r->x_begin;
-      for (int x = r->x_begin; x < r->x_end; ++x)
-        if (row[x][3] > 0) {
-          cell[x / b] = 1;
-          bits[(x + 1) >> 6] |= uint64_t{1} << ((x + 1) & 63);
-        }
+    const uint64_t* bits = &opaque[static_cast<size_t>(y + 1) * opaque_stride];
+    for (int k = 0; k < opaque_stride; ++k) {
+      const uint64_t word = bits[k];
+      if (!word) continue;
+      const int first = k * kPerWord;  // the block of pixel 64k
+      if ((word & 1) && first > 0) cell[first - 1] = 1;
+      for (int j = 0; j < kPerWord; ++j)
+        if ((word >> (1 + j * b)) & kBlockBits && first + j < occupancy_cols) cell[first + j] = 1;
     }
   }
   for (int by = 1; by <= occupancy_rows; ++by)
@@ -121,12 +131,13 @@ void MpiBuilder::Allocate() {
     p.row_runs[last + 1 - first] = static_cast<int>(p.runs.size());
     p.samples.assign(total, Rgba(0, 0, 0, 0));
   }
+  for (MpiPlane& p : mpi_.planes) p.ClearOpaque(width_, height_);
   marked_.clear();
   marked_.shrink_to_fit();
 }
 
 Mpi MpiBuilder::Finish() {
-  for (MpiPlane& p : mpi_.planes) p.IndexOccupancy(width_, height_);
+  for (MpiPlane& p : mpi_.planes) p.IndexBlocks(width_, height_);
   return std::move(mpi_);
 }
 

@@ -6,7 +6,9 @@
 // everything else transparent. The renderer reads only this type, so any producer (the built-in
 // RGB-D builder, a network) can fill it.
 #include <algorithm>
+#include <bit>
 #include <cstdint>
+#include <cstring>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -43,29 +45,34 @@ struct MpiPlane {
   size_t StoredSamples() const { return samples.size(); }
 
   // A renderer's index: which kOccupancyBlock x kOccupancyBlock source blocks hold a sample with
-  // opacity, as a summed-area table. MpiBuilder::Finish makes it; it may only over-state (a copy
-  // whose samples were then cleared, as RestrictToSegment makes, stays correct). Empty: not made.
+  // opacity, as a summed-area table. MpiBuilder makes it; it may only over-state (a copy whose
+  // samples were then cleared, as RestrictToSegment makes, stays correct). Empty: not made.
   static constexpr int kOccupancyBlock = 16;
   int occupancy_cols = 0, occupancy_rows = 0;
   std::vector<int> occupancy;  // (occupancy_rows + 1) x (occupancy_cols + 1)
-  // And per pixel: bit x + 1 of words [y * opaque_stride, ...) is set where (x, y) has opacity
-  // (the offset makes x = -1 addressable).
+  // And per pixel: bit x + 1 of words [(y + 1) * opaque_stride, ...) is set where (x, y) has
+  // opacity (the offsets make x = -1 and the rows y = -1 and y = height addressable, all clear).
   int opaque_stride = 0;
   std::vector<uint64_t> opaque;
-  void IndexOccupancy(int width, int height);
+  // Sizes the per-pixel bits for a width x height plane, all clear.
+  void ClearOpaque(int width, int height);
+  void SetOpaque(int x, int y) {
+    opaque[static_cast<size_t>(y + 1) * opaque_stride + ((x + 1) >> 6)] |= uint64_t{1} << ((x + 1) & 63);
+  }
+  // The block table from the per-pixel bits.
+  void IndexBlocks(int width, int height);
   // False only if none of (x, y), (x + 1, y), (x, y + 1), (x + 1, y + 1) has opacity, for
-  // -1 <= x < width and any y (true where the index is not made).
+  // -1 <= x < width and -1 <= y < height (true where the index is not made).
   bool MayHold2x2(int x, int y) const {
     if (opaque.empty()) return true;
-    const int bit = x + 1, word = bit >> 6, shift = bit & 63;
-    uint64_t any = 0;
-    for (int yy = y; yy <= y + 1; ++yy) {
-      if (yy < row_begin || yy >= row_end) continue;
-      const uint64_t* row = &opaque[static_cast<size_t>(yy) * opaque_stride + word];
-      any |= (row[0] >> shift) & 3;
-      if (shift == 63) any |= (row[1] & 1) << 1;
-    }
-    return any != 0;
+    // Bits x + 1 and x + 2 of rows y and y + 1, as two bytes from byte (x + 1) / 8 of each.
+    static_assert(std::endian::native == std::endian::little, "the words' bits are read as bytes");
+    const unsigned char* row = reinterpret_cast<const unsigned char*>(opaque.data() + static_cast<size_t>(y + 1) * opaque_stride);
+    const size_t byte = static_cast<size_t>(x + 1) >> 3, below = static_cast<size_t>(opaque_stride) * 8;
+    uint16_t a, b;
+    std::memcpy(&a, row + byte, 2);
+    std::memcpy(&b, row + below + byte, 2);
+    return (((a | b) >> ((x + 1) & 7)) & 3) != 0;
   }
   // False only if no sample in the source box [x0, x1] x [y0, y1] (inclusive) has opacity
   // (true where the index is not made).
@@ -80,7 +87,8 @@ struct Mpi {
 };
 
 // Builds an Mpi in two passes over the same entries: first Mark every (plane, x, y) that will be
-// written, then Allocate, then Set them. Unset marked samples stay transparent.
+// written, then Allocate, then Set them (each at most once). Unset marked samples stay transparent.
+// Set records where opacity is, so Finish makes the renderer's index without reading the samples.
 class MpiBuilder {
  public:
   // Marked pixels of a row closer than this many unmarked ones share a run.
@@ -97,8 +105,10 @@ class MpiBuilder {
     // The run holding x: the last one starting at or before it.
     const MpiRun* r = std::upper_bound(p.RunsBegin(y), p.RunsEnd(y), x, [](int v, const MpiRun& run) { return v < run.x_begin; }) - 1;
     p.samples[r->offset + x - r->x_begin] = Rgba(c[0] * a, c[1] * a, c[2] * a, a);
+    if (a > 0) p.SetOpaque(x, y);
   }
-  // Set for one row, x increasing per plane (as a scan of the row makes them): no search.
+  // Set for one row, x increasing per plane (as a scan of the row makes them): no search. Rows
+  // are independent: threads may set different rows at once.
   class RowSetter {
    public:
     RowSetter(MpiBuilder& b, int y) : planes_(b.mpi_.planes), y_(y), at_(b.mpi_.planes.size(), nullptr) {}
@@ -108,6 +118,7 @@ class MpiBuilder {
       if (!r) r = p.RunsBegin(y_);
       while (x >= r->x_end) ++r;
       p.samples[r->offset + x - r->x_begin] = Rgba(c[0] * a, c[1] * a, c[2] * a, a);
+      if (a > 0) p.SetOpaque(x, y_);
     }
 
    private:

@@ -149,6 +149,9 @@ Mpi BuildRgbdMpi(const cv::Mat3b& image, const cv::Mat1f& disparity, double p_mi
   std::vector<PixelPlanes> px(static_cast<size_t>(w) * h);
   // Out of the loops: cv::Mat::empty is not inline in OpenCV 4.6 (a call per pixel cost 40% here).
   const bool with_bg = !bg.disparity.empty(), all_members = member.empty();
+  MpiBuilder b(w, h, depths);
+  // Rows are independent in both passes (each touches only its own row of every plane): the first
+  // finds each pixel's planes and marks them, the second sets them.
   ParallelFor(h, 16, [&](int y0, int y1) {
     for (int y = y0; y < y1; ++y)
       for (int x = 0; x < w; ++x) {
@@ -192,14 +195,6 @@ Mpi BuildRgbdMpi(const cv::Mat3b& image, const cv::Mat1f& disparity, double p_mi
         } else if (has_bg) {
           p.g0 = g.n0, p.gfrac = g.frac;  // the vacated region: the background is all there is
         }
-      }
-  });
-  MpiBuilder b(w, h, depths);
-  // Rows are independent in both passes (each touches only its own row of every plane).
-  ParallelFor(h, 16, [&](int y0, int y1) {
-    for (int y = y0; y < y1; ++y)
-      for (int x = 0; x < w; ++x) {
-        const PixelPlanes& p = px[static_cast<size_t>(y) * w + x];
         if (p.n0 >= 0) {
           if (p.frac < 1.f) b.Mark(p.n0, x, y);
           b.Mark(p.n0 + 1, x, y);

@@ -140,14 +140,18 @@ TargetView RenderTarget(const Mpi& mpi, const ViewPair& views) {
       std::fill(T, T + count, 1.f);
       std::fill(acc, acc + 4 * count, 0.f);
       std::fill(zs, zs + count, 0.f);
-      // The largest transmittance left in each kBlock x kBlock part: a part below kOpaque is done,
-      // unless it holds a NaN transmittance (from NaN opacity), which the pixel test lets through.
+      // Per kBlock x kBlock part, its pixels still seen through (transmittance not below kOpaque,
+      // NaN included: from NaN opacity); a part with none left is done. The tile's count leaves the
+      // NaN ones out: it is done when only they are left (as the tile test always was).
       constexpr int kParts = kTile / kBlock;
-      float part_t[kParts * kParts];
-      bool part_nan[kParts * kParts] = {};
+      int part_left[kParts * kParts];
+      int tile_left = 0;
       for (int py = 0; py < kParts; ++py)
-        for (int px = 0; px < kParts; ++px)
-          part_t[py * kParts + px] = x0 + px * kBlock < x1 && y0 + py * kBlock < y1 ? 1.f : 0.f;  // 0: outside
+        for (int px = 0; px < kParts; ++px) {
+          const int cols = std::clamp(x1 - (x0 + px * kBlock), 0, kBlock), rows = std::clamp(y1 - (y0 + py * kBlock), 0, kBlock);
+          part_left[py * kParts + px] = cols * rows;
+          tile_left += cols * rows;
+        }
       for (int n = 0; n < planes; ++n) {
         if (!warps[n].usable) continue;
         const float* h = warps[n].h;
@@ -164,12 +168,13 @@ TargetView RenderTarget(const Mpi& mpi, const ViewPair& views) {
         for (int by = y0; by < y1; by += kBlock)
         for (int bx = x0; bx < x1; bx += kBlock) {
         const int part = ((by - y0) / kBlock) * kParts + (bx - x0) / kBlock;
-        if (part_t[part] < kOpaque && !part_nan[part]) continue;
+        if (part_left[part] == 0) continue;
         const int bx1 = std::min(x1, bx + kBlock), by1 = std::min(y1, by + kBlock);
         int box[4];
         if (SourceFootprint(h, bx, by, bx1, by1, mpi.width, mpi.height, box) &&
             !plane.MayHold(box[0], box[1], box[2], box[3]))
           continue;
+        int opaque_now = 0, nan_now = 0;
         for (int y = by; y < by1; ++y) {
           const int base = (y - y0) * tcols;
           // The row's source positions first, in a branch-free loop the compiler vectorises: the
@@ -182,6 +187,9 @@ TargetView RenderTarget(const Mpi& mpi, const ViewPair& views) {
             xss[j] = (h[0] * x + h[1] * y + h[2]) / w;
             yss[j] = (h[3] * x + h[4] * y + h[5]) / w;
           }
+          // The depth terms' numerators t * alpha * depth, divided by w after the row (where not 0:
+          // a zero term adds nothing).
+          float znum[kBlock] = {};
           RunCursor upper(plane), lower(plane);  // rows iy and iy + 1
           for (int x = bx; x < bx1; ++x) {
             const int i = base + (x - x0);
@@ -201,21 +209,22 @@ TargetView RenderTarget(const Mpi& mpi, const ViewPair& views) {
             if (alpha <= 0) continue;
             const float t = T[i];
             F4::Load(acc + 4 * i).PlusTimes(s, t).Store(acc + 4 * i);
-            zs[i] += t * alpha * depth / w;
-            T[i] = t * (1 - std::min(alpha, 1.f));
+            znum[x - bx] = t * alpha * depth;
+            const float left = t * (1 - std::min(alpha, 1.f));
+            T[i] = left;
+            opaque_now += left < kOpaque;
+            nan_now += left != left && t == t;  // a NaN stays NaN
+          }
+          float* z = zs + base + (bx - x0);
+          for (int j = 0; j < bx1 - bx; ++j) {  // a select, so that it vectorises
+            const float q = znum[j] / ws[j];
+            z[j] += znum[j] != 0 ? q : 0.f;
           }
         }
-        float m = 0;
-        bool nan = false;
-        for (int y = by; y < by1; ++y)
-          for (int i = (y - y0) * tcols + (bx - x0), e = i + (bx1 - bx); i < e; ++i) {
-            m = std::max(m, T[i]);  // ignores NaN, as the tile test always did
-            nan = nan || T[i] != T[i];
-          }
-        part_t[part] = m;
-        part_nan[part] = nan;
+        part_left[part] -= opaque_now;
+        tile_left -= opaque_now + nan_now;
         }
-        if (*std::max_element(part_t, part_t + kParts * kParts) < kOpaque) break;
+        if (tile_left == 0) break;
       }
       for (int y = y0; y < y1; ++y) {
         cv::Vec3f* c = out.colour[y];

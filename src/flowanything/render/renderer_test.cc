@@ -203,6 +203,47 @@ TEST(Occupancy, MayHoldIsFalseOnlyWhereNoSampleIsOpaque) {
   }
 }
 
+// The per-pixel bits (made while the samples are set) against the samples themselves, and the 2x2
+// test against its definition on every quad of the plane, borders and the rows beyond included.
+TEST(Occupancy, BitsAreTheSamplesWithOpacity) {
+  std::vector<Mpi> mpis = TestMpis();
+  {  // and a network MPI: opacity from densities, some of it zero
+    cv::RNG rng(5);
+    std::vector<cv::Mat> colour, density;
+    for (int n = 0; n < 6; ++n) {
+      cv::Mat3f c(kH, kW);
+      cv::Mat1f d(kH, kW);
+      rng.fill(c, cv::RNG::UNIFORM, 0, 255);
+      rng.fill(d, cv::RNG::UNIFORM, -2, 2);  // negative: transparent
+      colour.push_back(c), density.push_back(d);
+    }
+    mpis.push_back(MpiFromDensity(colour, density, PlaneDepthsUniformInDisparity(6, 0.1, 1.0)));
+  }
+  for (const Mpi& mpi : mpis) {
+    int set = 0;
+    for (size_t n = 0; n < mpi.planes.size(); ++n) {
+      const MpiPlane& p = mpi.planes[n];
+      auto opaque = [&](int x, int y) {
+        if (x < 0 || y < 0 || x >= kW || y >= kH) return false;
+        const Rgba* s = p.At(x, y);
+        return s && (*s)[3] > 0;
+      };
+      for (int y = -1; y <= kH; ++y)
+        for (int x = -1; x <= kW; ++x) {
+          const uint64_t word = p.opaque[static_cast<size_t>(y + 1) * p.opaque_stride + ((x + 1) >> 6)];
+          const bool bit = (word >> ((x + 1) & 63)) & 1;
+          ASSERT_EQ(bit, opaque(x, y)) << "plane " << n << " at " << x << "," << y;
+          set += bit;
+        }
+      for (int y = -1; y < kH; ++y)
+        for (int x = -1; x < kW; ++x)
+          ASSERT_EQ(p.MayHold2x2(x, y), opaque(x, y) || opaque(x + 1, y) || opaque(x, y + 1) || opaque(x + 1, y + 1))
+              << "plane " << n << " quad " << x << "," << y;
+    }
+    EXPECT_GT(set, kW * kH / 2) << "the MPI holds something";
+  }
+}
+
 TEST(Occupancy, TheIndexChangesNoRenderedBit) {
   const Intrinsics k = Intrinsics::FromHorizontalFov(kW, kH, 60);
   const Rigid3 motions[] = {Rigid3::FromEuler(0.3, -0.1, 0.6, 0.01, -0.02, 0.01),
