@@ -20,6 +20,32 @@ if(CCACHE_PROGRAM AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
   set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
 endif()
 
+# Floating-point results must not depend on the instruction set: no fused multiply-adds.
+add_compile_options(-ffp-contract=off)
+# The instruction set the hot loops are compiled for (docs/performance.md): "auto" picks x86-64-v3
+# (AVX2, FMA, BMI2; x86 CPUs since about 2015) when the building CPU has it, else the compiler's
+# default; any other value is passed to -march (x86-64 for binaries that must run on every x86-64
+# CPU, native for this CPU alone). Outputs are the same bits on every choice.
+set(FLOWANYTHING_ARCH "auto" CACHE STRING "-march for the build: auto, x86-64, x86-64-v3, native, ... (empty: the compiler's default)")
+if(FLOWANYTHING_ARCH STREQUAL "auto")
+  set(_fa_arch "")
+  if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64" AND NOT CMAKE_CROSSCOMPILING)
+    include(CheckCXXSourceRuns)
+    set(CMAKE_REQUIRED_FLAGS "-march=x86-64-v3")
+    check_cxx_source_runs("int main() { __builtin_cpu_init(); return __builtin_cpu_supports(\"avx2\") && __builtin_cpu_supports(\"fma\") && __builtin_cpu_supports(\"bmi2\") ? 0 : 1; }" FLOWANYTHING_HOST_HAS_X86_64_V3)
+    unset(CMAKE_REQUIRED_FLAGS)
+    if(FLOWANYTHING_HOST_HAS_X86_64_V3)
+      set(_fa_arch "x86-64-v3")
+    endif()
+  endif()
+else()
+  set(_fa_arch "${FLOWANYTHING_ARCH}")
+endif()
+if(_fa_arch)
+  add_compile_options(-march=${_fa_arch})
+endif()
+message(STATUS "FlowAnything: -march=${_fa_arch} (FLOWANYTHING_ARCH=${FLOWANYTHING_ARCH})")
+
 option(FLOWANYTHING_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(FLOWANYTHING_BUILD_BENCHMARKS "Build the Google Benchmark binary" ON)
 # The sanitizer suite (docs/hardening.md): everything, tests and fa_fuzz included, with ASan + UBSan.

@@ -113,20 +113,22 @@ SceneDepth MakeSceneDepth(const cv::Mat1f& raw, DepthKind kind, double scale, co
   cv::Mat1b valid(raw.size());
   double lo = std::numeric_limits<double>::infinity(), hi = -lo;
   int invalid = 0;
-  for (int y = 0; y < raw.rows; ++y)
-    for (int x = 0; x < raw.cols; ++x) {
-      const double v = static_cast<double>(raw(y, x)) * scale;
-      double q = kind == DepthKind::kDepth ? 1.0 / v : v;
-      const bool ok = std::isfinite(v) && v > 0 && std::isfinite(q) && q > 0;
-      valid(y, x) = ok;
-      p(y, x) = ok ? static_cast<float>(q) : 0.f;
-      if (ok) {
-        lo = std::min(lo, q);
-        hi = std::max(hi, q);
-      } else {
-        ++invalid;
-      }
+  const bool inverse_of_depth = kind == DepthKind::kDepth;
+  for (int y = 0; y < raw.rows; ++y) {
+    const float* r = raw[y];
+    float* pr = p[y];
+    uchar* vr = valid[y];
+    for (int x = 0; x < raw.cols; ++x) {  // without branches: selects
+      const double v = static_cast<double>(r[x]) * scale;
+      const double q = inverse_of_depth ? 1.0 / v : v;
+      const bool ok = std::isfinite(v) & (v > 0) & std::isfinite(q) & (q > 0);
+      vr[x] = ok;
+      pr[x] = ok ? static_cast<float>(q) : 0.f;
+      lo = ok && q < lo ? q : lo;
+      hi = ok && q > hi ? q : hi;
+      invalid += !ok;
     }
+  }
   if (invalid == static_cast<int>(raw.total()))
     throw FileError(source, "depth map has no valid value (all zero, negative, NaN or inf)");
   out.invalid_fraction = static_cast<double>(invalid) / raw.total();

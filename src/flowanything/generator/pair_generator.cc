@@ -88,7 +88,7 @@ ImageScene::Segmented ImageScene::Build(const Segmentation& s) const {
   out.centroids.assign(s.count() + 1, cv::Vec3d(0, 0, 0));
   std::vector<double> n(s.count() + 1, 0);
   const cv::Matx33d kinv = intrinsics_.KInv();
-  for (int y = 0; y < image_.rows; ++y)
+  for (int y = 0; y < image_.rows && s.count() > 0; ++y)
     for (int x = 0; x < image_.cols; ++x) {
       const int k = s.labels(y, x);
       if (k == 0) continue;

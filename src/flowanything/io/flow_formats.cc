@@ -106,11 +106,12 @@ std::vector<unsigned char> EncodeNpyFlow(const cv::Mat2f& flow, const cv::Mat1b&
   header.append((64 - total % 64) % 64, ' ');
   header.push_back('\n');
   std::vector<unsigned char> out = {0x93, 'N', 'U', 'M', 'P', 'Y', 1, 0};
+  out.reserve(10 + header.size() + flow.total() * 8);
   const uint16_t len = static_cast<uint16_t>(header.size());
   out.push_back(static_cast<unsigned char>(len & 0xff));
   out.push_back(static_cast<unsigned char>(len >> 8));
-  out.insert(out.end(), header.begin(), header.end());
-  out.reserve(out.size() + flow.total() * 8);
+  // Byte by byte: GCC 12 warns falsely (-Wstringop-overflow) on vector::insert here with AVX2.
+  for (const char ch : header) out.push_back(static_cast<unsigned char>(ch));
   for (int y = 0; y < flow.rows; ++y)
     for (int x = 0; x < flow.cols; ++x)
       for (int c = 0; c < 2; ++c) {

@@ -312,13 +312,32 @@ SourceView RenderSource(const Mpi& mpi, const ViewPair& views) {
 }
 
 cv::Mat3b TargetImage(const TargetView& view) {
+  // Per pixel colour / coverage (OpenCV's Vec3f / float: times 1 / coverage) where the coverage is
+  // above 1e-6, else 0, rounded and saturated as cv::saturate_cast<uchar> does (round to nearest
+  // even; NaN and values out of int range give 0). A factor 0 gives 0 or NaN, so 0 as well.
+  const int w = view.colour.cols;
   cv::Mat3b img(view.colour.size());
-  for (int y = 0; y < img.rows; ++y)
-    for (int x = 0; x < img.cols; ++x) {
-      const float a = view.coverage(y, x);
-      const cv::Vec3f c = a > 1e-6f ? view.colour(y, x) / a : cv::Vec3f(0, 0, 0);
-      img(y, x) = cv::Vec3b(cv::saturate_cast<uchar>(c[0]), cv::saturate_cast<uchar>(c[1]), cv::saturate_cast<uchar>(c[2]));
+  std::vector<float> factor(3 * static_cast<size_t>(w));
+  for (int y = 0; y < img.rows; ++y) {
+    const float* a = view.coverage[y];
+    for (int x = 0; x < w; ++x) {
+      const float f = a[x] > 1e-6f ? 1.f / a[x] : 0.f;
+      factor[3 * x] = factor[3 * x + 1] = factor[3 * x + 2] = f;
     }
+    const float* c = view.colour[y][0].val;
+    uchar* out = img[y][0].val;
+    int i = 0;
+#if defined(__SSE2__)
+    for (; i + 16 <= 3 * w; i += 16) {
+      __m128i q[4];
+      for (int k = 0; k < 4; ++k)
+        q[k] = _mm_cvtps_epi32(_mm_mul_ps(_mm_loadu_ps(c + i + 4 * k), _mm_loadu_ps(factor.data() + i + 4 * k)));
+      _mm_storeu_si128(reinterpret_cast<__m128i*>(out + i),
+                       _mm_packus_epi16(_mm_packs_epi32(q[0], q[1]), _mm_packs_epi32(q[2], q[3])));
+    }
+#endif
+    for (; i < 3 * w; ++i) out[i] = cv::saturate_cast<uchar>(c[i] * factor[i]);
+  }
   return img;
 }
 
