@@ -143,14 +143,16 @@ TargetView RenderTarget(const Mpi& mpi, const ViewPair& views) {
       // Per kBlock x kBlock part, its pixels still seen through (transmittance not below kOpaque,
       // NaN included: from NaN opacity); a part with none left is done. The tile's count leaves the
       // NaN ones out: it is done when only they are left (as the tile test always was).
+      // And per row of a part (a tile row's kBlock pixels from a part's left edge), the same count.
       constexpr int kParts = kTile / kBlock;
-      int part_left[kParts * kParts];
+      int part_left[kParts * kParts], row_left[kTile][kParts] = {};
       int tile_left = 0;
       for (int py = 0; py < kParts; ++py)
         for (int px = 0; px < kParts; ++px) {
           const int cols = std::clamp(x1 - (x0 + px * kBlock), 0, kBlock), rows = std::clamp(y1 - (y0 + py * kBlock), 0, kBlock);
           part_left[py * kParts + px] = cols * rows;
           tile_left += cols * rows;
+          for (int r = 0; r < rows; ++r) row_left[py * kBlock + r][px] = cols;
         }
       for (int n = 0; n < planes; ++n) {
         if (!warps[n].usable) continue;
@@ -176,6 +178,9 @@ TargetView RenderTarget(const Mpi& mpi, const ViewPair& views) {
           continue;
         int opaque_now = 0, nan_now = 0;
         for (int y = by; y < by1; ++y) {
+          int& row_todo = row_left[y - y0][(bx - x0) / kBlock];
+          if (row_todo == 0) continue;
+          const int row_opaque_before = opaque_now;
           const int base = (y - y0) * tcols;
           // The row's source positions first, in a branch-free loop the compiler vectorises: the
           // same IEEE operations per pixel as one at a time, so the same values.
@@ -215,6 +220,7 @@ TargetView RenderTarget(const Mpi& mpi, const ViewPair& views) {
             opaque_now += left < kOpaque;
             nan_now += left != left && t == t;  // a NaN stays NaN
           }
+          row_todo -= opaque_now - row_opaque_before;
           float* z = zs + base + (bx - x0);
           for (int j = 0; j < bx1 - bx; ++j) {  // a select, so that it vectorises
             const float q = znum[j] / ws[j];
