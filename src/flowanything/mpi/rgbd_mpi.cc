@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <vector>
 
 #include "flowanything/util/error.h"
@@ -146,7 +147,8 @@ Mpi BuildRgbdMpi(const cv::Mat3b& image, const cv::Mat1f& disparity, double p_mi
     float frac, gfrac;
     int wall_end;  // planes n0 + 2 .. wall_end - 1 hold the pixel's colour, opaque (close_gap)
   };
-  std::vector<PixelPlanes> px(static_cast<size_t>(w) * h);
+  // Not value-initialised (a 6 MB memset at 640x480): the first pass writes every pixel's entry.
+  const std::unique_ptr<PixelPlanes[]> px(new PixelPlanes[static_cast<size_t>(w) * h]);
   // Out of the loops: cv::Mat::empty is not inline in OpenCV 4.6 (a call per pixel cost 40% here).
   const bool with_bg = !bg.disparity.empty(), all_members = member.empty();
   MpiBuilder b(w, h, depths);

@@ -116,7 +116,7 @@ inline bool SourceFootprint(const float* h, int x0, int y0, int x1, int y1, int 
 
 TargetView RenderTarget(const Mpi& mpi, const ViewPair& views) {
   const int tw = views.target_width, th = views.target_height;
-  TargetView out{cv::Mat3f(th, tw, cv::Vec3f(0, 0, 0)), cv::Mat1f(th, tw, 0.f), cv::Mat1f(th, tw, 0.f)};
+  TargetView out{cv::Mat3f(th, tw), cv::Mat1f(th, tw), cv::Mat1f(th, tw)};  // every pixel is written by its tile
   const int planes = static_cast<int>(mpi.planes.size());
   std::vector<PlaneWarp> warps(planes);
   for (int n = 0; n < planes; ++n) {
