@@ -20,19 +20,25 @@ if(CCACHE_PROGRAM AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
   set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
 endif()
 
-# Floating-point results must not depend on the instruction set: no fused multiply-adds.
-add_compile_options(-ffp-contract=off)
 # The instruction set the hot loops are compiled for (docs/performance.md): "auto" picks x86-64-v3
-# (AVX2, FMA, BMI2; x86 CPUs since about 2015) when the building CPU has it, else the compiler's
-# default; any other value is passed to -march (x86-64 for binaries that must run on every x86-64
-# CPU, native for this CPU alone). Outputs are the same bits on every choice.
+# (AVX2, FMA, BMI2, F16C, MOVBE; x86 CPUs since about 2015) when the building CPU has all of it and
+# CMAKE_CXX_FLAGS name no -march of their own, else the compiler's default; any other value is
+# passed to -march (x86-64 for binaries that must run on every x86-64 CPU, native for this CPU
+# alone). On x86-64 -ffp-contract=off keeps multiply-adds unfused, so every choice gives the bits of
+# the baseline build (whose instruction set has no FMA).
 set(FLOWANYTHING_ARCH "auto" CACHE STRING "-march for the build: auto, x86-64, x86-64-v3, native, ... (empty: the compiler's default)")
+set(_fa_arch "")
+set(_fa_x86 OFF)
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$" AND NOT CMAKE_OSX_ARCHITECTURES)
+  set(_fa_x86 ON)
+  add_compile_options(-ffp-contract=off)
+endif()
 if(FLOWANYTHING_ARCH STREQUAL "auto")
-  set(_fa_arch "")
-  if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64" AND NOT CMAKE_CROSSCOMPILING)
+  if(_fa_x86 AND NOT CMAKE_CROSSCOMPILING AND NOT CMAKE_CXX_FLAGS MATCHES "-march=")
     include(CheckCXXSourceRuns)
     set(CMAKE_REQUIRED_FLAGS "-march=x86-64-v3")
-    check_cxx_source_runs("int main() { __builtin_cpu_init(); return __builtin_cpu_supports(\"avx2\") && __builtin_cpu_supports(\"fma\") && __builtin_cpu_supports(\"bmi2\") ? 0 : 1; }" FLOWANYTHING_HOST_HAS_X86_64_V3)
+    # The ISA level as one name (GCC 12, Clang 16): every feature of it, not only the vector ones.
+    check_cxx_source_runs("int main() { __builtin_cpu_init(); return __builtin_cpu_supports(\"x86-64-v3\") ? 0 : 1; }" FLOWANYTHING_HOST_HAS_X86_64_V3)
     unset(CMAKE_REQUIRED_FLAGS)
     if(FLOWANYTHING_HOST_HAS_X86_64_V3)
       set(_fa_arch "x86-64-v3")
