@@ -88,14 +88,16 @@ ImageScene::Segmented ImageScene::Build(const Segmentation& s) const {
   out.centroids.assign(s.count() + 1, cv::Vec3d(0, 0, 0));
   std::vector<double> n(s.count() + 1, 0);
   const cv::Matx33d kinv = intrinsics_.KInv();
-  for (int y = 0; y < image_.rows && s.count() > 0; ++y)
-    for (int x = 0; x < image_.cols; ++x) {
-      const int k = s.labels(y, x);
-      if (k == 0) continue;
-      out.centroids[k] += kinv * cv::Vec3d(x, y, 1) * (1.0 / depth_.disparity(y, x));
-      ++n[k];
-    }
-  for (int k = 1; k <= s.count(); ++k) out.centroids[k] /= n[k];
+  if (s.count() > 0) {  // the objects' centroids (the background's stays unused)
+    for (int y = 0; y < image_.rows; ++y)
+      for (int x = 0; x < image_.cols; ++x) {
+        const int k = s.labels(y, x);
+        if (k == 0) continue;
+        out.centroids[k] += kinv * cv::Vec3d(x, y, 1) * (1.0 / depth_.disparity(y, x));
+        ++n[k];
+      }
+    for (int k = 1; k <= s.count(); ++k) out.centroids[k] /= n[k];
+  }
   mpi_ms_ = MsSince(t0);
   return out;
 }

@@ -104,8 +104,7 @@ class MpiBuilder {
     MpiPlane& p = mpi_.planes[plane];
     // The run holding x: the last one starting at or before it.
     const MpiRun* r = std::upper_bound(p.RunsBegin(y), p.RunsEnd(y), x, [](int v, const MpiRun& run) { return v < run.x_begin; }) - 1;
-    p.samples[r->offset + x - r->x_begin] = Rgba(c[0] * a, c[1] * a, c[2] * a, a);
-    if (a > 0) p.SetOpaque(x, y);
+    Put(p, *r, x, y, c, a);
   }
   // Set for one row, x increasing per plane (as a scan of the row makes them): no search. Rows
   // are independent: threads may set different rows at once.
@@ -117,8 +116,7 @@ class MpiBuilder {
       const MpiRun*& r = at_[plane];
       if (!r) r = p.RunsBegin(y_);
       while (x >= r->x_end) ++r;
-      p.samples[r->offset + x - r->x_begin] = Rgba(c[0] * a, c[1] * a, c[2] * a, a);
-      if (a > 0) p.SetOpaque(x, y_);
+      Put(p, *r, x, y_, c, a);
     }
 
    private:
@@ -130,6 +128,11 @@ class MpiBuilder {
   Mpi Finish();
 
  private:
+  // The premultiplied sample of (x, y) in run r of plane p, and its opacity bit.
+  static void Put(MpiPlane& p, const MpiRun& r, int x, int y, const cv::Vec3f& c, float a) {
+    p.samples[r.offset + x - r.x_begin] = Rgba(c[0] * a, c[1] * a, c[2] * a, a);
+    if (a > 0) p.SetOpaque(x, y);
+  }
   int width_, height_, words_;
   std::vector<uint64_t> marked_;  // per plane and row: a bit per pixel
   Mpi mpi_;

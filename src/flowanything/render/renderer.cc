@@ -180,7 +180,7 @@ TargetView RenderTarget(const Mpi& mpi, const ViewPair& views) {
         for (int y = by; y < by1; ++y) {
           int& row_todo = row_left[y - y0][(bx - x0) / kBlock];
           if (row_todo == 0) continue;
-          const int row_opaque_before = opaque_now;
+          int row_opaque = 0;
           const int base = (y - y0) * tcols;
           // The row's source positions first, in a branch-free loop the compiler vectorises: the
           // same IEEE operations per pixel as one at a time, so the same values.
@@ -217,10 +217,11 @@ TargetView RenderTarget(const Mpi& mpi, const ViewPair& views) {
             znum[x - bx] = t * alpha * depth;
             const float left = t * (1 - std::min(alpha, 1.f));
             T[i] = left;
-            opaque_now += left < kOpaque;
+            row_opaque += left < kOpaque;
             nan_now += left != left && t == t;  // a NaN stays NaN
           }
-          row_todo -= opaque_now - row_opaque_before;
+          row_todo -= row_opaque;
+          opaque_now += row_opaque;
           float* z = zs + base + (bx - x0);
           for (int j = 0; j < bx1 - bx; ++j) {  // a select, so that it vectorises
             const float q = znum[j] / ws[j];
