@@ -33,6 +33,12 @@ if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$" AND NOT CMAKE_OSX_ARC
   set(_fa_x86 ON)
   add_compile_options(-ffp-contract=off)
 endif()
+# No code here reads errno after a math call or the floating-point exception flags, so neither
+# needs keeping: sqrt becomes one instruction and loops with selects and divisions vectorise.
+# Neither option changes a computed value (unlike -ffast-math, which would).
+if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+  add_compile_options(-fno-math-errno -fno-trapping-math)
+endif()
 if(FLOWANYTHING_ARCH STREQUAL "auto")
   if(_fa_x86 AND NOT CMAKE_CROSSCOMPILING AND NOT CMAKE_CXX_FLAGS MATCHES "-march=")
     include(CheckCXXSourceRuns)

@@ -3,6 +3,7 @@
 // stage table; this binary isolates each stage.
 #include <benchmark/benchmark.h>
 
+#include "flowanything/dataset/sample.h"
 #include "flowanything/depth/scene_depth.h"
 #include "flowanything/inpaint/inpainter.h"
 #include "flowanything/io/image_codec.h"
@@ -90,6 +91,14 @@ void BM_PullPushFill(benchmark::State& state) {
   const cv::Mat3b unfilled = fa::TargetImage(P().target);
   for (auto _ : state) benchmark::DoNotOptimize(fa::PullPushFill(unfilled, P().hole == 0));
 }
+// The photo's depth to disparity (per photo), and the pair's flow statistics (per pair).
+void BM_MakeSceneDepth(benchmark::State& state) {
+  for (auto _ : state) benchmark::DoNotOptimize(fa::MakeSceneDepth(F().demo.depth, fa::DepthKind::kDepth, 1.0, "demo"));
+}
+void BM_ComputeStats(benchmark::State& state) {
+  const cv::Mat1b occ = fa::OcclusionMask(P().source, P().target, 0.01);
+  for (auto _ : state) benchmark::DoNotOptimize(fa::ComputeStats(P().source.flow, P().source.valid, occ, P().hole));
+}
 void BM_EncodePng(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(fa::EncodePngBytes(P().view));
 }
@@ -105,6 +114,8 @@ BENCHMARK(BM_RenderTarget)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRe
 BENCHMARK(BM_RenderSource)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_OcclusionMask)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PullPushFill)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_MakeSceneDepth)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_ComputeStats)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_EncodePng)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_DecodePng)->Unit(benchmark::kMillisecond);
 int main(int argc, char** argv) {

@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <filesystem>
 
 #include "flowanything/dataset/dataset_reader.h"
@@ -186,6 +187,29 @@ TEST(PairStats, ExactAgainstHypot) {
       }
     const PairStats s = ComputeStats(flow, valid, occ, hole);
     EXPECT_EQ(s.flow_mean, sum / n) << scale;
+    if (scale == 1.0) {
+      // A non-finite flow at an invalid pixel changes nothing; at a valid one, inf makes the mean and
+      // maximum inf (even beside NaN), and NaN alone makes the mean NaN and leaves the maximum.
+      cv::Mat2f odd = flow.clone();
+      const float inf = std::numeric_limits<float>::infinity(), nan = std::numeric_limits<float>::quiet_NaN();
+      cv::Point off(-1, -1), on(-1, -1);
+      for (int i = 0; i < static_cast<int>(valid.total()) && (off.x < 0 || on.x < 0); ++i)
+        (valid(i / valid.cols, i % valid.cols) ? on : off) = cv::Point(i % valid.cols, i / valid.cols);
+      odd(off) = cv::Vec2f(nan, inf);
+      const PairStats same = ComputeStats(odd, valid, occ, hole);
+      EXPECT_EQ(same.flow_mean, s.flow_mean);
+      EXPECT_EQ(same.flow_max, s.flow_max);
+      odd(on) = cv::Vec2f(nan, -inf);  // hypot: inf (the square root of inf + NaN would be NaN)
+      EXPECT_EQ(ComputeStats(odd, valid, occ, hole).flow_mean, inf);
+      EXPECT_EQ(ComputeStats(odd, valid, occ, hole).flow_max, inf);
+      odd(on) = cv::Vec2f(nan, 1.f);
+      EXPECT_TRUE(std::isnan(ComputeStats(odd, valid, occ, hole).flow_mean));
+      double max_without = 0;
+      for (int y = 0; y < flow.rows; ++y)
+        for (int x = 0; x < flow.cols; ++x)
+          if (valid(y, x) && cv::Point(x, y) != on) max_without = std::max(max_without, double(std::hypot(flow(y, x)[0], flow(y, x)[1])));
+      EXPECT_EQ(ComputeStats(odd, valid, occ, hole).flow_max, max_without);
+    }
     EXPECT_EQ(s.flow_max, max) << scale;
     EXPECT_EQ(s.occluded_fraction, static_cast<double>(n_occ) / n) << scale;
     EXPECT_EQ(s.hole_fraction, cv::countNonZero(hole) / static_cast<double>(hole.total())) << scale;

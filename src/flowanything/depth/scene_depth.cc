@@ -111,24 +111,35 @@ SceneDepth MakeSceneDepth(const cv::Mat1f& raw, DepthKind kind, double scale, co
   out.metric = kind != DepthKind::kInverse;
   cv::Mat1f p(raw.size());
   cv::Mat1b valid(raw.size());
-  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  double lo[4] = {kInf, kInf, kInf, kInf}, hi[4] = {-kInf, -kInf, -kInf, -kInf};  // four lanes: no chain
+  std::vector<double> q_lo(raw.cols), q_hi(raw.cols);  // a row's valid q, else +inf / -inf
   int invalid = 0;
   const bool inverse_of_depth = kind == DepthKind::kDepth;
   for (int y = 0; y < raw.rows; ++y) {
     const float* r = raw[y];
     float* pr = p[y];
     uchar* vr = valid[y];
-    for (int x = 0; x < raw.cols; ++x) {  // without branches: selects
+    for (int x = 0; x < raw.cols; ++x) {  // without branches (everything computed, then selects): it vectorises
       const double v = static_cast<double>(r[x]) * scale;
-      const double q = inverse_of_depth ? 1.0 / v : v;
-      const bool ok = std::isfinite(v) & (v > 0) & std::isfinite(q) & (q > 0);
+      const double inv = 1.0 / v;
+      const double q = inverse_of_depth ? inv : v;
+      const float qf = static_cast<float>(q);
+      const bool ok = (v - v == 0) & (v > 0) & (q - q == 0) & (q > 0);  // x - x == 0: finite
       vr[x] = ok;
-      pr[x] = ok ? static_cast<float>(q) : 0.f;
-      lo = ok && q < lo ? q : lo;
-      hi = ok && q > hi ? q : hi;
+      pr[x] = ok ? qf : 0.f;
+      q_lo[x] = ok ? q : kInf;
+      q_hi[x] = ok ? q : -kInf;
       invalid += !ok;
     }
+    // The range: the minimum and maximum do not depend on the order (no NaN, no zero among them).
+    int x = 0;
+    for (; x + 4 <= raw.cols; x += 4)
+      for (int k = 0; k < 4; ++k) lo[k] = std::min(lo[k], q_lo[x + k]), hi[k] = std::max(hi[k], q_hi[x + k]);
+    for (; x < raw.cols; ++x) lo[0] = std::min(lo[0], q_lo[x]), hi[0] = std::max(hi[0], q_hi[x]);
   }
+  const double lo_all = std::min(std::min(lo[0], lo[1]), std::min(lo[2], lo[3]));
+  const double hi_all = std::max(std::max(hi[0], hi[1]), std::max(hi[2], hi[3]));
   if (invalid == static_cast<int>(raw.total()))
     throw FileError(source, "depth map has no valid value (all zero, negative, NaN or inf)");
   out.invalid_fraction = static_cast<double>(invalid) / raw.total();
@@ -137,15 +148,15 @@ SceneDepth MakeSceneDepth(const cv::Mat1f& raw, DepthKind kind, double scale, co
   if (kind == DepthKind::kInverse) {
     out.p_min = kRelativePMin;
     out.p_max = kRelativePMax;
-    const double span = hi - lo;
+    const double span = hi_all - lo_all;
     for (float& v : p) {
-      v = span > 0 ? static_cast<float>(kRelativePMin + (v - lo) / span * (kRelativePMax - kRelativePMin))
+      v = span > 0 ? static_cast<float>(kRelativePMin + (v - lo_all) / span * (kRelativePMax - kRelativePMin))
                    : static_cast<float>(kRelativePMax);
     }
   } else {
-    out.p_max = hi;
+    out.p_max = hi_all;
     // A scene of one depth still needs a plane range; its content sits exactly on plane 0.
-    out.p_min = hi > lo * (1 + 1e-6) ? lo : hi * 0.5;
+    out.p_min = hi_all > lo_all * (1 + 1e-6) ? lo_all : hi_all * 0.5;
   }
   out.disparity = p;
   return out;

@@ -8,6 +8,10 @@
 #include <cstdint>
 #include <cstring>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 namespace fa {
 namespace {
 
@@ -40,28 +44,46 @@ const LengthTable& Lengths() {
   return t;
 }
 
-// Cuts data[begin, end) into literals and runs (a match at distance 1 repeats the byte before).
-// `emit` is called as emit(literal, 0) or emit(-1, run length). Matches may reach back into the
-// previous block (the window is the whole stream so far).
-template <class Emit>
-inline void Tokenize(const unsigned char* d, size_t begin, size_t end, Emit&& emit) {
+// The first p >= max(i, 1) with p + kMinRun <= end where d[p .. p + kMinRun - 1] all repeat
+// d[p - 1] (a run starts there), or end if there is none.
+inline size_t NextRunStart(const unsigned char* d, size_t i, size_t end) {
+  static_assert(kMinRun == 4);
+  i = std::max<size_t>(i, 1);
+#if defined(__SSE2__)
+  // 16 positions at a time: bit j of eq says d[i + j] == d[i + j - 1], so a run starts at i + j
+  // where bits j .. j + 3 are all set (j <= 12 keeps them within the 16).
+  for (; i + 16 <= end; i += 13) {
+    const __m128i before = _mm_loadu_si128(reinterpret_cast<const __m128i*>(d + i - 1));
+    const __m128i at = _mm_loadu_si128(reinterpret_cast<const __m128i*>(d + i));
+    const uint32_t eq = static_cast<uint32_t>(_mm_movemask_epi8(_mm_cmpeq_epi8(before, at)));
+    const uint32_t start = eq & (eq >> 1) & (eq >> 2) & (eq >> 3) & 0x1fffu;
+    if (start) return i + std::countr_zero(start);
+  }
+#endif
+  for (; i + kMinRun <= end; ++i) {
+    uint32_t four;
+    std::memcpy(&four, d + i, 4);
+    if (four == d[i - 1] * 0x01010101u) return i;
+  }
+  return end;
+}
+
+// Cuts data[begin, end) into literals and runs (a match at distance 1 repeats the byte before):
+// literals(pointer, count) for each stretch of literals, run(length) for each run. Matches may
+// reach back into the previous block (the window is the whole stream so far).
+template <class Literals, class Run>
+inline void Tokenize(const unsigned char* d, size_t begin, size_t end, Literals&& literals, Run&& run) {
   size_t i = begin;
   while (i < end) {
-    if (i >= 1 && i + kMinRun <= end) {
-      uint32_t four;
-      std::memcpy(&four, d + i, 4);
-      if (four == d[i - 1] * 0x01010101u) {
-        const unsigned char c = d[i - 1];
-        const size_t max = std::min<size_t>(kMaxMatch, end - i);
-        size_t len = kMinRun;
-        while (len < max && d[i + len] == c) ++len;
-        emit(-1, static_cast<int>(len));
-        i += len;
-        continue;
-      }
-    }
-    emit(d[i], 0);
-    ++i;
+    const size_t p = NextRunStart(d, i, end);
+    if (p > i) literals(d + i, p - i);
+    if (p == end) return;
+    const unsigned char c = d[p - 1];
+    const size_t max = std::min<size_t>(kMaxMatch, end - p);
+    size_t len = kMinRun;
+    while (len < max && d[p + len] == c) ++len;
+    run(static_cast<int>(len));
+    i = p + len;
   }
 }
 
@@ -147,10 +169,23 @@ class BitWriter {
   void Put(uint64_t bits, int count) {  // count <= 32
     buf_ |= bits << fill_;
     fill_ += count;
-    std::memcpy(out_, &buf_, 8);  // little-endian hosts (x86-64, AArch64)
-    out_ += fill_ >> 3;
-    buf_ >>= fill_ & ~7;
-    fill_ &= 7;
+    Flush();
+  }
+  // Literals p[0, n), table[s] = code | length << 16 (length <= 15): three codes per store, so
+  // the chain per code is an add, a shift and an or.
+  void PutLiterals(const unsigned char* p, size_t n, const uint32_t* table) {
+    size_t k = 0;
+    for (; k + 3 <= n; k += 3) {
+      const uint32_t e0 = table[p[k]], e1 = table[p[k + 1]], e2 = table[p[k + 2]];
+      buf_ |= uint64_t(e0 & 0xffff) << fill_;
+      fill_ += e0 >> 16;
+      buf_ |= uint64_t(e1 & 0xffff) << fill_;
+      fill_ += e1 >> 16;
+      buf_ |= uint64_t(e2 & 0xffff) << fill_;
+      fill_ += e2 >> 16;
+      Flush();
+    }
+    for (; k < n; ++k) Put(table[p[k]] & 0xffff, static_cast<int>(table[p[k]] >> 16));
   }
   // Pads to a byte boundary (the bytes are already stored).
   void AlignToByte() {
@@ -165,6 +200,13 @@ class BitWriter {
   unsigned char* end() const { return out_; }
 
  private:
+  // Stores the 8 bytes of the buffer and advances by the whole bytes filled (at most 7 bits stay).
+  void Flush() {
+    std::memcpy(out_, &buf_, 8);  // little-endian hosts (x86-64, AArch64)
+    out_ += fill_ >> 3;
+    buf_ >>= fill_ & ~7;
+    fill_ &= 7;
+  }
   unsigned char* out_;
   uint64_t buf_ = 0;
   int fill_ = 0;
@@ -226,15 +268,21 @@ void Block(const unsigned char* d, size_t begin, size_t end, bool final, BitWrit
   uint64_t extra_bits = 0, matches = 0;
   // The block is cut into tokens twice, to count them and then to write them, instead of storing a
   // token per byte in between (cutting is a 4-byte compare per byte).
-  Tokenize(d, begin, end, [&](int lit, int len) {
-    if (lit >= 0) {
-      ++freq[lit];
-    } else {
-      ++freq[lt.of[len].symbol];
-      extra_bits += lt.of[len].extra_bits;
-      ++matches;
-    }
-  });
+  // Literals into four histograms in turn, so that repeated bytes do not wait on one counter.
+  uint32_t lit_freq[4][256] = {};
+  Tokenize(
+      d, begin, end,
+      [&](const unsigned char* p, size_t n) {
+        size_t k = 0;
+        for (; k + 4 <= n; k += 4) ++lit_freq[0][p[k]], ++lit_freq[1][p[k + 1]], ++lit_freq[2][p[k + 2]], ++lit_freq[3][p[k + 3]];
+        for (; k < n; ++k) ++lit_freq[0][p[k]];
+      },
+      [&](int len) {
+        ++freq[lt.of[len].symbol];
+        extra_bits += lt.of[len].extra_bits;
+        ++matches;
+      });
+  for (int s = 0; s < 256; ++s) freq[s] = lit_freq[0][s] + lit_freq[1][s] + lit_freq[2][s] + lit_freq[3][s];
   freq[256] = 1;  // end of block
   uint8_t lengths[kLitLenCodes + 2];
   CodeLengths(freq.data(), kLitLenCodes, 15, lengths);
@@ -265,15 +313,15 @@ void Block(const unsigned char* d, size_t begin, size_t end, bool final, BitWrit
     w.Put(cl_codes[s], cl_lengths[s]);
     if (kExtraBits[s]) w.Put(e, kExtraBits[s]);
   }
+  uint32_t literal_codes[256];
+  for (int s = 0; s < 256; ++s) literal_codes[s] = codes[s] | uint32_t(lengths[s]) << 16;
   // Distance 1 is code 0 of the distance alphabet: the single bit 0.
-  Tokenize(d, begin, end, [&](int lit, int len) {
-    if (lit >= 0) {
-      w.Put(codes[lit], lengths[lit]);
-    } else {
-      const LengthCode& c = lt.of[len];
-      w.Put(codes[c.symbol] | (uint64_t(c.extra) << lengths[c.symbol]), lengths[c.symbol] + c.extra_bits + 1);
-    }
-  });
+  Tokenize(
+      d, begin, end, [&](const unsigned char* p, size_t n) { w.PutLiterals(p, n, literal_codes); },
+      [&](int len) {
+        const LengthCode& c = lt.of[len];
+        w.Put(codes[c.symbol] | (uint64_t(c.extra) << lengths[c.symbol]), lengths[c.symbol] + c.extra_bits + 1);
+      });
   w.Put(codes[256], lengths[256]);
 }
 

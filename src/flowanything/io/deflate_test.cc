@@ -53,6 +53,15 @@ TEST(Deflate, RoundTripsThroughZlib) {
   std::normal_distribution<double> g(0, 3);
   for (auto& b : smooth) b = static_cast<unsigned char>(static_cast<int>(std::lround(g(rng))) & 255);
   cases.push_back({"narrow distribution", smooth});
+  // Runs of 3 to 6 (3 is too short to be one) starting at every offset from the stream's start,
+  // so that every position of the run finder's 16-byte windows starts one.
+  std::vector<unsigned char> short_runs;
+  for (int r = 0; short_runs.size() < 400000; ++r) {
+    short_runs.insert(short_runs.end(), 3 + r % 4, static_cast<unsigned char>(r % 251));
+    short_runs.insert(short_runs.end(), 1 + (r / 4) % 17, static_cast<unsigned char>(rng()));
+  }
+  cases.push_back({"short runs", short_runs});
+  for (size_t n = 1; n <= 40; ++n) cases.push_back({"constant " + std::to_string(n), std::vector<unsigned char>(n, 9)});
   for (const auto& [what, in] : cases) ExpectInflatesTo(Compress(in), in, what);
 }
 

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <limits>
 #include <vector>
 
@@ -77,6 +79,30 @@ int CloseWithBoxFilters(TargetView& v, const CrackClosingOptions& o, const cv::M
   return n;
 }
 
+constexpr uint32_t kInfBits = 0x7f800000u;
+inline uint32_t ToBits(float f) {
+  uint32_t b;
+  std::memcpy(&b, &f, 4);
+  return b;
+}
+inline float FromBits(uint32_t b) {
+  float f;
+  std::memcpy(&f, &b, 4);
+  return f;
+}
+
+// One row's magnitude bits: |colour / coverage| per channel (as cv::Vec3f / float: times the
+// reciprocal) and |depth| where covered, else 0.
+void MagnitudeBits(const uchar* __restrict covered, const float* __restrict coverage, const float* __restrict colour,
+                   const float* __restrict depth, int cols, uint32_t* __restrict cbits, uint32_t* __restrict zbits) {
+  for (int x = 0; x < cols; ++x) {
+    const float inv = 1.f / coverage[x];
+    const uint32_t keep = covered[x] ? ~0u : 0u;
+    for (int k = 0; k < 3; ++k) cbits[3 * x + k] = ToBits(std::abs(colour[3 * x + k] * inv)) & keep;
+    zbits[x] = ToBits(std::abs(depth[x])) & keep;
+  }
+}
+
 }  // namespace
 
 int CloseCracksWholeImage(TargetView& v, const CrackClosingOptions& o) {
@@ -97,31 +123,24 @@ int CloseCracks(TargetView& v, const CrackClosingOptions& o) {
   // The neighbour sums are needed at the cracks only. Where they are exact in double (nearly
   // always: colours in 0..255, depths within 2^29 of each other), summing each window directly
   // gives what the whole-image box filters give; otherwise those are run.
-  // The magnitude ranges of the straight colours and depths of covered pixels (nonzero ones), in
-  // float (exact: they are floats) with a flag for anything not finite, in a loop that vectorises.
-  float c_lo = std::numeric_limits<float>::infinity(), c_hi = 0, z_lo = c_lo, z_hi = 0;
-  bool finite = true;
-  auto widen = [&finite](bool in, float m, float& lo, float& hi) {  // m: a magnitude
-    const bool use = in && m > 0;
-    lo = use && m < lo ? m : lo;
-    hi = use && m > hi ? m : hi;
-    finite = finite && !(in && !(m <= std::numeric_limits<float>::max()));
-  };
+  // The magnitude ranges of the straight colours and depths of covered pixels (nonzero ones), and
+  // whether any is not finite. Magnitudes compare as their bits (non-negative floats sort as
+  // unsigned integers, inf and NaN above every finite one), 0 where not covered, in loops that
+  // vectorise: per row the bits, then their minimum (of the nonzero ones) and maximum.
+  uint32_t c_lo = ~0u, c_hi = 0, z_lo = ~0u, z_hi = 0;  // c_lo, z_lo: nonzero minimum - 1
+  const int cols = covered.cols;
+  std::vector<uint32_t> cbits(3 * static_cast<size_t>(cols)), zbits(cols);
   for (int y = 0; y < covered.rows; ++y) {
-    const uchar* m = covered[y];
-    const float* a = v.coverage[y];
-    const float* col = v.colour[y][0].val;
-    const float* z = v.depth[y];
-    for (int x = 0; x < covered.cols; ++x) {
-      const bool in = m[x] != 0;
-      const float inv = 1.f / a[x];  // as cv::Vec3f / float: times the reciprocal
-      for (int k = 0; k < 3; ++k) widen(in, std::abs(col[3 * x + k] * inv), c_lo, c_hi);
-      widen(in, std::abs(z[x]), z_lo, z_hi);
-    }
+    MagnitudeBits(covered[y], v.coverage[y], v.colour[y][0].val, v.depth[y], cols, cbits.data(), zbits.data());
+    for (int i = 0; i < 3 * cols; ++i) c_lo = std::min(c_lo, cbits[i] - 1), c_hi = std::max(c_hi, cbits[i]);
+    for (int x = 0; x < cols; ++x) z_lo = std::min(z_lo, zbits[x] - 1), z_hi = std::max(z_hi, zbits[x]);
   }
-  if (!finite) c_hi = z_hi = std::numeric_limits<float>::infinity();
+  const bool finite = c_hi < kInfBits && z_hi < kInfBits;
+  const float inf = std::numeric_limits<float>::infinity();
+  const float c_lo_f = c_lo == ~0u ? inf : FromBits(c_lo + 1), z_lo_f = z_lo == ~0u ? inf : FromBits(z_lo + 1);
+  const float c_hi_f = finite ? FromBits(c_hi) : inf, z_hi_f = finite ? FromBits(z_hi) : inf;
   const int side = 2 * o.radius + 1;
-  if (!SumsAreExact(c_lo, c_hi, side * side) || !SumsAreExact(z_lo, z_hi, side * side))
+  if (!SumsAreExact(c_lo_f, c_hi_f, side * side) || !SumsAreExact(z_lo_f, z_hi_f, side * side))
     return CloseWithBoxFilters(v, o, covered, cracks);
   // Every crack's statistics first, from the view as rendered; then the writes.
   struct Closed {
