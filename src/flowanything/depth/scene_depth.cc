@@ -116,11 +116,12 @@ SceneDepth MakeSceneDepth(const cv::Mat1f& raw, DepthKind kind, double scale, co
   std::vector<double> q_lo(raw.cols), q_hi(raw.cols);  // a row's valid q, else +inf / -inf
   int invalid = 0;
   const bool inverse_of_depth = kind == DepthKind::kDepth;
+  const int cols = raw.cols;  // a local: the byte stores below could alias raw.cols
   for (int y = 0; y < raw.rows; ++y) {
     const float* r = raw[y];
     float* pr = p[y];
     uchar* vr = valid[y];
-    for (int x = 0; x < raw.cols; ++x) {  // without branches (everything computed, then selects): it vectorises
+    for (int x = 0; x < cols; ++x) {  // without branches (everything computed, then selects): it vectorises
       const double v = static_cast<double>(r[x]) * scale;
       const double inv = 1.0 / v;
       const double q = inverse_of_depth ? inv : v;
@@ -134,9 +135,9 @@ SceneDepth MakeSceneDepth(const cv::Mat1f& raw, DepthKind kind, double scale, co
     }
     // The range: the minimum and maximum do not depend on the order (no NaN, no zero among them).
     int x = 0;
-    for (; x + 4 <= raw.cols; x += 4)
+    for (; x + 4 <= cols; x += 4)
       for (int k = 0; k < 4; ++k) lo[k] = std::min(lo[k], q_lo[x + k]), hi[k] = std::max(hi[k], q_hi[x + k]);
-    for (; x < raw.cols; ++x) lo[0] = std::min(lo[0], q_lo[x]), hi[0] = std::max(hi[0], q_hi[x]);
+    for (; x < cols; ++x) lo[0] = std::min(lo[0], q_lo[x]), hi[0] = std::max(hi[0], q_hi[x]);
   }
   const double lo_all = std::min(std::min(lo[0], lo[1]), std::min(lo[2], lo[3]));
   const double hi_all = std::max(std::max(hi[0], hi[1]), std::max(hi[2], hi[3]));

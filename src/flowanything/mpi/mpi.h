@@ -77,6 +77,25 @@ struct MpiPlane {
   // False only if no sample in the source box [x0, x1] x [y0, y1] (inclusive) has opacity
   // (true where the index is not made).
   bool MayHold(int x0, int y0, int x1, int y1) const;
+  // The same from the per-pixel bits, exact, for a box within -1 <= x <= width, -1 <= y <= height
+  // of a few rows (it reads each row's words).
+  bool AnyOpaque(int x0, int y0, int x1, int y1) const {
+    if (opaque.empty()) return true;
+    y0 = std::max(y0, row_begin), y1 = std::min(y1, row_end - 1);
+    const int k0 = (x0 + 1) >> 6, k1 = (x1 + 1) >> 6;
+    const uint64_t first = ~uint64_t{0} << ((x0 + 1) & 63), last = ~uint64_t{0} >> (63 - ((x1 + 1) & 63));
+    for (int y = y0; y <= y1; ++y) {
+      const uint64_t* row = opaque.data() + static_cast<size_t>(y + 1) * opaque_stride;
+      if (k0 == k1) {
+        if (row[k0] & first & last) return true;
+        continue;
+      }
+      if (row[k0] & first || row[k1] & last) return true;
+      for (int k = k0 + 1; k < k1; ++k)
+        if (row[k]) return true;
+    }
+    return false;
+  }
 };
 
 struct Mpi {

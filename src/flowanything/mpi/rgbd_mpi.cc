@@ -124,6 +124,34 @@ inline Bracket PlaneBracket(float p, double p_min, double p_max, int planes) {
   return {n0, static_cast<float>(f - n0)};
 }
 
+// PlaneBracket of p[0, n) into n0[], frac[], in a loop without branches that vectorises (the same
+// operations per element, so the same values).
+void PlaneBrackets(const float* __restrict p, int n, double p_min, double p_max, int planes, int* __restrict n0,
+                   float* __restrict frac) {
+  for (int x = 0; x < n; ++x) {
+    const Bracket b = PlaneBracket(p[x], p_min, p_max, planes);
+    n0[x] = b.n0;
+    frac[x] = b.frac;
+  }
+}
+
+// The close_gap walls of a row whose pixels and neighbours are all members: per pixel x in
+// [1, w - 1) the smallest disparity among its 8-neighbours and itself that lies at most `gap` behind
+// it (rows above, at and below y), in a loop without branches that vectorises.
+void FarthestContinuousRow(const float* __restrict above, const float* __restrict at, const float* __restrict below, int w,
+                           double gap, float* __restrict far) {
+  for (int x = 1; x < w - 1; ++x) {
+    const float limit = static_cast<float>(at[x] - gap);
+    float f = at[x];
+    for (const float* row : {above, at, below})
+      for (int dx = -1; dx <= 1; ++dx) {
+        const float q = row[x + dx];
+        f = (q < f) & (q >= limit) ? q : f;
+      }
+    far[x] = f;
+  }
+}
+
 }  // namespace
 
 Mpi BuildRgbdMpi(const cv::Mat3b& image, const cv::Mat1f& disparity, double p_min, double p_max,
@@ -154,31 +182,39 @@ Mpi BuildRgbdMpi(const cv::Mat3b& image, const cv::Mat1f& disparity, double p_mi
   MpiBuilder b(w, h, depths);
   // Rows are independent in both passes (each touches only its own row of every plane): the first
   // finds each pixel's planes and marks them, the second sets them.
+  const double wall_gap = options.close_gap * step;
   ParallelFor(h, 16, [&](int y0, int y1) {
-    for (int y = y0; y < y1; ++y)
+    // Per row first, in loops that vectorise: each pixel's planes, and with close_gap its wall's
+    // farthest disparity and that disparity's planes (interior pixels of a segment-free MPI).
+    std::vector<int> s_n0(w), far_n0(w);
+    std::vector<float> s_frac(w), far_row(w), far_frac(w);
+    for (int y = y0; y < y1; ++y) {
+      const float* d_row = disparity[y];
+      PlaneBrackets(d_row, w, p_min, p_max, planes, s_n0.data(), s_frac.data());
+      const bool row_walls = options.close_gap > 0 && all_members && y > 0 && y < h - 1 && w > 2;
+      if (row_walls) {
+        FarthestContinuousRow(disparity[y - 1], d_row, disparity[y + 1], w, wall_gap, far_row.data());
+        PlaneBrackets(far_row.data() + 1, w - 2, p_min, p_max, planes, far_n0.data() + 1, far_frac.data() + 1);
+      }
       for (int x = 0; x < w; ++x) {
         PixelPlanes& p = px[static_cast<size_t>(y) * w + x];
         p = {-1, -1, 0.f, 0.f, 0};
         const bool has_bg = with_bg && bg.disparity(y, x) > 0;
         const Bracket g = has_bg ? PlaneBracket(bg.disparity(y, x), p_min, p_max, planes) : Bracket{-1, 0.f};
         if (all_members || member(y, x)) {
-          const Bracket s = PlaneBracket(disparity(y, x), p_min, p_max, planes);
+          const Bracket s{s_n0[x], s_frac[x]};
           p.n0 = s.n0;
           p.frac = s.frac;
           if (has_bg && g.n0 > s.n0 + 1) p.g0 = g.n0, p.gfrac = g.frac;  // else it would share a plane
           if (options.close_gap > 0) {
             // The farthest continuous 8-neighbour behind this pixel: the wall reaches its back plane.
             // (The smallest qualifying disparity: the order of the neighbours does not matter.)
-            const float limit = static_cast<float>(disparity(y, x) - options.close_gap * step);
+            const float limit = static_cast<float>(disparity(y, x) - wall_gap);
             float far = disparity(y, x);
-            if (all_members && x > 0 && y > 0 && x < w - 1 && y < h - 1) {
-              for (int yy = y - 1; yy <= y + 1; ++yy) {
-                const float* row = disparity[yy];
-                for (int xx = x - 1; xx <= x + 1; ++xx) {
-                  const float q = row[xx];
-                  if (q < far && q >= limit) far = q;
-                }
-              }
+            int far_plane = -1;  // far's n0 where already known
+            if (row_walls && x > 0 && x < w - 1) {
+              far = far_row[x];
+              far_plane = far_n0[x];
             } else {
               for (int dy = -1; dy <= 1; ++dy)
                 for (int dx = -1; dx <= 1; ++dx) {
@@ -189,7 +225,7 @@ Mpi BuildRgbdMpi(const cv::Mat3b& image, const cv::Mat1f& disparity, double p_mi
                 }
             }
             if (far < disparity(y, x)) {
-              int end = PlaneBracket(far, p_min, p_max, planes).n0 + 2;
+              int end = (far_plane >= 0 ? far_plane : PlaneBracket(far, p_min, p_max, planes).n0) + 2;
               if (p.g0 >= 0) end = std::min(end, p.g0);
               if (end > s.n0 + 2) p.wall_end = end;
             }
@@ -207,6 +243,7 @@ Mpi BuildRgbdMpi(const cv::Mat3b& image, const cv::Mat1f& disparity, double p_mi
           b.Mark(p.g0 + 1, x, y);
         }
       }
+    }
   });
   b.Allocate();
   ParallelFor(h, 16, [&](int y0, int y1) {

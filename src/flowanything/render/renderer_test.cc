@@ -204,7 +204,8 @@ TEST(Occupancy, MayHoldIsFalseOnlyWhereNoSampleIsOpaque) {
 }
 
 // The per-pixel bits (made while the samples are set) against the samples themselves, and the 2x2
-// test against its definition on every quad of the plane, borders and the rows beyond included.
+// and box tests against their definitions on every quad of the plane and on random boxes, borders
+// and the rows beyond included.
 TEST(Occupancy, BitsAreTheSamplesWithOpacity) {
   std::vector<Mpi> mpis = TestMpis();
   {  // and a network MPI: opacity from densities, some of it zero
@@ -220,7 +221,7 @@ TEST(Occupancy, BitsAreTheSamplesWithOpacity) {
     mpis.push_back(MpiFromDensity(colour, density, PlaneDepthsUniformInDisparity(6, 0.1, 1.0)));
   }
   for (const Mpi& mpi : mpis) {
-    int set = 0;
+    int set = 0, held = 0, boxes = 0;
     for (size_t n = 0; n < mpi.planes.size(); ++n) {
       const MpiPlane& p = mpi.planes[n];
       auto opaque = [&](int x, int y) {
@@ -239,8 +240,22 @@ TEST(Occupancy, BitsAreTheSamplesWithOpacity) {
         for (int x = -1; x < kW; ++x)
           ASSERT_EQ(p.MayHold2x2(x, y), opaque(x, y) || opaque(x + 1, y) || opaque(x, y + 1) || opaque(x + 1, y + 1))
               << "plane " << n << " quad " << x << "," << y;
+      // AnyOpaque against its definition on boxes of 1 to 4 rows and up to 150 columns, at every
+      // offset to the 64-bit words, padding included.
+      cv::RNG rng(static_cast<uint64_t>(n) + 1);
+      for (int t = 0; t < 3000; ++t, ++boxes) {
+        const int x0 = rng.uniform(-1, kW + 1), y0 = rng.uniform(-1, kH + 1);
+        const int x1 = std::min(kW, x0 + rng.uniform(0, 150)), y1 = std::min(kH, y0 + rng.uniform(0, 4));
+        bool any = false;
+        for (int y = y0; y <= y1 && !any; ++y)
+          for (int x = x0; x <= x1 && !any; ++x) any = opaque(x, y);
+        ASSERT_EQ(p.AnyOpaque(x0, y0, x1, y1), any) << "plane " << n << " box " << x0 << "," << y0 << " " << x1 << "," << y1;
+        held += any;
+      }
     }
     EXPECT_GT(set, kW * kH / 2) << "the MPI holds something";
+    EXPECT_GT(held, 0) << "boxes with opacity";
+    EXPECT_LT(held, boxes) << "boxes without";
   }
 }
 
