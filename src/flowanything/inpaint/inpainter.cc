@@ -58,15 +58,16 @@ cv::Mat3b PullPushFill(const cv::Mat3b& image, const cv::Mat1b& known) {
   // Level 0: premultiplied colour and weight (1 where known).
   std::vector<cv::Mat3f> colour{cv::Mat3f(image.size())};
   std::vector<cv::Mat1f> weight{cv::Mat1f(image.size())};
+  const int cols = image.cols;
   for (int y = 0; y < image.rows; ++y) {
-    const cv::Vec3b* in = image[y];
+    const uchar* in = image[y][0].val;
     const uchar* k = known[y];
     float* wt = weight[0][y];
-    cv::Vec3f* c = colour[0][y];
-    for (int x = 0; x < image.cols; ++x) {
+    float* c = colour[0][y][0].val;
+    for (int x = 0; x < cols; ++x) {
       const float w = k[x] ? 1.f : 0.f;
       wt[x] = w;
-      c[x] = cv::Vec3f(in[x]) * w;
+      for (int ch = 0; ch < 3; ++ch) c[3 * x + ch] = static_cast<float>(in[3 * x + ch]) * w;
     }
   }
   // Pull: 2x2 box sums, weights clamped to 1 so that well-known cells stay pixel-exact.
@@ -74,19 +75,34 @@ cv::Mat3b PullPushFill(const cv::Mat3b& image, const cv::Mat1b& known) {
     const cv::Mat3f& c = colour.back();
     const cv::Mat1f& w = weight.back();
     const int cw = (c.cols + 1) / 2, ch = (c.rows + 1) / 2;
-    cv::Mat3f nc(ch, cw, cv::Vec3f(0, 0, 0));
-    cv::Mat1f nw(ch, cw, 0.f);
-    // Each cell sums its 2x2 block in row-major order, as accumulating the pixels in scan order did.
+    cv::Mat3f nc(ch, cw);  // every cell is written below
+    cv::Mat1f nw(ch, cw);
+    // Each cell sums its 2x2 block in row-major order from 0 (as accumulating the pixels in scan
+    // order did), one cell at a time: colour channels and the weight alike, the values side by side.
+    const int pairs = c.cols / 2;
     for (int y = 0; y < ch; ++y) {
-      cv::Vec3f* oc = nc[y];
+      float* oc = nc[y][0].val;
       float* ow = nw[y];
-      for (int yy = 2 * y; yy < std::min(c.rows, 2 * y + 2); ++yy) {
-        const cv::Vec3f* ic = c[yy];
-        const float* iw = w[yy];
-        for (int x = 0; x < c.cols; ++x) {
-          oc[x / 2] += ic[x];
-          ow[x / 2] += iw[x];
+      const bool two_rows = 2 * y + 1 < c.rows;
+      const float* c0 = c[2 * y][0].val;
+      const float* w0 = w[2 * y];
+      const float* c1 = two_rows ? c[2 * y + 1][0].val : c0;
+      const float* w1 = two_rows ? w[2 * y + 1] : w0;
+      if (two_rows) {
+        for (int j = 0; j < pairs; ++j) {
+          for (int k = 0; k < 3; ++k) oc[3 * j + k] = 0.f + c0[6 * j + k] + c0[6 * j + 3 + k] + c1[6 * j + k] + c1[6 * j + 3 + k];
+          ow[j] = 0.f + w0[2 * j] + w0[2 * j + 1] + w1[2 * j] + w1[2 * j + 1];
         }
+      } else {
+        for (int j = 0; j < pairs; ++j) {
+          for (int k = 0; k < 3; ++k) oc[3 * j + k] = 0.f + c0[6 * j + k] + c0[6 * j + 3 + k];
+          ow[j] = 0.f + w0[2 * j] + w0[2 * j + 1];
+        }
+      }
+      if (c.cols % 2) {  // the last column alone
+        const int j = pairs;
+        for (int k = 0; k < 3; ++k) oc[3 * j + k] = two_rows ? 0.f + c0[6 * j + k] + c1[6 * j + k] : 0.f + c0[6 * j + k];
+        ow[j] = two_rows ? 0.f + w0[2 * j] + w1[2 * j] : 0.f + w0[2 * j];
       }
     }
     for (int y = 0; y < ch; ++y)

@@ -68,6 +68,21 @@ inline size_t NextRunStart(const unsigned char* d, size_t i, size_t end) {
   return end;
 }
 
+// How many of p[0, max) repeat c from the start, given that the first kMinRun do (max >= kMinRun).
+inline size_t RunLength(const unsigned char* p, size_t max, unsigned char c) {
+  size_t len = kMinRun;
+#if defined(__SSE2__)
+  const __m128i cc = _mm_set1_epi8(static_cast<char>(c));
+  for (; len + 16 <= max; len += 16) {
+    const __m128i at = _mm_loadu_si128(reinterpret_cast<const __m128i*>(p + len));
+    const uint32_t differ = ~static_cast<uint32_t>(_mm_movemask_epi8(_mm_cmpeq_epi8(at, cc))) & 0xffffu;
+    if (differ) return len + std::countr_zero(differ);
+  }
+#endif
+  while (len < max && p[len] == c) ++len;
+  return len;
+}
+
 // Cuts data[begin, end) into literals and runs (a match at distance 1 repeats the byte before):
 // literals(pointer, count) for each stretch of literals, run(length) for each run. Matches may
 // reach back into the previous block (the window is the whole stream so far).
@@ -78,10 +93,7 @@ inline void Tokenize(const unsigned char* d, size_t begin, size_t end, Literals&
     const size_t p = NextRunStart(d, i, end);
     if (p > i) literals(d + i, p - i);
     if (p == end) return;
-    const unsigned char c = d[p - 1];
-    const size_t max = std::min<size_t>(kMaxMatch, end - p);
-    size_t len = kMinRun;
-    while (len < max && d[p + len] == c) ++len;
+    const size_t len = RunLength(d + p, std::min<size_t>(kMaxMatch, end - p), d[p - 1]);
     run(static_cast<int>(len));
     i = p + len;
   }
