@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <memory>
 #include <vector>
 
 #if defined(__SSE2__)
@@ -368,14 +369,15 @@ cv::Mat1b OcclusionMask(const SourceView& source, const TargetView& target, doub
   cv::Mat1b occ(h, w, uchar(0));
   // Per target pixel, once (each is read by up to four source points), in loops that vectorise:
   // its coverage where it holds content (coverage and depth > 0, else 0) and 1 / depth.
-  std::vector<float> held(size_t(tw) * th);
-  std::vector<double> inverse(size_t(tw) * th);
+  // Not value-initialised (3.7 MB of zeros at 640x480): the first pass writes every entry.
+  const std::unique_ptr<float[]> held(new float[size_t(tw) * th]);
+  const std::unique_ptr<double[]> inverse(new double[size_t(tw) * th]);
   ParallelFor(th, 16, [&](int begin, int end) {
     for (int y = begin; y < end; ++y) {
       const float* a = target.coverage[y];
       const float* z = target.depth[y];
-      float* hr = held.data() + size_t(y) * tw;
-      double* ir = inverse.data() + size_t(y) * tw;
+      float* hr = held.get() + size_t(y) * tw;
+      double* ir = inverse.get() + size_t(y) * tw;
       for (int x = 0; x < tw; ++x) {
         hr[x] = a[x] > 0 && z[x] > 0 ? a[x] : 0.f;
         ir[x] = z[x] > 0 ? 1.0 / z[x] : 0.0;
