@@ -255,7 +255,7 @@ Pair ImageScene::Complete(Targets&& t) const {
   pair.valid = source.valid;
   pair.occ = OcclusionMask(source, target, 1.5 * step);
   pair.hole = t.hole;
-  pair.depth2 = target.depth.clone();
+  pair.depth2 = target.depth;  // t is ours, and its depth is not read again: no copy
   pair.depth2.setTo(0, pair.hole);
   pair.depth1 = source_depth_;
   pair.img2 = TargetImage(target);

@@ -29,10 +29,7 @@ class PullPushInpainter : public Inpainter {
  public:
   cv::Mat3b Fill(const cv::Mat3b& image, const cv::Mat1b& hole, const cv::Mat1f&) const override {
     if (cv::countNonZero(hole) == 0) return image.clone();
-    const cv::Mat3b filled = PullPushFill(image, hole == 0);
-    cv::Mat3b out = image.clone();
-    filled.copyTo(out, hole);
-    return out;
+    return PullPushFill(image, hole == 0);  // the image with only its unknown pixels filled
   }
   std::string Name() const override { return "pullpush"; }
 };
