@@ -1,6 +1,7 @@
 #include "flowanything/render/renderer.h"
 
 #include <algorithm>
+#include <climits>
 #include <cmath>
 #include <memory>
 #include <vector>
@@ -128,6 +129,7 @@ TargetView RenderTarget(const Mpi& mpi, const ViewPair& views) {
     const cv::Matx33d inv = h.inv();
     for (int i = 0; i < 9; ++i) warps[n].h[i] = static_cast<float>(inv.val[i]);
   }
+  const float width = static_cast<float>(mpi.width), height = static_cast<float>(mpi.height);
   const int tiles_x = (tw + kTile - 1) / kTile, tiles_y = (th + kTile - 1) / kTile;
   ParallelFor(tiles_x * tiles_y, 4, [&](int begin, int end) {
     // Per pixel of the tile: transmittance, the premultiplied colour and coverage (b, g, r, a side
@@ -184,42 +186,47 @@ TargetView RenderTarget(const Mpi& mpi, const ViewPair& views) {
           int row_opaque = 0;
           const int base = (y - y0) * tcols;
           // The row's source positions first, in a branch-free loop the compiler vectorises: the
-          // same IEEE operations per pixel as one at a time, so the same values.
+          // same IEEE operations per pixel as one at a time, so the same values. With them, per
+          // pixel whether it samples the plane (in front of the camera and inside the plane) and
+          // its taps' top-left (floor for v > -1: truncation, and -1 below zero), and the box of
+          // all the row's taps.
+          const int n = bx1 - bx;
           float ws[kBlock], xss[kBlock], yss[kBlock];
+          int ixs[kBlock], iys[kBlock];
+          int samples[kBlock];  // 0 or 1 (ints: the loop vectorises 8 wide)
+          int lo_x = INT_MAX, lo_y = INT_MAX, hi_x = INT_MIN, hi_y = INT_MIN;
           for (int j = 0; j < kBlock; ++j) {
             const int x = bx + j;
             const float w = h[6] * x + h[7] * y + h[8];
+            const float xs = (h[0] * x + h[1] * y + h[2]) / w, ys = (h[3] * x + h[4] * y + h[5]) / w;
             ws[j] = w;
-            xss[j] = (h[0] * x + h[1] * y + h[2]) / w;
-            yss[j] = (h[3] * x + h[4] * y + h[5]) / w;
+            xss[j] = xs;
+            yss[j] = ys;
+            const bool in = (j < n) & (w > 1e-12f) & (xs > -1.f) & (ys > -1.f) & (xs < width) & (ys < height);
+            const float cx = in ? xs : 0.f, cy = in ? ys : 0.f;  // converted only where in range
+            const int ix = cx < 0 ? -1 : static_cast<int>(cx), iy = cy < 0 ? -1 : static_cast<int>(cy);
+            ixs[j] = ix;
+            iys[j] = iy;
+            samples[j] = in;
           }
-          // Nothing to do where no tap of the row can hold opacity. Along a row the source positions
-          // are monotone (a homography maps it to a segment while w keeps its sign), so they lie
-          // between those of its end pixels: the bits of that box, widened by a pixel for rounding,
-          // decide. (41% of the rows reaching here at 640x480, 35% of the pixel visits.)
-          if (const int e = bx1 - bx - 1; ws[0] > 1e-12f && ws[e] > 1e-12f) {
-            const float lo_x = std::min(xss[0], xss[e]), hi_x = std::max(xss[0], xss[e]);
-            const float lo_y = std::min(yss[0], yss[e]), hi_y = std::max(yss[0], yss[e]);
-            if (lo_x - lo_x == 0 && hi_x - hi_x == 0 && lo_y - lo_y == 0 && hi_y - hi_y == 0) {  // finite
-              auto cell = [](float v, int hi) { return static_cast<int>(std::floor(std::clamp(v, -2.f, hi + 1.f))); };
-              const int cx0 = std::max(-1, cell(lo_x, mpi.width) - 1), cx1 = std::min(mpi.width, cell(hi_x, mpi.width) + 2);
-              const int cy0 = std::max(-1, cell(lo_y, mpi.height) - 1), cy1 = std::min(mpi.height, cell(hi_y, mpi.height) + 2);
-              if (!plane.AnyOpaque(cx0, cy0, cx1, cy1)) continue;
-            }
+          for (int j = 0; j < kBlock; ++j) {  // integers only: this vectorises too
+            const int keep = -samples[j];  // all ones where the pixel samples the plane
+            lo_x = std::min(lo_x, (ixs[j] & keep) | (INT_MAX & ~keep)), hi_x = std::max(hi_x, (ixs[j] & keep) | (INT_MIN & ~keep));
+            lo_y = std::min(lo_y, (iys[j] & keep) | (INT_MAX & ~keep)), hi_y = std::max(hi_y, (iys[j] & keep) | (INT_MIN & ~keep));
           }
+          // Nothing to do where no pixel samples the plane or none of the taps, (ix .. ix + 1) x
+          // (iy .. iy + 1) over the row, holds opacity (41% of the rows reaching here at 640x480,
+          // 35% of the pixel visits).
+          if (lo_x == INT_MAX || !plane.AnyOpaque(lo_x, lo_y, hi_x + 1, hi_y + 1)) continue;
           // The depth terms' numerators t * alpha * depth, divided by w after the row (where not 0:
           // a zero term adds nothing).
           float znum[kBlock] = {};
           RunCursor upper(plane), lower(plane);  // rows iy and iy + 1
           for (int x = bx; x < bx1; ++x) {
             const int i = base + (x - x0);
-            if (T[i] < kOpaque) continue;
-            const float w = ws[x - bx];
-            if (!(w > 1e-12f)) continue;
+            if (T[i] < kOpaque || !samples[x - bx]) continue;
             const float xs = xss[x - bx], ys = yss[x - bx];
-            if (!(xs > -1.f && ys > -1.f && xs < mpi.width && ys < mpi.height)) continue;
-            // floor(v) for v > -1, without the libm call: truncation, and -1 below zero.
-            const int ix = xs < 0 ? -1 : static_cast<int>(xs), iy = ys < 0 ? -1 : static_cast<int>(ys);
+            const int ix = ixs[x - bx], iy = iys[x - bx];
             if (!plane.MayHold2x2(ix, iy)) continue;  // four transparent taps add nothing
             const float fx = xs - ix, fy = ys - iy;
             F4 s = F4::Zero();
