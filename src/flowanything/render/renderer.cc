@@ -376,9 +376,14 @@ cv::Mat1b OcclusionMask(const SourceView& source, const TargetView& target, doub
   cv::Mat1b occ(h, w, uchar(0));
   // Per target pixel, once (each is read by up to four source points), in loops that vectorise:
   // its coverage where it holds content (coverage and depth > 0, else 0) and 1 / depth.
-  // Not value-initialised (3.7 MB of zeros at 640x480): the first pass writes every entry.
-  const std::unique_ptr<float[]> held(new float[size_t(tw) * th]);
-  const std::unique_ptr<double[]> inverse(new double[size_t(tw) * th]);
+  // Not value-initialised (3.7 MB of zeros at 640x480): the first pass writes every entry. A row
+  // and one more entry past the end hold nothing: a view one pixel wide or high reads its quads'
+  // second column or row there (with weight 0).
+  const size_t entries = size_t(tw) * th, padded = entries + tw + 1;
+  const std::unique_ptr<float[]> held(new float[padded]);
+  const std::unique_ptr<double[]> inverse(new double[padded]);
+  std::fill(held.get() + entries, held.get() + padded, 0.f);
+  std::fill(inverse.get() + entries, inverse.get() + padded, 0.0);
   ParallelFor(th, 16, [&](int begin, int end) {
     for (int y = begin; y < end; ++y) {
       const float* a = target.coverage[y];

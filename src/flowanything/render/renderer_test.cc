@@ -84,6 +84,20 @@ TEST(PlaneFlow, RelativeDepthMapsToTheSameGeometry) {
   EXPECT_NEAR(50 + s.flow(50, 100)[1], t[1], 1e-3);
 }
 
+// Views one pixel wide or high: each point sees itself (nothing occluded), one moved by a pixel
+// along the view leaves it (occluded), and no quad reads past the tables (the sanitizer build).
+TEST(Occlusion, ViewsOnePixelWideOrHigh) {
+  for (const cv::Size size : {cv::Size(1, 5), cv::Size(5, 1), cv::Size(1, 1)}) {
+    SourceView s{cv::Mat2f(size, cv::Vec2f(0, 0)), cv::Mat1f(size, 2.f), cv::Mat1f(size, 1.f), cv::Mat1b(size, uchar(1))};
+    const TargetView t{cv::Mat3f(size, cv::Vec3f(0, 0, 0)), cv::Mat1f(size, 1.f), cv::Mat1f(size, 2.f)};
+    EXPECT_EQ(cv::countNonZero(OcclusionMask(s, t, 0.01)), 0) << size;
+    s.flow.setTo(cv::Vec2f(size.width > 1 ? 1.f : 0.f, size.height > 1 ? 1.f : 0.f));
+    if (size.area() > 1) {
+      EXPECT_EQ(cv::countNonZero(OcclusionMask(s, t, 0.01)), 1) << size << ": the last point leaves the view";
+    }
+  }
+}
+
 TEST(TwoPlanes, OcclusionMaskEqualsTheAnalyticOne) {
   const Intrinsics k = Intrinsics::FromHorizontalFov(kW, kH, 60);
   const double z_near = 2.0, z_far = 8.0;
