@@ -1,9 +1,9 @@
 #include "flowanything/dataset/sample.h"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <cstdint>
-#include <cstring>
 #include <vector>
 
 namespace fa {
@@ -32,11 +32,7 @@ PairStats ComputeStats(const cv::Mat2f& flow, const cv::Mat1b& valid, const cv::
     // The row's magnitudes first, in loops without branches that vectorise; a row with a value
     // that is not finite (all exponent bits set) takes Magnitude's other path pixel by pixel.
     uint32_t special = 0;
-    for (int i = 0; i < 2 * flow.cols; ++i) {
-      uint32_t b;
-      std::memcpy(&b, f + i, 4);
-      special |= (b & 0x7f800000u) == 0x7f800000u;
-    }
+    for (int i = 0; i < 2 * flow.cols; ++i) special |= (std::bit_cast<uint32_t>(f[i]) & 0x7f800000u) == 0x7f800000u;
     const bool finite = special == 0;
     for (int x = 0; x < flow.cols; ++x) {
       const float u = f[2 * x], w = f[2 * x + 1];

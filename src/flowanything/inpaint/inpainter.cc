@@ -1,6 +1,7 @@
 #include "flowanything/inpaint/inpainter.h"
 
 #include <algorithm>
+#include <type_traits>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -85,17 +86,20 @@ cv::Mat3b PullPushFill(const cv::Mat3b& image, const cv::Mat1b& known) {
       const float* w0 = w[2 * y];
       const float* c1 = two_rows ? c[2 * y + 1][0].val : c0;
       const float* w1 = two_rows ? w[2 * y + 1] : w0;
-      if (two_rows) {
+      auto pull = [&](auto with_lower) {  // the lower row's pair is added after the upper's
         for (int j = 0; j < pairs; ++j) {
-          for (int k = 0; k < 3; ++k) oc[3 * j + k] = 0.f + c0[6 * j + k] + c0[6 * j + 3 + k] + c1[6 * j + k] + c1[6 * j + 3 + k];
-          ow[j] = 0.f + w0[2 * j] + w0[2 * j + 1] + w1[2 * j] + w1[2 * j + 1];
+          for (int k = 0; k < 3; ++k) {
+            float v = 0.f + c0[6 * j + k] + c0[6 * j + 3 + k];
+            if constexpr (with_lower) v = v + c1[6 * j + k] + c1[6 * j + 3 + k];
+            oc[3 * j + k] = v;
+          }
+          float v = 0.f + w0[2 * j] + w0[2 * j + 1];
+          if constexpr (with_lower) v = v + w1[2 * j] + w1[2 * j + 1];
+          ow[j] = v;
         }
-      } else {
-        for (int j = 0; j < pairs; ++j) {
-          for (int k = 0; k < 3; ++k) oc[3 * j + k] = 0.f + c0[6 * j + k] + c0[6 * j + 3 + k];
-          ow[j] = 0.f + w0[2 * j] + w0[2 * j + 1];
-        }
-      }
+      };
+      if (two_rows) pull(std::true_type{});
+      else pull(std::false_type{});
       if (c.cols % 2) {  // the last column alone
         const int j = pairs;
         for (int k = 0; k < 3; ++k) oc[3 * j + k] = two_rows ? 0.f + c0[6 * j + k] + c1[6 * j + k] : 0.f + c0[6 * j + k];

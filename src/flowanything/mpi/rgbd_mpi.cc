@@ -209,13 +209,13 @@ Mpi BuildRgbdMpi(const cv::Mat3b& image, const cv::Mat1f& disparity, double p_mi
           if (options.close_gap > 0) {
             // The farthest continuous 8-neighbour behind this pixel: the wall reaches its back plane.
             // (The smallest qualifying disparity: the order of the neighbours does not matter.)
-            const float limit = static_cast<float>(disparity(y, x) - wall_gap);
             float far = disparity(y, x);
             int far_plane = -1;  // far's n0 where already known
             if (row_walls && x > 0 && x < w - 1) {
               far = far_row[x];
               far_plane = far_n0[x];
             } else {
+              const float limit = static_cast<float>(disparity(y, x) - wall_gap);
               for (int dy = -1; dy <= 1; ++dy)
                 for (int dx = -1; dx <= 1; ++dx) {
                   const int xx = x + dx, yy = y + dy;

@@ -1,9 +1,9 @@
 #include "flowanything/render/crack_closing.h"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <cstdint>
-#include <cstring>
 #include <limits>
 #include <vector>
 
@@ -80,16 +80,6 @@ int CloseWithBoxFilters(TargetView& v, const CrackClosingOptions& o, const cv::M
 }
 
 constexpr uint32_t kInfBits = 0x7f800000u;
-inline uint32_t ToBits(float f) {
-  uint32_t b;
-  std::memcpy(&b, &f, 4);
-  return b;
-}
-inline float FromBits(uint32_t b) {
-  float f;
-  std::memcpy(&f, &b, 4);
-  return f;
-}
 
 // One row's magnitude bits: |colour / coverage| per channel (as cv::Vec3f / float: times the
 // reciprocal) and |depth| where covered, else 0.
@@ -98,8 +88,8 @@ void MagnitudeBits(const uchar* __restrict covered, const float* __restrict cove
   for (int x = 0; x < cols; ++x) {
     const float inv = 1.f / coverage[x];
     const uint32_t keep = covered[x] ? ~0u : 0u;
-    for (int k = 0; k < 3; ++k) cbits[3 * x + k] = ToBits(std::abs(colour[3 * x + k] * inv)) & keep;
-    zbits[x] = ToBits(std::abs(depth[x])) & keep;
+    for (int k = 0; k < 3; ++k) cbits[3 * x + k] = std::bit_cast<uint32_t>(std::abs(colour[3 * x + k] * inv)) & keep;
+    zbits[x] = std::bit_cast<uint32_t>(std::abs(depth[x])) & keep;
   }
 }
 
@@ -137,8 +127,8 @@ int CloseCracks(TargetView& v, const CrackClosingOptions& o) {
   }
   const bool finite = c_hi < kInfBits && z_hi < kInfBits;
   const float inf = std::numeric_limits<float>::infinity();
-  const float c_lo_f = c_lo == ~0u ? inf : FromBits(c_lo + 1), z_lo_f = z_lo == ~0u ? inf : FromBits(z_lo + 1);
-  const float c_hi_f = finite ? FromBits(c_hi) : inf, z_hi_f = finite ? FromBits(z_hi) : inf;
+  const float c_lo_f = c_lo == ~0u ? inf : std::bit_cast<float>(c_lo + 1), z_lo_f = z_lo == ~0u ? inf : std::bit_cast<float>(z_lo + 1);
+  const float c_hi_f = finite ? std::bit_cast<float>(c_hi) : inf, z_hi_f = finite ? std::bit_cast<float>(z_hi) : inf;
   const int side = 2 * o.radius + 1;
   if (!SumsAreExact(c_lo_f, c_hi_f, side * side) || !SumsAreExact(z_lo_f, z_hi_f, side * side))
     return CloseWithBoxFilters(v, o, covered, cracks);

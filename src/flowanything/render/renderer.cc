@@ -193,7 +193,7 @@ TargetView RenderTarget(const Mpi& mpi, const ViewPair& views) {
           const int n = bx1 - bx;
           float ws[kBlock], xss[kBlock], yss[kBlock];
           int ixs[kBlock], iys[kBlock];
-          int samples[kBlock];  // 0 or 1 (ints: the loop vectorises 8 wide)
+          int in_plane[kBlock];  // 0 or 1 (ints: the loop vectorises 8 wide)
           int lo_x = INT_MAX, lo_y = INT_MAX, hi_x = INT_MIN, hi_y = INT_MIN;
           for (int j = 0; j < kBlock; ++j) {
             const int x = bx + j;
@@ -207,10 +207,10 @@ TargetView RenderTarget(const Mpi& mpi, const ViewPair& views) {
             const int ix = cx < 0 ? -1 : static_cast<int>(cx), iy = cy < 0 ? -1 : static_cast<int>(cy);
             ixs[j] = ix;
             iys[j] = iy;
-            samples[j] = in;
+            in_plane[j] = in;
           }
           for (int j = 0; j < kBlock; ++j) {  // integers only: this vectorises too
-            const int keep = -samples[j];  // all ones where the pixel samples the plane
+            const int keep = -in_plane[j];  // all ones where the pixel samples the plane
             lo_x = std::min(lo_x, (ixs[j] & keep) | (INT_MAX & ~keep)), hi_x = std::max(hi_x, (ixs[j] & keep) | (INT_MIN & ~keep));
             lo_y = std::min(lo_y, (iys[j] & keep) | (INT_MAX & ~keep)), hi_y = std::max(hi_y, (iys[j] & keep) | (INT_MIN & ~keep));
           }
@@ -224,7 +224,7 @@ TargetView RenderTarget(const Mpi& mpi, const ViewPair& views) {
           RunCursor upper(plane), lower(plane);  // rows iy and iy + 1
           for (int x = bx; x < bx1; ++x) {
             const int i = base + (x - x0);
-            if (T[i] < kOpaque || !samples[x - bx]) continue;
+            if (T[i] < kOpaque || !in_plane[x - bx]) continue;
             const float xs = xss[x - bx], ys = yss[x - bx];
             const int ix = ixs[x - bx], iy = iys[x - bx];
             if (!plane.MayHold2x2(ix, iy)) continue;  // four transparent taps add nothing
