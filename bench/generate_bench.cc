@@ -8,6 +8,7 @@
 #include "flowanything/inpaint/inpainter.h"
 #include "flowanything/io/image_codec.h"
 #include "flowanything/mpi/rgbd_mpi.h"
+#include "flowanything/render/fill_mask.h"
 #include "flowanything/render/renderer.h"
 #include "flowanything/scene/demo_scene.h"
 #include "flowanything/util/parallel.h"
@@ -91,6 +92,40 @@ void BM_PullPushFill(benchmark::State& state) {
   const cv::Mat3b unfilled = fa::TargetImage(P().target);
   for (auto _ : state) benchmark::DoNotOptimize(fa::PullPushFill(unfilled, P().hole == 0));
 }
+// The fill mask of the pair's view (render/fill_mask.h), and the default filler over it.
+void BM_FillReasons(benchmark::State& state) {
+  fa::SetNumThreads(1);
+  fa::FillMaskOptions o;
+  o.hidden_tolerance = 1.5 * (F().depth.p_max - F().depth.p_min) / 63;
+  const std::vector<fa::Rigid3> motions = {F().motion};
+  const cv::Mat1b front;
+  for (auto _ : state)
+    benchmark::DoNotOptimize(fa::FillReasons({P().target, front, motions, F().demo.intrinsics, F().demo.intrinsics, F().depth.disparity}, o));
+}
+void BM_FillReasonsNoGrow(benchmark::State& state) {
+  fa::SetNumThreads(1);
+  fa::FillMaskOptions o;
+  o.hidden_tolerance = 1.5 * (F().depth.p_max - F().depth.p_min) / 63;
+  o.grow_thin = false;
+  const std::vector<fa::Rigid3> motions = {F().motion};
+  const cv::Mat1b front;
+  for (auto _ : state)
+    benchmark::DoNotOptimize(fa::FillReasons({P().target, front, motions, F().demo.intrinsics, F().demo.intrinsics, F().depth.disparity}, o));
+}
+void BM_Stretched(benchmark::State& state) {
+  fa::SetNumThreads(1);
+  cv::Mat2f xs(480, 640);
+  for (int y = 0; y < 480; ++y) for (int x = 0; x < 640; ++x) xs(y, x) = cv::Vec2f(x * 0.9f, y * 1.1f);
+  for (auto _ : state) benchmark::DoNotOptimize(fa::StretchedPixels(xs, cv::Mat1b(), 2.0));
+}
+void BM_SmoothFill(benchmark::State& state) {
+  fa::SetNumThreads(1);
+  const cv::Mat3b unfilled = fa::TargetImage(P().target);
+  cv::Mat1f depth = P().target.depth.clone();
+  depth.setTo(0, P().hole);
+  const cv::Mat1b none;
+  for (auto _ : state) benchmark::DoNotOptimize(fa::SmoothFill({unfilled, P().hole, depth, none}, fa::SmoothFillOptions{}));
+}
 // The photo's depth to disparity (per photo), and the pair's flow statistics (per pair).
 void BM_MakeSceneDepth(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(fa::MakeSceneDepth(F().demo.depth, fa::DepthKind::kDepth, 1.0, "demo"));
@@ -114,6 +149,10 @@ BENCHMARK(BM_RenderTarget)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRe
 BENCHMARK(BM_RenderSource)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_OcclusionMask)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PullPushFill)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_FillReasons)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_FillReasonsNoGrow)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Stretched)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_SmoothFill)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_MakeSceneDepth)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_ComputeStats)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_EncodePng)->Unit(benchmark::kMillisecond);

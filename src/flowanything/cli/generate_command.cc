@@ -51,6 +51,7 @@ struct GenerateArgs {
   double max_fill = 0.3;
   double close_gap = 4.0;
   int crack_radius = 1;
+  std::string missing_depth = "complete";
   bool save_depth = false, preview = false, quiet = false;
   int threads = 0, workers = 0;
   std::string list, shard;
@@ -140,6 +141,7 @@ GeneratorOptions OptionsFor(const GenerateArgs& a) {
   o.close_gap = a.close_gap;
   o.crack_radius = a.crack_radius;
   CrackClosingOptions{a.crack_radius, 0, 0.5f}.Check();
+  o.missing_depth = ParseMissingDepth(a.missing_depth);
   o.budget.Check();
   return o;
 }
@@ -154,7 +156,7 @@ LoadedScene Load(const InputItem& item, const GenerateArgs& a, const GeneratorOp
   std::string depth_source = item.depth;
   if (item.depth_missing) throw FileError(item.image, "no depth file with its stem in the --depths folder");
   if (!item.depth.empty()) {
-    const cv::Mat1f raw = ReadDepthFile(item.depth);
+    const cv::Mat1f raw = ReadDepthFile(item.depth, ParseDepthKind(a.depth_kind));
     if (raw.size() != image.size())
       throw FileError(item.depth, "depth is " + std::to_string(raw.cols) + "x" + std::to_string(raw.rows) +
                                       " but the image " + item.image + " is " + std::to_string(image.cols) + "x" +
@@ -321,15 +323,21 @@ std::function<int()> AddGenerateCommand(CLI::App& app) {
   c->add_option("--format", a.format, "Flow file: flo | kitti | both")->capture_default_str();
   c->add_option("--layout", a.layout, "samples (one folder per sample) | flat (image_1/ image_2/ flow/ ...) | webdataset (.tar shards)")->capture_default_str();
   c->add_option("--inpaint", a.inpaint,
-                "Filler of every pixel the photo does not show (disocclusions, out of frame, holes): layered (far-side Telea for "
-                "disocclusions, NS blended into a smooth fill out of frame) | pullpush | telea | ns | depth | fsr-fast; "
-                "layered:KEY=V;... tunes it (docs/realism.md)")
+                "Filler of every pixel the fill mask (hole.png) marks: smooth (Gaussian pyramid fill from the far side of depth "
+                "steps) | layered (far-side Telea for disocclusions, NS blended into a smooth fill out of frame; slow) | pullpush "
+                "| telea | ns | depth | fsr-fast; layered:KEY=V;... tunes it (docs/realism.md)")
       ->capture_default_str();
   c->add_option("--close-gap", a.close_gap,
                 "No cracks: neighbours at most this many plane steps apart are one surface, closed by walls across the planes "
                 "and by closing the rendered view (0 = off)")
       ->capture_default_str();
   c->add_option("--crack-radius", a.crack_radius, "Widest crack closed in the rendered view is 2R px (0 = off)")->capture_default_str();
+  c->add_option("--missing-depth", a.missing_depth,
+                "Pixels of a depth file without a value (0, 65535 in 16-bit depth, NaN, inf): complete (up to 2 px from a "
+                "value: the depth of the neighbour of the nearest colour; farther: as fill) | fill (not rendered: what they "
+                "show in img2 is filled and marked, their flow invalid) | farthest (rendered at the farthest valid "
+                "neighbour's depth)")
+      ->capture_default_str();
   c->add_option("--max-fill", a.max_fill,
                 "Fill budget: a sampled motion filling more than this share of img2 is redrawn (4 times) from the seed, then "
                 "scaled down until it fits (>= 1: off)")

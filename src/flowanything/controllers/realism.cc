@@ -1,6 +1,8 @@
 #include "flowanything/controllers/realism.h"
 
+#include <algorithm>
 #include <chrono>
+#include <cstdio>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -11,12 +13,13 @@
 #include <opencv2/imgproc.hpp>
 
 #include "flowanything/depth/scene_depth.h"
+#include "flowanything/generator/pair_generator.h"
+#include "flowanything/render/fill_mask.h"
 #include "flowanything/eval/agreement.h"
 #include "flowanything/inpaint/inpainter.h"
 #include "flowanything/io/flow_io.h"
 #include "flowanything/io/image_io.h"
 #include "flowanything/mpi/rgbd_mpi.h"
-#include "flowanything/render/crack_closing.h"
 #include "flowanything/render/forward_splat.h"
 #include "flowanything/render/frame_mask.h"
 #include "flowanything/util/error.h"
@@ -115,8 +118,7 @@ ViewPair StereoViews(const StereoPair& s) {
   return v;
 }
 
-double MaskedSsim(const cv::Mat3b& a, const cv::Mat3b& b, const cv::Mat1b& mask) {
-  if (cv::countNonZero(mask) == 0) return Nan();
+cv::Mat1d SsimMap(const cv::Mat3b& a, const cv::Mat3b& b) {
   constexpr double c1 = (0.01 * 255) * (0.01 * 255), c2 = (0.03 * 255) * (0.03 * 255);
   cv::Mat af, bf;
   a.convertTo(af, CV_64F);
@@ -132,18 +134,50 @@ double MaskedSsim(const cv::Mat3b& a, const cv::Mat3b& b, const cv::Mat1b& mask)
   const cv::Mat den = (ma.mul(ma) + mb.mul(mb) + c1).mul(saa + sbb + c2);
   cv::Mat map;
   cv::divide(num, den, map);
-  const cv::Scalar m = cv::mean(map, mask);
-  return (m[0] + m[1] + m[2]) / 3;
+  cv::Mat1d out(a.size());
+  for (int y = 0; y < out.rows; ++y)
+    for (int x = 0; x < out.cols; ++x) {
+      const cv::Vec3d v = map.at<cv::Vec3d>(y, x);
+      out(y, x) = (v[0] + v[1] + v[2]) / 3;
+    }
+  return out;
+}
+
+double MaskedSsim(const cv::Mat3b& a, const cv::Mat3b& b, const cv::Mat1b& mask) {
+  if (cv::countNonZero(mask) == 0) return Nan();
+  return cv::mean(SsimMap(a, b), mask)[0];
 }
 
 void RealismOptions::Check() const {
   if (planes < 2 || planes > 1024) throw Error("realism: planes must be in 2..1024");
   if (close_gap < 0) throw Error("realism: close_gap must be >= 0");
   if (!(hole_coverage > 0 && hole_coverage <= 1)) throw Error("realism: hole_coverage must be in (0, 1]");
+  if (edge_band < 0 || edge_band > 16) throw Error("realism: edge_band must be in 0..16 px");
+  if (!(hidden_depth_tolerance >= 0 && hidden_depth_tolerance < 1)) throw Error("realism: hidden_depth_tolerance must be in [0, 1)");
+}
+
+const char* RealismRegionName(int region) {
+  static const char* names[kRegionCount] = {"covered", "stretched", "revealed", "missing_depth", "out_of_frame", "edge"};
+  return region >= 0 && region < kRegionCount ? names[region] : "?";
+}
+
+double RegionScore::Psnr() const {
+  if (pixels == 0) return Nan();
+  const double mse = sse / (3.0 * pixels);
+  return mse > 0 ? 10 * std::log10(255.0 * 255.0 / mse) : std::numeric_limits<double>::infinity();
+}
+double RegionScore::Ssim() const { return pixels ? ssim_sum / pixels : Nan(); }
+double RegionScore::MarkedFraction() const { return pixels && marked >= 0 ? static_cast<double>(marked) / pixels : Nan(); }
+void RegionScore::Add(const RegionScore& o) {
+  pixels += o.pixels, sse += o.sse, ssim_sum += o.ssim_sum;
+  marked = marked < 0 || o.marked < 0 ? -1 : marked + o.marked;
+}
+double RealismRow::Precision() const {
+  return marked > 0 ? 1.0 - static_cast<double>(marked_covered) / marked : Nan();
 }
 
 RealismScene StereoScene(const StereoPair& pair) {
-  return {pair.dir, pair.left, pair.right, StereoDepth(pair), StereoViews(pair)};
+  return {pair.dir, pair.left, pair.right, StereoDepth(pair), cv::Mat1f(), StereoViews(pair)};
 }
 
 RealismScene RgbdScene(const std::string& image, const std::string& depth, double depth_scale, const Intrinsics& k,
@@ -161,6 +195,160 @@ RealismScene RgbdScene(const std::string& image, const std::string& depth, doubl
   return s;
 }
 
+namespace {
+
+std::string FrameFile(const std::string& dir, int frame, const char* what) {
+  char name[64];
+  std::snprintf(name, sizeof name, "/frame-%06d.%s", frame, what);
+  return dir + name;
+}
+
+cv::Matx44d ReadMatrixFile(const std::string& path, int rows) {
+  std::ifstream f(path);
+  if (!f) throw FileError(path, "missing or unreadable");
+  cv::Matx44d m = cv::Matx44d::eye();
+  for (int r = 0; r < rows; ++r)
+    for (int c = 0; c < (rows == 3 ? 3 : 4); ++c)
+      if (!(f >> m(r, c)) || !std::isfinite(m(r, c)))
+        throw FileError(path, "expected a " + std::to_string(rows) + "x" + std::to_string(rows == 3 ? 3 : 4) + " matrix of numbers");
+  return m;
+}
+
+}  // namespace
+
+RgbdSequence ReadRgbdSequence(const std::string& dir) {
+  if (!fs::is_directory(dir)) throw FileError(dir, "sequence folder does not exist");
+  RgbdSequence s;
+  s.dir = dir;
+  const cv::Matx44d k = ReadMatrixFile(dir + "/camera-intrinsics.txt", 3);
+  s.k = {k(0, 0), k(1, 1), k(0, 2), k(1, 2)};
+  if (!(s.k.fx > 0 && s.k.fy > 0)) throw FileError(dir + "/camera-intrinsics.txt", "fx and fy must be positive");
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(dir, ec)) {
+    const std::string n = e.path().filename().string();
+    int frame = 0;
+    char tail[32] = {0};
+    if (std::sscanf(n.c_str(), "frame-%d.%31s", &frame, tail) == 2 && std::string(tail) == "color.png") s.frames.push_back(frame);
+  }
+  std::sort(s.frames.begin(), s.frames.end());
+  if (s.frames.size() < 2) throw FileError(dir, "fewer than two frame-NNNNNN.color.png frames");
+  return s;
+}
+
+std::vector<std::pair<int, int>> ParseFramePairs(const std::string& spec, const std::string& field) {
+  std::vector<std::pair<int, int>> out;
+  std::stringstream ss(spec);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    int a = 0, b = 0;
+    char colon = 0, extra = 0;
+    if (std::sscanf(item.c_str(), "%d %c %d %c", &a, &colon, &b, &extra) != 3 || colon != ':' || a < 0 || b < 0)
+      throw OptionError(field, ": '" + item + "' is not FRAME:FRAME");
+    out.emplace_back(a, b);
+  }
+  if (out.empty()) throw OptionError(field, ": no pairs given");
+  return out;
+}
+
+std::vector<std::pair<int, int>> PairsWithGap(const RgbdSequence& s, int gap) {
+  if (gap < 1) throw OptionError("gap", ": must be at least 1");
+  std::vector<std::pair<int, int>> out;
+  for (size_t i = 0; i + gap < s.frames.size(); ++i) out.emplace_back(s.frames[i], s.frames[i + gap]);
+  if (out.empty()) throw OptionError("gap", ": the sequence has only " + std::to_string(s.frames.size()) + " frames");
+  return out;
+}
+
+RealismScene SequenceScene(const RgbdSequence& s, int a, int b) {
+  for (int f : {a, b})
+    if (!std::binary_search(s.frames.begin(), s.frames.end(), f))
+      throw FileError(FrameFile(s.dir, f, "color.png"), "no such frame in the sequence");
+  RealismScene out;
+  char src[96];
+  std::snprintf(src, sizeof src, "%s frames %d -> %d", s.dir.c_str(), a, b);
+  out.source = src;
+  out.image = ReadPhoto(FrameFile(s.dir, a, "color.png"));
+  out.second = ReadPhoto(FrameFile(s.dir, b, "color.png"));
+  out.depth = ReadDepthFile(FrameFile(s.dir, a, "depth.png")) * 0.001;
+  out.second_depth = ReadDepthFile(FrameFile(s.dir, b, "depth.png")) * 0.001;
+  if (out.second.size() != out.image.size()) throw FileError(FrameFile(s.dir, b, "color.png"), "differs in size from frame " + std::to_string(a));
+  if (out.depth.size() != out.image.size()) throw FileError(FrameFile(s.dir, a, "depth.png"), "differs in size from its colour frame");
+  if (out.second_depth.size() != out.image.size()) throw FileError(FrameFile(s.dir, b, "depth.png"), "differs in size from its colour frame");
+  const cv::Matx44d ta = ReadMatrixFile(FrameFile(s.dir, a, "pose.txt"), 4), tb = ReadMatrixFile(FrameFile(s.dir, b, "pose.txt"), 4);
+  const cv::Matx44d m = tb.inv() * ta;  // camera a -> world -> camera b
+  Rigid3 motion;
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) motion.R(r, c) = m(r, c);
+    motion.t[r] = m(r, 3);
+  }
+  out.views = {s.k, s.k, out.image.cols, out.image.rows, motion};
+  return out;
+}
+
+RealismRegions TrueRegions(const RealismScene& scene, const RealismOptions& o) {
+  const ViewPair& v = scene.views;
+  const int w = v.target_width, h = v.target_height, sw = scene.image.cols, sh = scene.image.rows;
+  RealismRegions r;
+  for (cv::Mat1b& m : r.masks) m = cv::Mat1b(h, w, uchar(0));
+  if (scene.second_depth.empty()) {
+    // Both renderers' depth: unknown values filled from the farthest valid neighbour.
+    const SceneDepth sd = MakeSceneDepth(scene.depth, DepthKind::kDepth, 1.0, scene.source);
+    cv::Mat1f filled_z;
+    cv::divide(1.0, sd.disparity, filled_z);
+    const SplatResult splat = ForwardSplat(scene.image, filled_z, v);
+    cv::Mat1b covered;
+    cv::morphologyEx(splat.hit, covered, cv::MORPH_CLOSE, cv::getStructuringElement(cv::MORPH_RECT, {3, 3}));
+    RgbdMpiOptions plain;
+    plain.planes = o.planes;
+    const TargetView t = RenderTarget(BuildRgbdMpi(scene.image, sd.disparity, sd.p_min, sd.p_max, plain), v);
+    cv::Mat1f depth = t.depth.clone();
+    depth.setTo(0, covered == 0);
+    r.masks[kOutOfFrameRegion] = OutOfFrameFill(v, covered == 0, depth, sw, sh);
+    r.masks[kCoveredRegion] = covered != 0;
+    r.masks[kCoveredRegion] /= 255;
+    r.masks[kRevealedRegion] = (covered == 0) & (r.masks[kOutOfFrameRegion] == 0);
+    r.masks[kRevealedRegion] /= 255;
+    return r;
+  }
+  // True geometry: X_1 = R^T (z_2 K_2^-1 x - t), projected into the first camera.
+  const cv::Matx33d k2inv = v.target.KInv(), k1 = v.source.K(), rt = v.motion.R.t();
+  cv::Mat2f xs(h, w, cv::Vec2f(std::numeric_limits<float>::quiet_NaN(), 0.f));
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const double z2 = scene.second_depth(y, x);
+      if (!(z2 > 0) || !std::isfinite(z2)) continue;  // no true geometry: in no region
+      const cv::Vec3d p = k1 * (rt * (k2inv * cv::Vec3d(x, y, 1) * z2 - v.motion.t));
+      if (!(p[2] > 1e-9)) {
+        r.masks[kOutOfFrameRegion](y, x) = 1;
+        continue;
+      }
+      const double u = p[0] / p[2], t = p[1] / p[2];
+      if (!(u > -0.5 && t > -0.5 && u < sw - 0.5 && t < sh - 0.5)) {
+        r.masks[kOutOfFrameRegion](y, x) = 1;
+        continue;
+      }
+      // Covered, revealed or missing depth at the projected position and 1 px either way.
+      auto classify = [&](double uu, double tt) {
+        const int xi = std::clamp(static_cast<int>(std::lround(uu)), 0, sw - 1), yi = std::clamp(static_cast<int>(std::lround(tt)), 0, sh - 1);
+        const double z1 = scene.depth(yi, xi);
+        if (!(z1 > 0) || !std::isfinite(z1)) return kMissingDepthRegion;
+        return z1 < p[2] * (1 - o.hidden_depth_tolerance) ? kRevealedRegion : kCoveredRegion;
+      };
+      const RealismRegion c = classify(u, t);
+      bool same = true;
+      for (int b = 1; b <= o.edge_band; ++b)
+        for (const auto& [du, dt] : {std::pair{b, 0}, std::pair{-b, 0}, std::pair{0, b}, std::pair{0, -b}})
+          same = same && classify(u + du, t + dt) == c;
+      if (!same) r.masks[kEdgeRegion](y, x) = 1;
+      else if (c != kCoveredRegion) r.masks[c](y, x) = 1;
+      else xs(y, x) = cv::Vec2f(static_cast<float>(u), static_cast<float>(t));
+    }
+  const cv::Mat1b stretched = StretchedPixels(xs, cv::Mat1b(), 2.0);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      if (!std::isnan(xs(y, x)[0])) r.masks[stretched(y, x) ? kStretchedRegion : kCoveredRegion](y, x) = 1;
+  return r;
+}
+
 RealismReport EvaluateStereoRealism(const StereoPair& pair, const std::vector<std::string>& fillers,
                                     const RealismOptions& o, RealismRegions* regions_out) {
   return EvaluateRealism(StereoScene(pair), fillers, o, regions_out);
@@ -169,128 +357,164 @@ RealismReport EvaluateStereoRealism(const StereoPair& pair, const std::vector<st
 RealismReport EvaluateRealism(const RealismScene& scene, const std::vector<std::string>& fillers,
                               const RealismOptions& o, RealismRegions* regions_out) {
   o.Check();
-  const cv::Mat1f z = scene.depth;
   const ViewPair views = scene.views;
   RealismReport report;
   report.source = scene.source;
   report.width = scene.image.cols;
   report.height = scene.image.rows;
+  report.true_geometry = !scene.second_depth.empty();
+  const RealismRegions r = TrueRegions(scene, o);
 
-  // Both renderers get the same depth: unknown values filled from the farthest valid neighbour.
-  const SceneDepth sd = MakeSceneDepth(z, DepthKind::kDepth, 1.0, scene.source);
-  cv::Mat1f filled_z;
-  cv::divide(1.0, sd.disparity, filled_z);
-  auto t0 = std::chrono::steady_clock::now();
-  const SplatResult splat = ForwardSplat(scene.image, filled_z, views);
-  const double splat_ms = MsSince(t0);
-  RealismRegions r;
-  cv::morphologyEx(splat.hit, r.covered, cv::MORPH_CLOSE, cv::getStructuringElement(cv::MORPH_RECT, {3, 3}));
-  {  // Unseen pixels split by where they would come from at the farthest depth rendered near them.
-    RgbdMpiOptions plain;
-    plain.planes = o.planes;
-    const TargetView t = RenderTarget(BuildRgbdMpi(scene.image, sd.disparity, sd.p_min, sd.p_max, plain), views);
-    cv::Mat1f depth = t.depth.clone();
-    depth.setTo(0, r.covered == 0);
-    r.out_of_frame = OutOfFrameFill(views, r.covered == 0, depth, scene.image.cols, scene.image.rows);
-    r.disoccluded = (r.covered == 0) & (r.out_of_frame == 0);
-    r.disoccluded /= 255;
-  }
-  auto score = [&](const cv::Mat3b& img, const cv::Mat1b& m) {
-    RegionScore s;
-    s.pixels = cv::countNonZero(m);
-    s.psnr = s.pixels ? MaskedPsnr(img, scene.second, m) : Nan();
-    s.ssim = MaskedSsim(img, scene.second, m);
-    return s;
-  };
   auto save = [&](const std::string& name, const cv::Mat& img) {
     if (!o.save_dir.empty()) WritePng(o.save_dir + "/" + name + ".png", img);
   };
   if (!o.save_dir.empty()) {
     fs::create_directories(o.save_dir);
-    cv::Mat3b regions(r.covered.size(), cv::Vec3b(0, 0, 0));
-    regions.setTo(cv::Scalar(90, 90, 90), r.covered);
-    regions.setTo(cv::Scalar(0, 200, 255), r.disoccluded);
-    regions.setTo(cv::Scalar(255, 80, 0), r.out_of_frame);
+    cv::Mat3b regions(scene.image.size(), cv::Vec3b(0, 0, 0));
+    const cv::Scalar colours[kRegionCount] = {{90, 90, 90}, {200, 0, 200}, {0, 200, 255}, {0, 0, 255}, {255, 80, 0}, {0, 160, 0}};
+    for (int k = 0; k < kRegionCount; ++k) regions.setTo(colours[k], r.masks[k]);
     save("regions", regions);
-    save("right", scene.second);
+    save("second", scene.second);
   }
-  auto row = [&](const std::string& name, const cv::Mat3b& img, double ms, double filled) {
+  auto row = [&](const std::string& name, const cv::Mat3b& img, const cv::Mat1b& fill, double ms) {
     save(name, img);
-    RealismRow w{name, score(img, r.covered), score(img, r.disoccluded), score(img, r.out_of_frame), ms, filled};
+    if (!fill.empty()) save(name + "-fill", cv::Mat1b(fill * 255));
+    RealismRow w;
+    w.method = name;
+    w.ms = ms;
+    w.filled_fraction = cv::countNonZero(fill) / static_cast<double>(fill.total());
+    const cv::Mat1d ssim = SsimMap(img, scene.second);
+    if (!fill.empty()) w.marked = 0;
+    for (int k = 0; k < kRegionCount; ++k) {
+      RegionScore& s = w.regions[k];
+      const cv::Mat1b& m = r.masks[k];
+      s.marked = fill.empty() ? -1 : 0;
+      for (int y = 0; y < m.rows; ++y)
+        for (int x = 0; x < m.cols; ++x) {
+          if (!m(y, x)) continue;
+          ++s.pixels;
+          for (int c = 0; c < 3; ++c) {
+            const double d = static_cast<double>(img(y, x)[c]) - scene.second(y, x)[c];
+            s.sse += d * d;
+          }
+          s.ssim_sum += ssim(y, x);
+          if (!fill.empty() && fill(y, x)) ++s.marked;
+        }
+      if (!fill.empty() && k != kEdgeRegion) w.marked += s.marked;
+    }
+    w.marked_covered = fill.empty() ? -1 : w.regions[kCoveredRegion].marked;
     report.rows.push_back(w);
   };
-  row("forward-splat+telea", splat.image, splat_ms, 1.0 - cv::countNonZero(splat.hit) / double(splat.hit.total()));
-
-  RgbdMpiOptions mo;
-  mo.planes = o.planes;
-  mo.close_gap = o.close_gap;
-  for (const std::string& name : fillers) {
-    t0 = std::chrono::steady_clock::now();
-    RgbdMpiOptions m = mo;
-    const bool legacy = name == "mpi";
-    if (legacy) {
-      m.background_band = BackgroundBandFor(views.source.fx, cv::norm(views.motion.t), sd.p_min, sd.p_max,
-                                            scene.image.cols, scene.image.rows);
-      m.close_gap = 0;
-    }
-    const Mpi mpi = BuildRgbdMpi(scene.image, sd.disparity, sd.p_min, sd.p_max, m);
-    TargetView t = RenderTarget(mpi, views);
-    if (!legacy) {
-      CrackClosingOptions cc;
-      cc.radius = o.crack_radius;
-      cc.max_disparity_gap = o.close_gap * (sd.p_max - sd.p_min) / (o.planes - 1);
-      cc.covered = o.hole_coverage;
-      CloseCracks(t, cc);
-    }
-    cv::Mat1b fill = t.coverage < o.hole_coverage;
+  {  // The baseline: a z-buffered forward splat of the pixels with depth (the others are dropped) + Telea.
+    const auto t0 = std::chrono::steady_clock::now();
+    const SplatResult splat = ForwardSplat(scene.image, scene.depth, views);
+    const double ms = MsSince(t0);
+    cv::Mat1b fill = splat.hit == 0;
     fill /= 255;
-    cv::Mat1f depth = t.depth.clone();
-    depth.setTo(0, fill);
-    const cv::Mat1b outside = OutOfFrameFill(views, fill, depth, scene.image.cols, scene.image.rows);
-    const std::unique_ptr<Inpainter> filler = MakeInpainter(legacy ? "pullpush" : name);
-    const cv::Mat3b img = filler->FillRegions({TargetImage(t), fill, depth, outside});
-    row("mpi+" + name, img, MsSince(t0), cv::countNonZero(fill) / double(fill.total()));
+    row("forward-splat+telea", splat.image, fill, ms);
+  }
+  for (const std::string& name : fillers) {
+    const auto t0 = std::chrono::steady_clock::now();
+    GeneratorOptions g;
+    g.planes = o.planes;
+    g.close_gap = o.close_gap;
+    g.crack_radius = o.crack_radius;
+    g.hole_coverage = o.hole_coverage;
+    g.inpainter = name;
+    g.motion = views.motion;
+    g.budget.max_fill = 1;
+    g.second_intrinsics = views.target;
+    const ImageScene s(scene.image, MakeSceneDepth(scene.depth, DepthKind::kDepth, 1.0, scene.source), views.source, g);
+    const Pair p = s.Render(views.motion);
+    row("mpi+" + name, p.img2, p.hole, MsSince(t0));
   }
   if (regions_out) *regions_out = r;
   return report;
 }
 
+RealismReport PoolReports(const std::vector<RealismReport>& reports, const std::string& source) {
+  if (reports.empty()) throw Error("realism: nothing to pool");
+  RealismReport out = reports[0];
+  out.source = source;
+  out.pairs = 0;
+  for (size_t i = 0; i < reports.size(); ++i) {
+    const RealismReport& r = reports[i];
+    if (r.rows.size() != out.rows.size()) throw Error("realism: pooled reports differ in their methods");
+    out.pairs += r.pairs;
+    out.true_geometry = out.true_geometry && r.true_geometry;
+    if (i == 0) continue;
+    for (size_t j = 0; j < r.rows.size(); ++j) {
+      RealismRow& a = out.rows[j];
+      const RealismRow& b = r.rows[j];
+      for (int k = 0; k < kRegionCount; ++k) a.regions[k].Add(b.regions[k]);
+      a.ms += b.ms;
+      a.filled_fraction += b.filled_fraction;
+      a.marked = a.marked < 0 || b.marked < 0 ? -1 : a.marked + b.marked;
+      a.marked_covered = a.marked_covered < 0 || b.marked_covered < 0 ? -1 : a.marked_covered + b.marked_covered;
+    }
+  }
+  for (RealismRow& a : out.rows) a.ms /= reports.size(), a.filled_fraction /= reports.size();
+  return out;
+}
+
 nlohmann::json RealismReport::Json() const {
-  auto region = [](const RegionScore& s) {
-    auto num = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
-    return nlohmann::json{{"pixels", s.pixels}, {"psnr", num(s.psnr)}, {"ssim", num(s.ssim)}};
-  };
+  auto num = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
   nlohmann::json rows = nlohmann::json::array();
-  for (const RealismRow& r : this->rows)
-    rows.push_back({{"method", r.method},
-                    {"covered", region(r.covered)},
-                    {"disoccluded", region(r.disoccluded)},
-                    {"out_of_frame", region(r.out_of_frame)},
-                    {"ms", r.ms},
-                    {"filled_fraction", r.filled_fraction}});
-  return {{"source", source}, {"width", width}, {"height", height}, {"rows", rows}};
+  for (const RealismRow& r : this->rows) {
+    nlohmann::json j{{"method", r.method}, {"ms", r.ms}, {"filled_fraction", r.filled_fraction}};
+    for (int k = 0; k < kRegionCount; ++k) {
+      const RegionScore& s = r.regions[k];
+      j[RealismRegionName(k)] = {{"pixels", s.pixels}, {"psnr", num(s.Psnr())}, {"ssim", num(s.Ssim())}};
+      if (s.marked >= 0) j[RealismRegionName(k)]["fill_mask_recall"] = num(s.MarkedFraction());
+    }
+    if (r.marked >= 0) j["fill_mask_precision"] = num(r.Precision());
+    rows.push_back(j);
+  }
+  return {{"source", source}, {"width", width}, {"height", height}, {"pairs", pairs},
+          {"regions_from", true_geometry ? "true geometry" : "forward splat"}, {"rows", rows}};
 }
 
 std::string RealismReport::Table() const {
   std::ostringstream s;
-  char line[256];
+  char line[512];
   const RealismRow& b = rows.front();
-  std::snprintf(line, sizeof line, "%s (%dx%d): covered %ld px, disoccluded %ld px, out of frame %ld px\n", source.c_str(),
-                width, height, b.covered.pixels, b.disoccluded.pixels, b.out_of_frame.pixels);
+  std::snprintf(line, sizeof line, "%s (%dx%d, %d pair%s, regions from %s):", source.c_str(), width, height, pairs,
+                pairs == 1 ? "" : "s", true_geometry ? "true geometry" : "a forward splat");
   s << line;
-  std::snprintf(line, sizeof line, "%-24s %15s %15s %15s %9s %8s\n", "method", "covered", "disoccluded", "out-of-frame",
-                "ms", "filled%");
+  for (int k = 0; k < kRegionCount; ++k) s << " " << RealismRegionName(k) << " " << b.regions[k].pixels << " px" << (k + 1 < kRegionCount ? "," : "\n");
+  std::snprintf(line, sizeof line, "%-24s", "PSNR / SSIM");
   s << line;
-  std::snprintf(line, sizeof line, "%-24s %15s %15s %15s\n", "", "PSNR / SSIM", "PSNR / SSIM", "PSNR / SSIM");
-  s << line;
+  for (int k = 0; k < kRegionCount; ++k) {
+    std::snprintf(line, sizeof line, " %15s", RealismRegionName(k));
+    s << line;
+  }
+  s << "        ms  filled%\n";
   for (const RealismRow& r : rows) {
-    auto cell = [](const RegionScore& x) {
-      char c[32];
-      std::snprintf(c, sizeof c, "%6.2f / %.3f", x.psnr, x.ssim);
-      return std::string(c);
-    };
-    std::snprintf(line, sizeof line, "%-24s %15s %15s %15s %9.1f %8.2f\n", r.method.c_str(), cell(r.covered).c_str(),
-                  cell(r.disoccluded).c_str(), cell(r.out_of_frame).c_str(), r.ms, 100 * r.filled_fraction);
+    std::snprintf(line, sizeof line, "%-24s", r.method.c_str());
+    s << line;
+    for (int k = 0; k < kRegionCount; ++k) {
+      std::snprintf(line, sizeof line, " %6.2f / %.3f", r.regions[k].Psnr(), r.regions[k].Ssim());
+      s << line;
+    }
+    std::snprintf(line, sizeof line, " %9.1f %8.2f\n", r.ms, 100 * r.filled_fraction);
+    s << line;
+  }
+  std::snprintf(line, sizeof line, "%-24s", "fill mask: marked %");
+  s << line;
+  for (int k = 0; k < kRegionCount; ++k) {
+    std::snprintf(line, sizeof line, " %15s", RealismRegionName(k));
+    s << line;
+  }
+  s << "  precision\n";
+  for (const RealismRow& r : rows) {
+    if (r.marked < 0) continue;
+    std::snprintf(line, sizeof line, "%-24s", r.method.c_str());
+    s << line;
+    for (int k = 0; k < kRegionCount; ++k) {
+      std::snprintf(line, sizeof line, " %15.2f", 100 * r.regions[k].MarkedFraction());
+      s << line;
+    }
+    std::snprintf(line, sizeof line, " %10.4f\n", r.Precision());
     s << line;
   }
   return s.str();

@@ -1,9 +1,10 @@
 #pragma once
-// Realism against real second views (docs/realism.md): render the right image of a rectified
-// stereo pair from the left image, its true disparity and the true baseline with our pipeline,
-// and score it against the real right image on three regions: covered (right pixels a left pixel
-// lands on), disoccluded (not covered, inside the frame), out of frame (no depth maps them into
-// the left image), beside the forward-splat + Telea baseline (render/forward_splat.h).
+// Realism against real second views (docs/realism.md): render a real second view from the first
+// frame, its true depth and the true relative pose with our generator (MPI, crack closing, fill
+// mask, filler), and score it against the real frame per region, beside the forward-splat + Telea
+// baseline (render/forward_splat.h). With the second frame's own depth (RGB-D sequences) the
+// regions come from the true geometry, and the fill mask (hole.png) is scored on them too.
+#include <array>
 #include <string>
 #include <vector>
 
@@ -31,7 +32,9 @@ cv::Mat1f StereoDepth(const StereoPair& s);
 ViewPair StereoViews(const StereoPair& s);
 
 // SSIM (Wang et al. 2004: 11x11 Gaussian, sigma 1.5, K1 0.01, K2 0.03, peak 255) of a against b,
-// per channel, averaged over the pixels where mask != 0 and over channels. NaN for an empty mask.
+// per pixel, the mean over the channels.
+cv::Mat1d SsimMap(const cv::Mat3b& a, const cv::Mat3b& b);
+// SsimMap averaged over the pixels where mask != 0. NaN for an empty mask.
 double MaskedSsim(const cv::Mat3b& a, const cv::Mat3b& b, const cv::Mat1b& mask);
 
 struct RealismOptions {
@@ -39,35 +42,61 @@ struct RealismOptions {
   double close_gap = 4.0;   // RgbdMpiOptions::close_gap of the renderer under test
   int crack_radius = 1;     // CrackClosingOptions::radius of the renderer under test
   float hole_coverage = 0.5f;  // target pixels covered less than this are filled
+  double hidden_depth_tolerance = 0.05;  // true geometry: hidden when the source surface is nearer by more than this share of the depth
+  int edge_band = 1;  // true geometry: a pixel whose class changes when its first-frame position moves this many px is "edge"
   std::string save_dir;        // non-empty: write each method's view and the region masks there (PNG)
   void Check() const;
 };
 
+// The regions of the second view a score is split into.
+//  covered: shows a surface the first frame shows (and maps it with magnification <= 2);
+//  stretched: covered, but the true mapping magnifies it by more than 2 in some direction;
+//  revealed: hidden in the first frame behind a nearer surface (disoccluded);
+//  missing_depth: lands on a first-frame pixel without a depth value;
+//  out_of_frame: outside the first frame (content entering the frame);
+//  edge: true geometry only: covered, revealed or missing depth, but which one changes when the
+//  first-frame position moves by 1 px (the depth and colour of a Kinect frame are registered to
+//  about that): scored, but in neither the recall nor the precision of the fill mask.
+enum RealismRegion { kCoveredRegion, kStretchedRegion, kRevealedRegion, kMissingDepthRegion, kOutOfFrameRegion, kEdgeRegion, kRegionCount };
+const char* RealismRegionName(int region);  // "covered", "stretched", "revealed", "missing_depth", "out_of_frame", "edge"
+
 struct RegionScore {
   long pixels = 0;
-  double psnr = 0, ssim = 0;  // NaN for an empty region
+  double sse = 0;       // squared error summed over the region's pixels and channels
+  double ssim_sum = 0;  // SsimMap summed over the region's pixels
+  long marked = -1;     // pixels of the region in the method's fill mask; -1: the method has none
+  double Psnr() const;  // peak 255; NaN for an empty region
+  double Ssim() const;  // NaN for an empty region
+  double MarkedFraction() const;  // marked / pixels; NaN without a mask or pixels
+  void Add(const RegionScore& o);
 };
 
 struct RealismRow {
   std::string method;  // "forward-splat+telea" or "mpi+FILLER"
-  RegionScore covered, disoccluded, out_of_frame;
+  std::array<RegionScore, kRegionCount> regions;
   double ms = 0;       // rendering + filling one view (the baseline: splat + Telea)
   double filled_fraction = 0;  // share of the view the method filled
+  long marked_covered = -1;    // fill-mask pixels in the covered region (precision = 1 - this / marked)
+  long marked = -1;            // fill-mask pixels in any region but edge
+  double Precision() const;    // share of the marked pixels (edge excluded) that are not covered; NaN without a mask
 };
 
 struct RealismReport {
   std::string source;
   int width = 0, height = 0;
+  int pairs = 1;       // how many scenes were pooled
+  bool true_geometry = false;  // regions from the second frame's depth
   std::vector<RealismRow> rows;  // the baseline first
   nlohmann::json Json() const;
   std::string Table() const;
 };
+// Pooled: sums of every region's pixels and errors (PSNR from the pooled squared error, SSIM the
+// mean over all pooled pixels), ms averaged. The reports must have the same methods in order.
+RealismReport PoolReports(const std::vector<RealismReport>& reports, const std::string& source);
 
-// Regions of the right view: seen = right pixels some left pixel lands on (forward splat of the
-// depth with unknown values filled as MakeSceneDepth does, closed by 3x3), out_of_frame = not seen and outside the left frame for every
-// plane depth, disoccluded = the rest. Masks 0/1.
+// Masks 0/1, disjoint.
 struct RealismRegions {
-  cv::Mat1b covered, disoccluded, out_of_frame;
+  std::array<cv::Mat1b, kRegionCount> masks;
 };
 
 // What realism is measured on: a frame with metric depth, the camera pair, and the real second view.
@@ -75,6 +104,7 @@ struct RealismScene {
   std::string source;        // for reports and errors
   cv::Mat3b image, second;   // the first frame, the real second view (same size)
   cv::Mat1f depth;           // metric depth of `image`; <= 0 or non-finite = unknown
+  cv::Mat1f second_depth;    // metric depth of `second` (may be empty): regions from true geometry
   ViewPair views;            // intrinsics of both and the motion X_2 = R X_1 + t
 };
 RealismScene StereoScene(const StereoPair& pair);
@@ -83,8 +113,29 @@ RealismScene StereoScene(const StereoPair& pair);
 RealismScene RgbdScene(const std::string& image, const std::string& depth, double depth_scale, const Intrinsics& k,
                        const std::string& second, const Rigid3& motion, const Intrinsics* second_k = nullptr);
 
-// fillers: inpainter names (MakeInpainter), plus "mpi" = the MPI's own background completion
-// (DESIGN.md section 3) with pull-push for what it leaves.
+// An RGB-D sequence in the 7-Scenes layout: frame-NNNNNN.color.png, frame-NNNNNN.depth.png
+// (16-bit, millimetres; 0 and 65535 unknown), frame-NNNNNN.pose.txt (4x4 camera-to-world) and
+// camera-intrinsics.txt (3x3).
+struct RgbdSequence {
+  std::string dir;
+  Intrinsics k;
+  std::vector<int> frames;  // frame numbers, ascending
+};
+RgbdSequence ReadRgbdSequence(const std::string& dir);
+// "a:b,c:d" (frame numbers) -> pairs; throws OptionError naming `field` on a bad spec.
+std::vector<std::pair<int, int>> ParseFramePairs(const std::string& spec, const std::string& field);
+// Every frame with the frame `gap` places later in the sequence's order.
+std::vector<std::pair<int, int>> PairsWithGap(const RgbdSequence& s, int gap);
+// Frame a rendered into frame b: motion inv(T_b) T_a, both depths. Errors name the file.
+RealismScene SequenceScene(const RgbdSequence& s, int a, int b);
+
+// The regions of scene's second view: from true geometry when second_depth is given (each second
+// pixel with depth lifted, moved into the first camera and projected), else from a forward splat
+// of the first depth (covered = its hits closed by 3x3; out of frame = the others whose content
+// at the farthest depth rendered near them lies outside the first frame; revealed = the rest).
+RealismRegions TrueRegions(const RealismScene& scene, const RealismOptions& options);
+
+// fillers: inpainter names (MakeInpainter), each run through the generator (ImageScene).
 RealismReport EvaluateRealism(const RealismScene& scene, const std::vector<std::string>& fillers,
                               const RealismOptions& options, RealismRegions* regions = nullptr);
 RealismReport EvaluateStereoRealism(const StereoPair& pair, const std::vector<std::string>& fillers,

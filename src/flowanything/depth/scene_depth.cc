@@ -1,6 +1,7 @@
 #include "flowanything/depth/scene_depth.h"
 
 #include <algorithm>
+#include <climits>
 #include <cmath>
 #include <filesystem>
 #include <limits>
@@ -29,7 +30,7 @@ const char* DepthKindName(DepthKind kind) {
   return "?";
 }
 
-cv::Mat1f ReadDepthFile(const std::string& path) {
+cv::Mat1f ReadDepthFile(const std::string& path, DepthKind kind) {
   std::string ext = std::filesystem::path(path).extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(), ::tolower);
   cv::Mat m;
@@ -49,6 +50,7 @@ cv::Mat1f ReadDepthFile(const std::string& path) {
   }
   cv::Mat1f out;
   m.convertTo(out, CV_32F);
+  if (m.depth() == CV_16U && kind != DepthKind::kInverse) out.setTo(std::numeric_limits<float>::quiet_NaN(), m == 65535);
   return out;
 }
 
@@ -104,6 +106,39 @@ void FillFromFarthestNeighbour(cv::Mat1f& p, cv::Mat1b& valid) {
   }
 }
 
+SceneDepth CompleteDepthByColour(const cv::Mat3b& image, const SceneDepth& depth, int radius) {
+  if (depth.known.empty() || radius <= 0) return depth;
+  if (image.size() != depth.disparity.size()) throw Error("depth completion: image and depth sizes differ");
+  SceneDepth out = depth;
+  out.disparity = depth.disparity.clone();
+  out.known = depth.known.clone();
+  const int w = image.cols, h = image.rows;
+  long still = 0;
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      if (depth.known(y, x)) continue;
+      const cv::Vec3b c = image(y, x);
+      int best = INT_MAX;
+      float p = 0;
+      for (int yy = std::max(0, y - radius); yy <= std::min(h - 1, y + radius); ++yy)
+        for (int xx = std::max(0, x - radius); xx <= std::min(w - 1, x + radius); ++xx) {
+          if (!depth.known(yy, xx)) continue;
+          const cv::Vec3b q = image(yy, xx);
+          const int d = std::abs(c[0] - q[0]) + std::abs(c[1] - q[1]) + std::abs(c[2] - q[2]);
+          const float pq = depth.disparity(yy, xx);
+          if (d < best || (d == best && pq < p)) best = d, p = pq;
+        }
+      if (best == INT_MAX) {
+        ++still;
+        continue;
+      }
+      out.disparity(y, x) = p;
+      out.known(y, x) = 1;
+    }
+  if (still == 0) out.known = cv::Mat1b();
+  return out;
+}
+
 SceneDepth MakeSceneDepth(const cv::Mat1f& raw, DepthKind kind, double scale, const std::string& source) {
   if (raw.empty()) throw FileError(source, "empty depth map");
   if (!(scale > 0) || !std::isfinite(scale)) throw OptionError("depth_scale", ": must be a positive number");
@@ -144,7 +179,10 @@ SceneDepth MakeSceneDepth(const cv::Mat1f& raw, DepthKind kind, double scale, co
   if (invalid == static_cast<int>(raw.total()))
     throw FileError(source, "depth map has no valid value (all zero, negative, NaN or inf)");
   out.invalid_fraction = static_cast<double>(invalid) / raw.total();
-  if (invalid > 0) FillFromFarthestNeighbour(p, valid);
+  if (invalid > 0) {
+    out.known = valid.clone();
+    FillFromFarthestNeighbour(p, valid);
+  }
 
   if (kind == DepthKind::kInverse) {
     out.p_min = kRelativePMin;

@@ -70,8 +70,10 @@ TEST(DepthFile, Reads16BitPng8BitPngPfmAndFloatTiff) {
   w16(0, 0) = 65535;
   ASSERT_TRUE(cv::imwrite(dir + "/d16.png", w16));
   cv::Mat1f r = ReadDepthFile(dir + "/d16.png");
-  EXPECT_EQ(r(0, 0), 65535.f);
+  EXPECT_TRUE(std::isnan(r(0, 0))) << "65535 in 16-bit depth is the sensors' no-reading code";
   EXPECT_EQ(r(1, 2), 1234.f);
+  EXPECT_EQ(ReadDepthFile(dir + "/d16.png", DepthKind::kInverse)(0, 0), 65535.f) << "relative inverse depth keeps its maximum";
+  EXPECT_TRUE(std::isnan(ReadDepthFile(dir + "/d16.png", DepthKind::kDisparity)(0, 0)));
   cv::Mat1b w8(2, 3, uchar(200));
   ASSERT_TRUE(cv::imwrite(dir + "/d8.png", w8));
   EXPECT_EQ(ReadDepthFile(dir + "/d8.png")(1, 1), 200.f);
@@ -102,6 +104,38 @@ TEST(ImageIo, GreyRgbaAnd16BitPhotosBecome8BitBgrWithANote) {
   EXPECT_EQ(ReadPhoto(dir + "/w.png", &note)(1, 1), cv::Vec3b(255, 0, 100));
   EXPECT_NE(note.find("16-bit"), std::string::npos);
   EXPECT_THROW(ReadPhoto(dir + "/none.png"), Error);
+}
+
+// Colour-guided completion: an unknown pixel takes the depth of the neighbour of the nearest
+// colour (so a foreground edge keeps the foreground's depth), within the radius only.
+TEST(DepthCompletion, TakesTheDepthOfTheNeighbourOfTheNearestColourWithinTheRadius) {
+  cv::Mat3b image(8, 12, cv::Vec3b(200, 200, 200));  // left: near and white; right: far and dark
+  image(cv::Rect(6, 0, 6, 8)).setTo(cv::Vec3b(20, 30, 40));
+  cv::Mat1f z(8, 12, 4.f);
+  z(cv::Rect(0, 0, 6, 8)).setTo(1.f);
+  z(3, 5) = 0;  // unknown, white: next to both sides
+  z(3, 6) = 0;  // unknown, dark
+  z(cv::Rect(0, 7, 12, 1)).setTo(0);  // a whole row without depth
+  SceneDepth d = MakeSceneDepth(z, DepthKind::kDepth, 1.0, "z");
+  ASSERT_FALSE(d.known.empty());
+  const SceneDepth c = CompleteDepthByColour(image, d, 2);
+  EXPECT_FLOAT_EQ(c.disparity(3, 5), 1.f);
+  EXPECT_FLOAT_EQ(c.disparity(3, 6), 0.25f);
+  EXPECT_FLOAT_EQ(c.disparity(7, 2), 1.f);
+  EXPECT_FLOAT_EQ(c.disparity(7, 9), 0.25f);
+  EXPECT_TRUE(c.known.empty()) << "everything was within the radius";
+  // Rows 5..7 unknown: row 6 is 2 px from a value, row 7 3 px.
+  z(cv::Rect(0, 5, 12, 3)).setTo(0);
+  d = MakeSceneDepth(z, DepthKind::kDepth, 1.0, "z");
+  const SceneDepth c1 = CompleteDepthByColour(image, d, 1);
+  ASSERT_FALSE(c1.known.empty());
+  EXPECT_EQ(c1.known(5, 3), 1);
+  EXPECT_EQ(c1.known(6, 3), 0);
+  EXPECT_EQ(c1.known(7, 3), 0);
+  const SceneDepth c2 = CompleteDepthByColour(image, d, 2);
+  ASSERT_FALSE(c2.known.empty());
+  EXPECT_EQ(c2.known(6, 3), 1);
+  EXPECT_EQ(c2.known(7, 3), 0);
 }
 
 }  // namespace

@@ -6,6 +6,7 @@
 #include "flowanything/mpi/rgbd_mpi.h"
 #include "flowanything/render/composite.h"
 #include "flowanything/render/crack_closing.h"
+#include "flowanything/render/fill_mask.h"
 #include "flowanything/render/frame_mask.h"
 #include "flowanything/render/renderer.h"
 #include "flowanything/scene/object_proposals.h"
@@ -25,12 +26,20 @@ Rigid3 SegmentMotion(const Rigid3& camera, const Rigid3& own, const cv::Vec3d& c
 
 }  // namespace
 
+MissingDepth ParseMissingDepth(const std::string& name) {
+  if (name == "complete") return MissingDepth::kComplete;
+  if (name == "fill") return MissingDepth::kFill;
+  if (name == "farthest") return MissingDepth::kFarthest;
+  throw OptionError("missing_depth", ": unknown value '" + name + "' (complete, fill, farthest)");
+}
+
 ImageScene::ImageScene(cv::Mat3b image, SceneDepth depth, const Intrinsics& intrinsics, const GeneratorOptions& options,
                        cv::Mat1i instances)
     : image_(std::move(image)), depth_(std::move(depth)), intrinsics_(intrinsics), options_(options),
       inpainter_(options.inpainter_model ? options.inpainter_model
                                          : std::shared_ptr<const Inpainter>(MakeInpainter(options.inpainter))) {
   if (image_.size() != depth_.disparity.size()) throw Error("image and depth sizes differ");
+  if (options_.missing_depth == MissingDepth::kComplete) depth_ = CompleteDepthByColour(image_, depth_, options_.completion_radius);
   options_.budget.Check();
   cv::divide(1.0, depth_.disparity, source_depth_);
   if (options_.objects.pick.max_objects > 0) {
@@ -77,13 +86,18 @@ ImageScene::Segmented ImageScene::Build(const Segmentation& s) const {
     } else {
       for (int k = 0; k <= s.count(); ++k) out.mpis.push_back(RestrictToSegment(full, s.labels == k));
     }
-  } else if (s.count() == 0) {
-    out.mpis.push_back(BuildRgbdMpi(image_, depth_.disparity, depth_.p_min, depth_.p_max, mo));
   } else {
+    // Pixels without a depth value are in no segment unless asked for: what they show is filled.
+    const bool drop_unknown = options_.missing_depth != MissingDepth::kFarthest && !depth_.known.empty();
+    auto member = [&](int k) {
+      if (s.count() == 0) return drop_unknown ? depth_.known : cv::Mat1b();
+      cv::Mat1b m = s.labels == k;
+      if (drop_unknown) m &= depth_.known != 0;
+      return m;
+    };
     // What a moving object uncovers is filled like every other disocclusion.
-    out.mpis.push_back(BuildRgbdMpi(image_, depth_.disparity, depth_.p_min, depth_.p_max, mo, s.labels == 0));
-    for (int k = 1; k <= s.count(); ++k)
-      out.mpis.push_back(BuildRgbdMpi(image_, depth_.disparity, depth_.p_min, depth_.p_max, mo, s.labels == k));
+    for (int k = 0; k <= s.count(); ++k)
+      out.mpis.push_back(BuildRgbdMpi(image_, depth_.disparity, depth_.p_min, depth_.p_max, mo, member(k)));
   }
   out.centroids.assign(s.count() + 1, cv::Vec3d(0, 0, 0));
   std::vector<double> n(s.count() + 1, 0);
@@ -148,6 +162,10 @@ Pair ImageScene::Render(const PairMotion& motion, StageTimes* times) const {
   return pair;
 }
 
+ViewPair ImageScene::Views(const Rigid3& motion) const {
+  return {intrinsics_, options_.second_intrinsics.value_or(intrinsics_), image_.cols, image_.rows, motion};
+}
+
 void ImageScene::FillIn(Pair& pair) const {
   pair.img2 = inpainter_->FillRegions({pair.img2, pair.hole, pair.depth2, pair.outside});
   pair.filler = inpainter_->Name();
@@ -208,6 +226,7 @@ ImageScene::Targets ImageScene::RenderTargets(const PairMotion& motion, std::sha
     throw Error("sample motion: " + std::to_string(motion.object_own.size()) + " object motions for " +
                 std::to_string(s.count()) + " objects");
   std::vector<TargetView> targets;
+  std::vector<Rigid3> motions;
   CrackClosingOptions cracks;
   cracks.radius = options_.crack_radius;
   cracks.max_disparity_gap = options_.close_gap * (depth_.p_max - depth_.p_min) / (options_.planes - 1);
@@ -224,14 +243,21 @@ ImageScene::Targets ImageScene::RenderTargets(const PairMotion& motion, std::sha
       r.own = motion.object_own[k - 1];
       r.motion = SegmentMotion(motion.camera, r.own, t.segmented->centroids[k]);
     }
-    const ViewPair views = ViewPair::Same(intrinsics_, image_.cols, image_.rows, r.motion);
+    const ViewPair views = Views(r.motion);
     targets.push_back(RenderTarget(t.segmented->mpis[k], views));
+    motions.push_back(r.motion);
     if (!options_.mpi_model) CloseCracks(targets.back(), cracks);
     t.segments.push_back(r);
   }
-  t.target = CompositeByDepth(targets);
-  t.hole = t.target.coverage < options_.hole_coverage;
-  t.hole /= 255;
+  cv::Mat1b front;
+  t.target = CompositeByDepth(targets, true, &front);
+  FillMaskOptions fo;
+  fo.min_coverage = options_.hole_coverage;
+  fo.max_magnification = options_.max_magnification;
+  fo.hidden_tolerance = 1.5 * (depth_.p_max - depth_.p_min) / (options_.planes - 1);
+  const Intrinsics second = options_.second_intrinsics.value_or(intrinsics_);
+  t.reasons = FillReasons({t.target, front, motions, intrinsics_, second, depth_.disparity}, fo);
+  t.hole = FillMask(t.reasons);
   t.hole_fraction = static_cast<double>(cv::countNonZero(t.hole)) / t.hole.total();
   return t;
 }
@@ -240,7 +266,7 @@ Pair ImageScene::Complete(Targets&& t) const {
   const Segmentation& s = t.segmented->segmentation;
   std::vector<SourceView> sources;
   for (int k = 0; k <= s.count(); ++k) {
-    const ViewPair views = ViewPair::Same(intrinsics_, image_.cols, image_.rows, t.segments[k].motion);
+    const ViewPair views = Views(t.segments[k].motion);
     sources.push_back(RenderSource(t.segmented->mpis[k], views));
   }
   const SourceView source = SelectByLabel(sources, s.labels);
@@ -259,8 +285,12 @@ Pair ImageScene::Complete(Targets&& t) const {
   pair.depth2.setTo(0, pair.hole);
   pair.depth1 = source_depth_;
   pair.img2 = TargetImage(target);
-  pair.outside = OutOfFrameFill(ViewPair::Same(intrinsics_, image_.cols, image_.rows, t.motion.camera), pair.hole,
-                                pair.depth2, image_.cols, image_.rows);
+  // Out of frame: what maps outside the source, and the uncovered pixels that would at the
+  // farthest depth rendered near them.
+  pair.outside = OutOfFrameFill(Views(t.motion.camera),
+                                t.reasons == static_cast<uchar>(FillReason::kUncovered), pair.depth2, image_.cols,
+                                image_.rows);
+  pair.outside.setTo(1, t.reasons == static_cast<uchar>(FillReason::kOutOfFrame));
   pair.stats = ComputeStats(pair.flow, pair.valid, pair.occ, pair.hole);
   pair.objects_requested = options_.objects.pick.max_objects;
   return pair;

@@ -31,6 +31,14 @@ struct ObjectOptions {
   std::map<int, Rigid3> explicit_own;  // own motion of chosen object k (1-based) instead of sampling
 };
 
+enum class MissingDepth {
+  kComplete,  // within completion_radius of a value: the value of the neighbour of the nearest colour
+              // (CompleteDepthByColour); the rest as kFill
+  kFill,      // not rendered: what they show in img2 is filled and marked, their flow invalid
+  kFarthest,  // rendered at the farthest valid neighbour's depth (MakeSceneDepth's completion)
+};
+MissingDepth ParseMissingDepth(const std::string& name);  // "complete" | "fill" | "farthest"
+
 struct GeneratorOptions {
   int planes = 64;
   MotionRanges ranges = MotionRanges::Preset("driving");
@@ -43,9 +51,14 @@ struct GeneratorOptions {
   std::shared_ptr<const Inpainter> inpainter_model;  // a network inpainter; replaces `inpainter`
   std::shared_ptr<const MpiProvider> mpi_model;      // a network MPI; replaces the built-in one
   float hole_coverage = 0.5f;  // target pixels covered less than this are filled
+  double max_magnification = 2.0;  // and those the mapping stretches more than this (FillMaskOptions)
+  // Pixels of a depth file without a value (SceneDepth::known), docs/method.md "Missing depth".
+  MissingDepth missing_depth = MissingDepth::kComplete;
+  int completion_radius = 2;  // kComplete: pixels up to this far (px) from a depth value are completed
   double close_gap = 4.0;      // crack closing of the built-in MPI, plane steps (RgbdMpiOptions::close_gap)
   int crack_radius = 1;        // and of each rendered segment, px (CrackClosingOptions; same gap)
   FillBudget budget;           // --max-fill: redraw / scale motions that would fill too much
+  std::optional<Intrinsics> second_intrinsics;  // img2's camera when it differs from img1's (realism against stereo pairs)
 };
 
 // What one sample moves: the camera and each chosen object's own motion (rotation about the
@@ -99,7 +112,8 @@ class ImageScene {
     std::shared_ptr<const Segmented> segmented;
     std::vector<SegmentRecord> segments;
     TargetView target;  // composited by depth, cracks closed
-    cv::Mat1b hole;     // 1 where target coverage < hole_coverage
+    cv::Mat1b reasons;  // FillReasons of the composited view (render/fill_mask.h)
+    cv::Mat1b hole;     // 1 where reasons is not kFaithful
     double hole_fraction = 0;
   };
   // `segmented`: SegmentsFor(motion.seed), fetched once for all draws of a pair.
@@ -109,6 +123,7 @@ class ImageScene {
   // Everything but the fill: Complete(RenderTargets(...)).
   Pair RenderUnfilled(const PairMotion& motion) const;
   void FillIn(Pair& pair) const;
+  ViewPair Views(const Rigid3& motion) const;  // img1's camera -> img2's under `motion`
 
   cv::Mat3b image_;
   SceneDepth depth_;

@@ -149,10 +149,39 @@ cv::Mat3b PullPushFill(const cv::Mat3b& image, const cv::Mat1b& known) {
   return out;
 }
 
-std::string InpainterNames() { return "layered, pullpush, telea, ns, depth, fsr-fast"; }
+std::string InpainterNames() { return "smooth, layered, pullpush, telea, ns, depth, fsr-fast"; }
 
 std::unique_ptr<Inpainter> MakeInpainter(const std::string& name) {
   if (name == "layered" || name.starts_with("layered:")) return MakeLayeredInpainter(LayeredFillOptions::Parse(name), name);
+  if (name == "smooth" || name.starts_with("smooth:")) {
+    SmoothFillOptions o;
+    std::string rest = name.size() > 7 ? name.substr(7) : "";
+    size_t pos = 0;
+    while (pos < rest.size()) {  // smooth:KEY=V,... with KEY in sr, s, b0, b1
+      size_t end = rest.find_first_of(",;", pos);
+      if (end == std::string::npos) end = rest.size();
+      const std::string item = rest.substr(pos, end - pos);
+      const size_t eq = item.find('=');
+      double v = 0;
+      try {
+        v = std::stod(item.substr(eq == std::string::npos ? item.size() : eq + 1));
+      } catch (const std::logic_error&) {
+        throw OptionError("inpaint", ": '" + item + "' in " + name + " is not KEY=NUMBER");
+      }
+      const std::string k = item.substr(0, eq);
+      if (k == "sr") o.side_radius = static_cast<int>(v);
+      else if (k == "s") o.sigma = v;
+      else if (k == "b0") o.blend_begin = v;
+      else if (k == "b1") o.blend_end = v;
+      else if (k == "fs") o.far_sigma = v;
+      else throw OptionError("inpaint", ": unknown key '" + k + "' in " + name + " (sr, s, fs, b0, b1)");
+      pos = end + 1;
+    }
+    if (!(o.sigma > 0 && o.sigma <= 50) || !(o.far_sigma >= 4 && o.far_sigma <= 200) || o.side_radius < 0 || o.side_radius > 200 || !(o.blend_begin >= 0) ||
+        !(o.blend_end == 0 || o.blend_end > o.blend_begin))
+      throw OptionError("inpaint", ": " + name + ": need 0 < s <= 50, 4 <= fs <= 200, 0 <= sr <= 200, 0 <= b0 < b1 (or b1 = 0)");
+    return MakeSmoothInpainter(o);
+  }
   if (name == "telea") return std::make_unique<OpenCvInpainter>(cv::INPAINT_TELEA, name);
   if (name == "pullpush") return std::make_unique<PullPushInpainter>();
   if (name == "depth") return MakeDepthAwareInpainter();

@@ -27,15 +27,26 @@ class Inpainter {
   virtual std::string Name() const = 0;
 };
 
-// The default filler's name ("layered", inpaint/layered_fill.cc).
-inline constexpr const char* kDefaultInpainter = "layered";
+// The default filler's name ("smooth", inpaint/smooth_fill.cc).
+inline constexpr const char* kDefaultInpainter = "smooth";
 // The names MakeInpainter accepts, for help texts and errors.
 std::string InpainterNames();
 
-// "pullpush" (fast pyramid fill, the default) | "telea" | "ns" (OpenCV's Telea and Navier-Stokes) |
+// "smooth" (the default) | "layered" | "pullpush" (fast box pyramid fill) | "telea" | "ns" (OpenCV's Telea and Navier-Stokes) |
 // "depth" (pull-push from the far side of each hole's border only).
 std::unique_ptr<Inpainter> MakeInpainter(const std::string& name);
 std::unique_ptr<Inpainter> MakeDepthAwareInpainter();
+// The default filler (inpaint/smooth_fill.cc): nearest source colour, Gaussian-smoothed over the
+// fill, cross-faded into a wider blur far from the sources.
+struct SmoothFillOptions {
+  int side_radius = 0;       // > 0: no sources on the near side of a depth step within this many px of a disocclusion
+  double sigma = 2.0;        // Gaussian over the fill pixels, px (at half resolution)
+  double far_sigma = 12.0;   // the wider Gaussian far from the sources, px (at a quarter resolution)
+  double blend_begin = 8.0;  // fill pixels farther than this from a source (px) fade into the wider blur,
+  double blend_end = 32.0;   // reached at this distance (0: none)
+};
+cv::Mat3b SmoothFill(const FillInput& in, const SmoothFillOptions& options);
+std::unique_ptr<Inpainter> MakeSmoothInpainter(const SmoothFillOptions& options = {});
 // OpenCV contrib's xphoto::inpaint "fsr-fast" (frequency-selective reconstruction); slow, kept
 // for comparison (docs/realism.md).
 std::unique_ptr<Inpainter> MakeXphotoInpainter(const std::string& name);

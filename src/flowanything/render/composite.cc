@@ -7,8 +7,10 @@
 
 namespace fa {
 
-TargetView CompositeByDepth(const std::vector<TargetView>& segments, bool hard_objects) {
+TargetView CompositeByDepth(const std::vector<TargetView>& segments, bool hard_objects, cv::Mat1b* front) {
   if (segments.empty()) throw Error("composite: no segments");
+  if (segments.size() > 255) throw Error("composite: more than 255 segments");
+  if (front) *front = cv::Mat1b(segments[0].coverage.size(), uchar(0));
   if (segments.size() == 1) return segments[0];
   const int w = segments[0].colour.cols, h = segments[0].colour.rows;
   const int k = static_cast<int>(segments.size());
@@ -23,7 +25,8 @@ TargetView CompositeByDepth(const std::vector<TargetView>& segments, bool hard_o
         // Nearest first; ties keep segment order (deterministic).
         std::stable_sort(order.begin(), order.begin() + n,
                          [&](int a, int b) { return segments[a].depth(y, x) < segments[b].depth(y, x); });
-        float t = 1.f, cov = 0.f, z = 0.f;
+        float t = 1.f, cov = 0.f, z = 0.f, best = 0.f;
+        int best_segment = 0;
         cv::Vec3f c(0, 0, 0);
         for (int i = 0; i < n && t > 1e-6f; ++i) {
           const TargetView& s = segments[order[i]];
@@ -38,12 +41,14 @@ TargetView CompositeByDepth(const std::vector<TargetView>& segments, bool hard_o
           }
           c += ci * t;
           cov += t * a;
+          if (t * a > best) best = t * a, best_segment = order[i];
           z += t * a * s.depth(y, x);
           t *= 1 - a;
         }
         out.colour(y, x) = c;
         out.coverage(y, x) = cov;
         out.depth(y, x) = cov > 0 ? z / cov : 0.f;
+        if (front) (*front)(y, x) = static_cast<uchar>(best_segment);
       }
   });
   return out;

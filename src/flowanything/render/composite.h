@@ -10,7 +10,9 @@ namespace fa {
 
 // hard_objects: segments 1.. (objects) count as opaque where their coverage is at least 0.5 and
 // absent elsewhere; segment 0 (the background) composites with its soft coverage.
-TargetView CompositeByDepth(const std::vector<TargetView>& segments, bool hard_objects = true);
+// front (optional): per pixel the segment that contributes most of its coverage (0 where none does).
+TargetView CompositeByDepth(const std::vector<TargetView>& segments, bool hard_objects = true,
+                            cv::Mat1b* front = nullptr);
 
 // The source-view result of several segments: each pixel takes the view of the segment its
 // label names (labels: 0 = background = views[0], k = views[k]).

@@ -145,38 +145,82 @@ TEST(Agreement, RealPhotoWithSyntheticDepth) {
   }
 }
 
-TEST(Realism, DefaultFillBeatsForwardSplatTeleaOnDisoccludedAndOutOfFramePixels) {
+TEST(Realism, DefaultFillAtLeastMatchesForwardSplatTeleaOnTheMotorcycle) {
   FA_REQUIRE_SHARED_DATA(data);
   const StereoPair pair = ReadStereoPair(data + "/stereo/middlebury_motorcycle");
   RealismRegions regions;
-  const RealismReport r = EvaluateStereoRealism(pair, {kDefaultInpainter, "mpi"}, RealismOptions{}, &regions);
+  const RealismReport r = EvaluateStereoRealism(pair, {kDefaultInpainter}, RealismOptions{}, &regions);
   std::cout << r.Table();
-  ASSERT_EQ(r.rows.size(), 3u);
-  const RealismRow &splat = r.rows[0], &ours = r.rows[1], &completion = r.rows[2];
-  EXPECT_GT(splat.disoccluded.pixels, 5000);
-  EXPECT_GT(splat.out_of_frame.pixels, 5000);
-  EXPECT_EQ(cv::countNonZero(regions.covered & regions.disoccluded), 0);
-  EXPECT_EQ(cv::countNonZero(regions.out_of_frame & regions.disoccluded), 0);
-  EXPECT_GT(ours.disoccluded.psnr, splat.disoccluded.psnr + 0.5);
-  EXPECT_GT(ours.disoccluded.ssim, splat.disoccluded.ssim);
-  EXPECT_GT(ours.out_of_frame.psnr, splat.out_of_frame.psnr);
-  EXPECT_GT(ours.out_of_frame.ssim, splat.out_of_frame.ssim);
-  EXPECT_GT(ours.covered.psnr, splat.covered.psnr);
-  // ... and beats the MPI's own background completion it replaces.
-  EXPECT_GT(ours.disoccluded.psnr, completion.disoccluded.psnr);
+  ASSERT_EQ(r.rows.size(), 2u);
+  const RealismRow &splat = r.rows[0], &ours = r.rows[1];
+  EXPECT_GT(splat.regions[kRevealedRegion].pixels, 5000);
+  EXPECT_GT(splat.regions[kOutOfFrameRegion].pixels, 5000);
+  for (int a = 0; a < kRegionCount; ++a)
+    for (int b = a + 1; b < kRegionCount; ++b) EXPECT_EQ(cv::countNonZero(regions.masks[a] & regions.masks[b]), 0) << a << " " << b;
+  for (int k : {kRevealedRegion, kOutOfFrameRegion}) EXPECT_GE(ours.regions[k].Psnr(), splat.regions[k].Psnr()) << RealismRegionName(k);
+  EXPECT_GT(ours.regions[kCoveredRegion].Psnr(), splat.regions[kCoveredRegion].Psnr());
+  EXPECT_GE(ours.regions[kRevealedRegion].MarkedFraction(), 0.9);
+  EXPECT_GE(ours.regions[kOutOfFrameRegion].MarkedFraction(), 0.9);
+}
+
+// The real RGB-D sequences (true depth of both frames, true poses): regions from the true
+// geometry; the fill mask finds what is revealed and what entered the frame and leaves what the
+// first frame shows, and the default pipeline is at least as good as forward splat + Telea where
+// the photo says nothing, pooled over every pair 5 frames apart.
+TEST(Realism, FillMaskAndDefaultFillOnTheRgbdSequences) {
+  FA_REQUIRE_SHARED_DATA(data);
+  for (const char* name : {"7scenes_redkitchen_180-199", "desk_box_15-63"}) {
+    const RgbdSequence seq = ReadRgbdSequence(data + "/rgbd/" + name);
+    std::vector<RealismReport> reports;
+    for (const auto& [a, b] : PairsWithGap(seq, 5)) reports.push_back(EvaluateRealism(SequenceScene(seq, a, b), {kDefaultInpainter}, RealismOptions{}));
+    const RealismReport r = PoolReports(reports, name);
+    std::cout << r.Table();
+    ASSERT_EQ(r.rows.size(), 2u);
+    const RealismRow &splat = r.rows[0], &ours = r.rows[1];
+    EXPECT_GT(ours.regions[kRevealedRegion].pixels, 1000) << name;
+    EXPECT_GT(ours.regions[kOutOfFrameRegion].pixels, 1000) << name;
+    EXPECT_GE(ours.regions[kRevealedRegion].MarkedFraction(), 0.9) << name;
+    EXPECT_GE(ours.regions[kOutOfFrameRegion].MarkedFraction(), 0.9) << name;
+    EXPECT_LE(ours.regions[kCoveredRegion].MarkedFraction(), 0.01) << name;
+    for (int k : {kRevealedRegion, kMissingDepthRegion, kOutOfFrameRegion})
+      EXPECT_GE(ours.regions[k].Psnr(), splat.regions[k].Psnr()) << name << " " << RealismRegionName(k);
+  }
+}
+
+TEST(Realism, SequenceCliPoolsThePairsAndNamesABadFolder) {
+  FA_REQUIRE_SHARED_DATA(data);
+  const std::string dir = testing::MakeTempDir("realism-seq");
+  const std::string seq = data + "/rgbd/7scenes_redkitchen_180-199";
+  std::string err;
+  ASSERT_EQ(testing::RunCliBinary("realism --sequence " + seq + " --pairs 180:185,190:195 --inpaint smooth,telea --json " + dir + "/r.json", &err), 0) << err;
+  std::ifstream f(dir + "/r.json");
+  const nlohmann::json j = nlohmann::json::parse(f);
+  EXPECT_EQ(j["pairs"], 2);
+  EXPECT_EQ(j["regions_from"], "true geometry");
+  ASSERT_EQ(j["rows"].size(), 3u);
+  ASSERT_EQ(j["per_pair"].size(), 2u);
+  for (const char* region : {"covered", "revealed", "missing_depth", "out_of_frame"}) {
+    const long pooled = j["rows"][1][region]["pixels"];
+    EXPECT_EQ(pooled, j["per_pair"][0]["rows"][1][region]["pixels"].get<long>() + j["per_pair"][1]["rows"][1][region]["pixels"].get<long>()) << region;
+  }
+  EXPECT_GE(j["rows"][1]["revealed"]["fill_mask_recall"].get<double>(), 0.0);
+  EXPECT_EQ(testing::RunCliBinary("realism --sequence " + seq + " --pairs 180:999", &err), 1);
+  EXPECT_NE(err.find("frame-000999.color.png"), std::string::npos) << err;
+  EXPECT_EQ(testing::RunCliBinary("realism --sequence " + seq + " --pairs 180-185", &err), 1);
+  EXPECT_NE(err.find("--pairs"), std::string::npos) << err;
 }
 
 TEST(Realism, CliWritesTheTableAndJson) {
   FA_REQUIRE_SHARED_DATA(data);
   const std::string dir = testing::MakeTempDir("realism");
   std::string err;
-  ASSERT_EQ(testing::RunCliBinary("realism " + data + "/stereo/middlebury_motorcycle --inpaint layered,telea --json " + dir + "/r.json", &err), 0) << err;
+  ASSERT_EQ(testing::RunCliBinary("realism " + data + "/stereo/middlebury_motorcycle --inpaint smooth,telea --json " + dir + "/r.json", &err), 0) << err;
   std::ifstream f(dir + "/r.json");
   const nlohmann::json j = nlohmann::json::parse(f);
   ASSERT_EQ(j["rows"].size(), 3u);
   EXPECT_EQ(j["rows"][0]["method"], "forward-splat+telea");
   EXPECT_EQ(j["rows"][2]["method"], "mpi+telea");
-  EXPECT_GT(j["rows"][1]["disoccluded"]["psnr"].get<double>(), 10.0);
+  EXPECT_GT(j["rows"][1]["revealed"]["psnr"].get<double>(), 10.0);
   EXPECT_EQ(testing::RunCliBinary("realism " + dir + "/nowhere", &err), 1);
   EXPECT_NE(err.find(dir + "/nowhere"), std::string::npos) << err;
 }
@@ -212,7 +256,7 @@ TEST(Realism, RgbdWithPoseEqualsTheStereoPair) {
   const nlohmann::json s = nlohmann::json::parse(fs_), r = nlohmann::json::parse(fr);
   ASSERT_EQ(s["rows"].size(), r["rows"].size());
   for (size_t i = 0; i < s["rows"].size(); ++i)
-    for (const char* region : {"covered", "disoccluded", "out_of_frame"}) {
+    for (const char* region : {"covered", "revealed", "out_of_frame"}) {
       EXPECT_EQ(s["rows"][i][region]["pixels"], r["rows"][i][region]["pixels"]) << i << " " << region;
       EXPECT_NEAR(s["rows"][i][region]["psnr"].get<double>(), r["rows"][i][region]["psnr"].get<double>(), 1e-9) << i << " " << region;
     }

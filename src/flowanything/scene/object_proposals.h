@@ -1,8 +1,14 @@
 #pragma once
-// Moving objects for photos without masks or a segmentation model, weight-free (docs/method.md):
-// first the regions that stand clearly in front of their surroundings (ProposeObjectsFromDepth),
-// then, while fewer than wanted, regions of a Felzenszwalb graph segmentation (OpenCV ximgproc) of
-// colour and depth together, ranked by how much nearer they are than the ring around them.
+// Moving objects for photos without masks or a segmentation model, weight-free (docs/method.md).
+// Proposals are whole regions: a Felzenszwalb graph segmentation (OpenCV ximgproc) of colour and
+// depth together, whose adjacent regions are merged wherever the disparity runs on continuously
+// across their shared border (so a textured object of one continuous depth is one region, and a
+// flower's centre is part of its flower unless its depth separates it). The objects are first the
+// regions holding the places that stand clearly in front of their surroundings
+// (ProposeObjectsFromDepth), then, while fewer than wanted, the regions ranked by how much nearer
+// they are than the ring around them. A region continuous in depth with an object already taken is
+// not taken as another object. Each object's border is snapped at full resolution to the nearer
+// depth (or, where the depths on both sides agree, colour) side.
 #include <opencv2/core.hpp>
 
 namespace fa {
@@ -16,6 +22,8 @@ struct ObjectProposalOptions {
   double graph_k = 400;            // Felzenszwalb's scale: larger = larger regions
   double depth_weight = 2.0;       // depth channel (0..255 over the disparity range) relative to colour
   double min_contrast = 0.25;      // region mean disparity over its ring's, in plane steps of 64 planes
+  double edge_step = 1.5;          // a depth edge: disparity 3 working px apart differs by this many plane steps
+  double max_edge_share = 0.3;     // regions merge when at most this share of their shared border is a depth edge
   void Check() const;              // throws fa::Error on a bad value
 };
 

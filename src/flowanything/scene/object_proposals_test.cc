@@ -3,8 +3,12 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
+
+#include <opencv2/imgproc.hpp>
 
 #include <nlohmann/json.hpp>
 
@@ -19,6 +23,89 @@
 namespace fa {
 namespace {
 
+double IoU(const cv::Mat1b& a, const cv::Mat1b& b) {
+  const double u = cv::countNonZero(a | b);
+  return u > 0 ? cv::countNonZero(a & b) / u : 0;
+}
+
+int Count(const cv::Mat1i& instances) {
+  double lo, hi;
+  cv::minMaxLoc(instances, &lo, &hi);
+  return static_cast<int>(hi);
+}
+
+// A 160x120 scene: a far, two-tone textured background (disparity 1, range 1..2) and a disc of
+// radius 36 in front of it, striped in two pinks, with a yellow centre of radius 14.
+struct DiscScene {
+  cv::Mat3b image = cv::Mat3b(120, 160, cv::Vec3b(0, 0, 0));
+  cv::Mat1f disparity = cv::Mat1f(120, 160, 1.f);
+  cv::Mat1b disc = cv::Mat1b(120, 160, uchar(0)), centre = cv::Mat1b(120, 160, uchar(0));
+  DiscScene() {
+    cv::circle(disc, {80, 60}, 36, 255, cv::FILLED);
+    cv::circle(centre, {80, 60}, 14, 255, cv::FILLED);
+    for (int y = 0; y < image.rows; ++y)
+      for (int x = 0; x < image.cols; ++x) {
+        if (centre(y, x)) {
+          image(y, x) = cv::Vec3b(30, 150, 210);
+        } else if (disc(y, x)) {
+          const double a = std::atan2(y - 60.0, x - 80.0);
+          image(y, x) = static_cast<int>(std::floor(a * 12 / CV_PI)) % 2 ? cv::Vec3b(190, 70, 230) : cv::Vec3b(140, 40, 170);
+        } else {
+          image(y, x) = ((x / 10 + y / 10) % 2) ? cv::Vec3b(60, 120, 70) : cv::Vec3b(90, 150, 100);
+        }
+      }
+  }
+};
+
+TEST(ObjectProposals, AnObjectOfContinuousDepthWithATexturedInteriorIsOneProposal) {
+  // The disc's disparity is one smooth ramp, 1.2 at its top to 1.7 at its bottom: its centre and
+  // stripes differ only in colour. Only a band along its border stands out strictly from depth.
+  DiscScene scene;
+  for (int y = 0; y < 120; ++y)
+    for (int x = 0; x < 160; ++x)
+      if (scene.disc(y, x)) scene.disparity(y, x) = static_cast<float>(1.2 + 0.5 * (y - 24) / 72.0);
+  ObjectProposalOptions o;
+  o.wanted = 2;
+  const cv::Mat1i instances = ProposeObjects(scene.image, scene.disparity, 1.0, 2.0, o);
+  EXPECT_EQ(Count(instances), 1) << "one object of continuous depth proposed as several";
+  EXPECT_GT(IoU(instances == 1, scene.disc), 0.9);
+}
+
+TEST(ObjectProposals, ACentreNearerByALargeDepthStepMayBeItsOwnObject) {
+  // The disc is a little in front of the background (1.15), its centre far in front (1.9).
+  DiscScene scene;
+  scene.disparity.setTo(1.15f, scene.disc);
+  scene.disparity.setTo(1.9f, scene.centre);
+  ObjectProposalOptions o;
+  o.wanted = 2;
+  const cv::Mat1i instances = ProposeObjects(scene.image, scene.disparity, 1.0, 2.0, o);
+  ASSERT_EQ(Count(instances), 2);
+  const cv::Mat1b ring = scene.disc & ~scene.centre;
+  const cv::Mat1b a = instances == 1, b = instances == 2;
+  EXPECT_GT(std::max(IoU(a, ring), IoU(b, ring)), 0.85);
+  EXPECT_GT(std::max(IoU(a, scene.centre), IoU(b, scene.centre)), 0.85);
+}
+
+// With FA_PROPOSALS_DEBUG_DIR set, the shared-photo test writes each photo's proposals there.
+void WriteOverlay(const std::string& name, const cv::Mat3b& photo, const cv::Mat1i& instances) {
+  const char* dir = std::getenv("FA_PROPOSALS_DEBUG_DIR");
+  if (!dir) return;
+  static const cv::Vec3b colours[] = {{0, 0, 255}, {255, 128, 0}, {0, 255, 0}, {255, 0, 255}, {0, 255, 255}};
+  cv::Mat3b out = photo.clone();
+  for (int y = 0; y < photo.rows; ++y)
+    for (int x = 0; x < photo.cols; ++x) {
+      const int v = instances(y, x);
+      if (v <= 0) continue;
+      const cv::Vec3b c = colours[(v - 1) % 5];
+      const bool border = (x > 0 && instances(y, x - 1) != v) || (y > 0 && instances(y - 1, x) != v) ||
+                          (x + 1 < photo.cols && instances(y, x + 1) != v) || (y + 1 < photo.rows && instances(y + 1, x) != v);
+      for (int k = 0; k < 3; ++k) out(y, x)[k] = border ? 255 : static_cast<uchar>((photo(y, x)[k] + c[k]) / 2);
+    }
+  std::filesystem::create_directories(dir);
+  WritePng(std::string(dir) + "/" + name + ".png", out);
+}
+
+
 TEST(ObjectProposals, TwoObjectsWithoutMasksOnAtLeastSevenOfTheEightSharedPhotos) {
   FA_REQUIRE_SHARED_DATA(data);
   const NetworkDepth model(std::shared_ptr<const InferenceEngine>(LoadEngine(data + "/models/tcmonodepth_tcsmallnet_192x320.onnx", 2)),
@@ -32,6 +119,7 @@ TEST(ObjectProposals, TwoObjectsWithoutMasksOnAtLeastSevenOfTheEightSharedPhotos
     ObjectProposalOptions o;
     o.wanted = 2;
     const cv::Mat1i instances = ProposeObjects(photo, depth.disparity, depth.p_min, depth.p_max, o);
+    WriteOverlay(e.path().stem().string(), photo, instances);
     ObjectPick pick;
     pick.max_objects = 2;
     const Segmentation s = PickObjects(instances, pick, 0);
