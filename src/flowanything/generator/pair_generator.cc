@@ -279,8 +279,9 @@ Pair ImageScene::Complete(Targets&& t) const {
   pair.img1 = image_;
   pair.flow = source.flow;
   pair.valid = source.valid;
-  pair.occ = OcclusionMask(source, target, 1.5 * step);
+  pair.occ = OcclusionMask(source, target, 1.5 * step, t.hole);
   pair.hole = t.hole;
+  pair.fill_reasons = t.reasons;
   pair.depth2 = target.depth;  // t is ours, and its depth is not read again: no copy
   pair.depth2.setTo(0, pair.hole);
   pair.depth1 = source_depth_;

@@ -10,6 +10,7 @@
 #include <emmintrin.h>
 #endif
 
+#include "flowanything/util/error.h"
 #include "flowanything/util/parallel.h"
 
 namespace fa {
@@ -370,7 +371,8 @@ cv::Mat3b TargetImage(const TargetView& view) {
   return img;
 }
 
-cv::Mat1b OcclusionMask(const SourceView& source, const TargetView& target, double disparity_tolerance) {
+cv::Mat1b OcclusionMask(const SourceView& source, const TargetView& target, double disparity_tolerance,
+                        const cv::Mat1b& fill) {
   const int w = source.flow.cols, h = source.flow.rows;
   const int tw = target.depth.cols, th = target.depth.rows;
   cv::Mat1b occ(h, w, uchar(0));
@@ -384,6 +386,8 @@ cv::Mat1b OcclusionMask(const SourceView& source, const TargetView& target, doub
   const std::unique_ptr<double[]> inverse(new double[padded]);
   std::fill(held.get() + entries, held.get() + padded, 0.f);
   std::fill(inverse.get() + entries, inverse.get() + padded, 0.0);
+  const bool with_fill = !fill.empty();
+  if (with_fill && fill.size() != target.depth.size()) throw Error("occlusion: fill mask and target view sizes differ");
   ParallelFor(th, 16, [&](int begin, int end) {
     for (int y = begin; y < end; ++y) {
       const float* a = target.coverage[y];
@@ -393,6 +397,10 @@ cv::Mat1b OcclusionMask(const SourceView& source, const TargetView& target, doub
       for (int x = 0; x < tw; ++x) {
         hr[x] = a[x] > 0 && z[x] > 0 ? a[x] : 0.f;
         ir[x] = z[x] > 0 ? 1.0 / z[x] : 0.0;
+      }
+      if (with_fill) {
+        const uchar* f = fill[y];
+        for (int x = 0; x < tw; ++x) hr[x] = f[x] ? 0.f : hr[x];
       }
     }
   });

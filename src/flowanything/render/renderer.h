@@ -50,6 +50,9 @@ cv::Mat3b TargetImage(const TargetView& view);
 
 // occ(x) = 1 where x + F(x) leaves the target frame or where the target view there is nearer than
 // the point itself: 1/D_t > 1/z_own + tolerance, the tolerance in disparity (see docs/method.md).
-cv::Mat1b OcclusionMask(const SourceView& source, const TargetView& target, double disparity_tolerance);
+// fill (optional, nonzero = filled; the fill mask): filled target pixels count as holes, since what
+// img2 shows there is not the point.
+cv::Mat1b OcclusionMask(const SourceView& source, const TargetView& target, double disparity_tolerance,
+                        const cv::Mat1b& fill = cv::Mat1b());
 
 }  // namespace fa
