@@ -48,7 +48,7 @@ struct GenerateArgs {
   int pairs_per_image = 1;
   uint64_t seed = 0;
   std::string format = "flo", layout = "samples", inpaint = kDefaultInpainter;
-  double max_fill = 0.3;
+  double max_fill = 0.4;
   double close_gap = 4.0;
   int crack_radius = 1;
   std::string missing_depth = "complete";

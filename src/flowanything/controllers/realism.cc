@@ -426,7 +426,9 @@ RealismReport EvaluateRealism(const RealismScene& scene, const std::vector<std::
     g.second_intrinsics = views.target;
     const ImageScene s(scene.image, MakeSceneDepth(scene.depth, DepthKind::kDepth, 1.0, scene.source), views.source, g);
     const Pair p = s.Render(views.motion);
-    row("mpi+" + name, p.img2, p.hole, MsSince(t0));
+    const double ms = MsSince(t0);
+    save("mpi+" + name + "-reasons", cv::Mat1b(p.fill_reasons * 50));
+    row("mpi+" + name, p.img2, p.hole, ms);
   }
   if (regions_out) *regions_out = r;
   return report;

@@ -40,6 +40,7 @@ struct Pair {
   cv::Mat1b hole;     // the fill mask: img2 pixels whose colour did not come from a pixel visible in img1
   cv::Mat1b outside;  // the fill pixels no scene depth maps into img1's frame (content entering the frame)
   cv::Mat1b fill_reasons;  // why each hole pixel is filled (render/fill_mask.h FillReason; 0 = not); not written
+  cv::Mat1b img2_segments;  // the segment each img2 pixel shows most (0 background, k object k); not written
   cv::Mat1f depth1, depth2;  // source depth z_s, rendered target depth D_t (0 in holes)
   cv::Mat1b labels;          // segment of each source pixel
   Rigid3 motion;             // the camera's

@@ -114,8 +114,18 @@ TEST(Objects, OccIsExactlyTheBackgroundTheObjectCoversAndHolesOnlyWhereItWas) {
       const double d = cv::pointPolygonTest(now, cv::Point2f(static_cast<float>(t[0]), static_cast<float>(t[1])), true);
       const double to_frame = std::min({t[0], t[1], kW - 1 - t[0], kH - 1 - t[1]});
       if (std::abs(d) < 2.0 || std::abs(to_frame) < 1e-3) continue;
-      const bool expect = out || (!in && d > 0);
-      occluded += expect && !out;
+      // Occluded: out of frame, behind the box now, or landing on filled pixels (half or more of its
+      // bilinear weight on the fill mask: img2 shows the filler there, not the point).
+      double on_fill = 0;
+      if (!out) {
+        const int ix = std::min(static_cast<int>(t[0]), kW - 2), iy = std::min(static_cast<int>(t[1]), kH - 2);
+        const double fx = t[0] - ix, fy = t[1] - iy;
+        on_fill = (p.hole(iy, ix) ? (1 - fx) * (1 - fy) : 0) + (p.hole(iy, ix + 1) ? fx * (1 - fy) : 0) +
+                  (p.hole(iy + 1, ix) ? (1 - fx) * fy : 0) + (p.hole(iy + 1, ix + 1) ? fx * fy : 0);
+        if (std::abs(on_fill - 0.5) < 0.05) continue;  // at the threshold: rounding decides
+      }
+      const bool expect = out || (!in && d > 0) || on_fill > 0.5;
+      occluded += expect && !out && on_fill <= 0.5;
       wrong += (p.occ(y, x) != 0) != expect;
     }
   EXPECT_GT(occluded, 300);

@@ -167,7 +167,9 @@ ViewPair ImageScene::Views(const Rigid3& motion) const {
 }
 
 void ImageScene::FillIn(Pair& pair) const {
-  pair.img2 = inpainter_->FillRegions({pair.img2, pair.hole, pair.depth2, pair.outside});
+  cv::Mat1b objects;  // rendered pixels of moving objects: never a source for what they uncover
+  if (!pair.img2_segments.empty()) objects = (pair.img2_segments > 0) & (pair.hole == 0);
+  pair.img2 = inpainter_->FillRegions({pair.img2, pair.hole, pair.depth2, pair.outside, &objects});
   pair.filler = inpainter_->Name();
 }
 
@@ -257,6 +259,7 @@ ImageScene::Targets ImageScene::RenderTargets(const PairMotion& motion, std::sha
   fo.hidden_tolerance = 1.5 * (depth_.p_max - depth_.p_min) / (options_.planes - 1);
   const Intrinsics second = options_.second_intrinsics.value_or(intrinsics_);
   t.reasons = FillReasons({t.target, front, motions, intrinsics_, second, depth_.disparity}, fo);
+  if (s.count() > 0) t.front = std::move(front);
   t.hole = FillMask(t.reasons);
   t.hole_fraction = static_cast<double>(cv::countNonZero(t.hole)) / t.hole.total();
   return t;
@@ -282,6 +285,7 @@ Pair ImageScene::Complete(Targets&& t) const {
   pair.occ = OcclusionMask(source, target, 1.5 * step, t.hole);
   pair.hole = t.hole;
   pair.fill_reasons = t.reasons;
+  pair.img2_segments = t.front;
   pair.depth2 = target.depth;  // t is ours, and its depth is not read again: no copy
   pair.depth2.setTo(0, pair.hole);
   pair.depth1 = source_depth_;

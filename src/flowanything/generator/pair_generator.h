@@ -113,6 +113,7 @@ class ImageScene {
     std::vector<SegmentRecord> segments;
     TargetView target;  // composited by depth, cracks closed
     cv::Mat1b reasons;  // FillReasons of the composited view (render/fill_mask.h)
+    cv::Mat1b front;    // with objects: the segment each target pixel shows most (CompositeByDepth)
     cv::Mat1b hole;     // 1 where reasons is not kFaithful
     double hole_fraction = 0;
   };

@@ -15,6 +15,7 @@ struct FillInput {
   const cv::Mat1b& fill;   // nonzero: to fill
   const cv::Mat1f& depth;  // rendered target depth, 0 in fill pixels
   const cv::Mat1b& outside;  // nonzero: a fill pixel no scene depth maps into the source frame; may be empty
+  const cv::Mat1b* not_sources = nullptr;  // nonzero: rendered pixels no fill may copy from (moving objects); may be null
 };
 
 class Inpainter {

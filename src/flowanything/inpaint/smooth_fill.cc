@@ -1,8 +1,9 @@
 // The default filler ("smooth", docs/realism.md): every fill pixel starts from the colour of the
 // nearest source pixel (a Voronoi fill through cv::distanceTransform's labels), smoothed by a
 // Gaussian over the fill pixels only, cross-faded with the distance from the sources into a wider
-// blur. Sources are the rendered pixels; with side_radius > 0, not those on the near side of a
-// depth step next to a disocclusion (LocalFarSideSources).
+// blur. Sources are the rendered pixels but moving objects (FillInput::not_sources); with
+// side_radius > 0, not those on the near side of a depth step next to a disocclusion either
+// (LocalFarSideSources).
 #include <algorithm>
 #include <vector>
 
@@ -20,6 +21,8 @@ cv::Mat3b SmoothFill(const FillInput& in, const SmoothFillOptions& o) {
   const cv::Mat1b inside = in.outside.empty() ? fill : cv::Mat1b(fill & (in.outside == 0));
   cv::Mat1b sources = fill == 0;
   if (o.side_radius > 0 && cv::countNonZero(inside) > 0) sources &= LocalFarSideSources(inside, in.depth, o.side_radius);
+  // Moving objects never fill what they uncover.
+  if (in.not_sources && !in.not_sources->empty()) sources &= *in.not_sources == 0;
   if (cv::countNonZero(sources) == 0) sources = fill == 0;
   if (cv::countNonZero(sources) == 0) return out;  // nothing to fill from
   // Nearest source of every pixel: distanceTransform labels each zero pixel of its input and gives

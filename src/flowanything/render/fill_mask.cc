@@ -88,7 +88,8 @@ cv::Mat1b FillReasons(const FillMaskInput& in, const FillMaskOptions& o) {
         }
         s[x] = {u, t};
         // The nearest surface (largest disparity) among the bilinear taps at (u, t) with weight.
-        const int x0 = std::max(0, static_cast<int>(std::floor(u))), y0 = std::max(0, static_cast<int>(std::floor(t)));
+        // floor (u, t > -0.5 here, so truncation of u + 1 is floor + 1)
+        const int x0 = std::max(0, static_cast<int>(u + 1.f) - 1), y0 = std::max(0, static_cast<int>(t + 1.f) - 1);
         const int x1 = std::min(x0 + 1, sw - 1), y1 = std::min(y0 + 1, sh - 1);
         const float au = std::clamp(u - x0, 0.f, 1.f), at = std::clamp(t - y0, 0.f, 1.f);
         const float* p0 = in.source_disparity[y0];

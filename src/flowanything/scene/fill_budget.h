@@ -10,7 +10,7 @@
 namespace fa {
 
 struct FillBudget {
-  double max_fill = 0.3;    // largest filled share of img2; >= 1 turns the budget off
+  double max_fill = 0.4;    // largest filled share of img2 (the fill mask, hole.png); >= 1 turns the budget off
   int max_redraws = 4;      // fresh draws after the first before scaling
   double scale_step = 0.7;  // each scaling step multiplies translations and rotation angles by this
   int max_scale_steps = 12; // then the smallest motion is kept, whatever its fill
