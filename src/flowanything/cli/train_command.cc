@@ -1,10 +1,12 @@
 // `flowanything train`: trains or fine-tunes RAFT / SEA-RAFT on generated datasets and the standard
 // benchmarks (docs/training.md). Flags and --config fill one TrainOptions; the run itself is in the
 // LibTorch plugin (torch/trainer.cc), opened only here.
+#include <algorithm>
 #include <cstdio>
 #include <iostream>
 #include <memory>
 #include <optional>
+#include <set>
 
 #include "flowanything/cli/commands.h"
 #include "flowanything/cli/stop_signal.h"
@@ -25,9 +27,11 @@ struct TrainArgs {
   bool no_augment = false, quiet = false;
 };
 
-// Defaults < --config FILE < flags given on the command line.
-train::TrainOptions Resolve(TrainArgs& a, CLI::App& c) {
+// Defaults < the model's training fields (a SEA-RAFT config .json; ApplyModelDefaults) < --config FILE
+// < flags given on the command line. *model_note: what the model set, for the user.
+train::TrainOptions Resolve(TrainArgs& a, CLI::App& c, std::string* model_note) {
   train::TrainOptions o;
+  std::set<std::string> given_fields;  // set by --config or a flag (TrainOptions' JSON names)
   if (!a.config.empty()) {
     const auto bytes = ReadFileBytes(a.config, 1 << 20);
     nlohmann::json j;
@@ -41,7 +45,14 @@ train::TrainOptions Resolve(TrainArgs& a, CLI::App& c) {
     } catch (const OptionError& ex) {
       throw FileError(a.config, ex.rest().substr(2));
     }
+    for (auto it = j.begin(); it != j.end(); ++it) given_fields.insert(it.key());
   }
+  for (const CLI::Option* opt : c.get_options())  // "--max-flow" -> "max_flow"
+    if (opt->count() > 0 && !opt->get_lnames().empty()) {
+      std::string n = opt->get_lnames()[0];
+      std::replace(n.begin(), n.end(), '-', '_');
+      given_fields.insert(n);
+    }
   auto given = [&](const char* flag) { return c.count(flag) > 0; };
   const train::TrainOptions& f = a.o;
   if (given("--model")) o.model = f.model;
@@ -84,11 +95,15 @@ train::TrainOptions Resolve(TrainArgs& a, CLI::App& c) {
     o.val.clear();
     for (const auto& v : a.val) o.val.push_back(train::ParseValidationSet(v));
   }
+  if (!o.resume) *model_note = train::ApplyModelDefaults(given_fields, &o);  // on resume config.json decides
   return o;
 }
 
 int RunTrain(TrainArgs& a, CLI::App& c) {
-  train::TrainOptions o = Resolve(a, c);
+  std::string model_note;
+  train::TrainOptions o = Resolve(a, c, &model_note);
+  if (!model_note.empty() && !a.quiet)
+    std::fprintf(stderr, "flowanything: --model %s sets %s (flags and --config win)\n", o.model.c_str(), model_note.c_str());
   if (o.out.empty()) throw OptionError("out", ": give the run folder (--out RUN_DIR)");
   if (o.resume && !a.quiet) {  // the run's own config.json decides; say which flags that overrides
     std::string ignored;
@@ -142,7 +157,8 @@ std::function<int()> AddTrainCommand(CLI::App& app) {
       "Train or fine-tune RAFT / SEA-RAFT (the official losses, AdamW + OneCycle, clipping, augmentation) on generated\n"
       "datasets and the standard benchmarks; checkpoints, --resume, validation, log.jsonl (see `plot`), and data-parallel\n"
       "runs over several processes or machines (torchrun / Slurm variables). docs/training.md has every flag and recipes.");
-  c->add_option("--model", o.model, "raft | raft-small | sea-raft-s | sea-raft-m | sea-raft-l | SEA-RAFT CONFIG.json")->capture_default_str();
+  c->add_option("--model", o.model, "raft | raft-small | sea-raft-s | sea-raft-m | sea-raft-l | SEA-RAFT CONFIG.json (its gamma, lr, wdecay,\n"
+                "image_size, batch_size, num_steps, iters, clip and epsilon are the defaults of those flags)")->capture_default_str();
   c->add_option("--init", o.init, "Start from this checkpoint (.pth / .safetensors, e.g. the released weights); default: random init");
   c->add_option("--data", o.data,
                 "Data spec: [KIND:]PATH[*WEIGHT] joined by '+', e.g. fa:out/set*2+kitti:/data/kitti. Kinds: fa (a generated\n"
@@ -153,11 +169,11 @@ std::function<int()> AddTrainCommand(CLI::App& app) {
   c->add_flag("--resume", o.resume, "Continue the run in --out from its newest checkpoint (its config.json is used)");
   c->add_option("--steps", o.steps, "Optimizer steps")->capture_default_str();
   c->add_option("--batch", o.batch, "Global batch (over all processes)")->capture_default_str();
-  c->add_option("--crop", a.crop, "Training crop H,W (multiples of 8, >= 128; default 368,496)");
+  c->add_option("--crop", a.crop, "Training crop H,W (>= 128; multiples of 8 for RAFT; default 368,496, a SEA-RAFT config's image_size)");
   c->add_option("--lr", o.lr, "OneCycle maximum learning rate")->capture_default_str();
   c->add_option("--wd", o.wd, "AdamW weight decay")->capture_default_str();
   c->add_option("--clip", o.clip, "Gradient-norm clip (0: off)")->capture_default_str();
-  c->add_option("--gamma", o.gamma, "Sequence-loss decay (RAFT 0.8; SEA-RAFT 0.85)")->capture_default_str();
+  c->add_option("--gamma", o.gamma, "Sequence-loss decay (default: RAFT 0.8; SEA-RAFT 0.85 or its config's)")->capture_default_str();
   c->add_option("--max-flow", o.max_flow, "GT flow longer than this is left out of the loss")->capture_default_str();
   c->add_option("--iters", o.iters, "Refinement iterations per forward (0: the model's, RAFT 12, SEA-RAFT 4)")->capture_default_str();
   c->add_option("--freeze-bn", o.freeze_bn, "auto (RAFT: frozen when fine-tuning from --init; SEA-RAFT: never) | yes | no")->capture_default_str();

@@ -41,18 +41,6 @@ cv::Mat3b SmoothFill(const FillInput& in, const SmoothFillOptions& o) {
   // Smoothed over the fill pixels only (normalised convolution): no colour from outside comes in.
   // Near the sources with sigma; far from them (blend_begin .. blend_end px) cross-faded into a
   // wider blur (far_sigma), computed at a quarter of the resolution.
-  auto masked_blur = [&](const cv::Mat3b& img, const cv::Mat1b& region, double sigma) {
-    cv::Mat3f c;
-    cv::Mat1f w;
-    img.convertTo(c, CV_32F);
-    region.convertTo(w, CV_32F, 1.0 / 255);
-    cv::Mat3f cw;
-    cv::merge(std::vector<cv::Mat>{w, w, w}, cw);
-    c = c.mul(cw);
-    cv::GaussianBlur(c, c, {0, 0}, sigma, sigma, cv::BORDER_CONSTANT);
-    cv::GaussianBlur(w, w, {0, 0}, sigma, sigma, cv::BORDER_CONSTANT);
-    return std::pair{c, w};
-  };
   // Both blurs at a reduced resolution (the Voronoi fill is piecewise constant): a masked blur of
   // the fill at 1/scale, normalised, upsampled bilinearly.
   auto reduced_blur = [&](int scale, double sigma) {
@@ -61,7 +49,9 @@ cv::Mat3b SmoothFill(const FillInput& in, const SmoothFillOptions& o) {
     cv::Mat1b small_fill;
     cv::resize(nearest, small, q, 0, 0, cv::INTER_AREA);
     cv::resize(fill, small_fill, q, 0, 0, cv::INTER_NEAREST);
-    auto [fc, fw] = masked_blur(small, small_fill, sigma / scale);
+    cv::Mat3f fc;
+    cv::Mat1f fw;
+    MaskedGaussianSums(small, small_fill, sigma / scale, &fc, &fw);
     cv::Mat3f fwc, up;
     cv::merge(std::vector<cv::Mat>{fw, fw, fw}, fwc);
     cv::divide(fc, cv::max(fwc, 1e-6f), fc);

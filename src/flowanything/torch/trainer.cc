@@ -440,6 +440,7 @@ void Run(const TrainOptions& given, const train::TrainCallbacks& cb, train::Trai
        (env.world_size > 1 ? " over " + std::to_string(env.world_size) + " processes" : "") + ", crop " +
        std::to_string(o.crop_h) + "x" + std::to_string(o.crop_w) + ", " + std::to_string(threads) + " threads, BatchNorm " +
        (freeze ? "frozen" : "training"));
+  for (const std::string& note : data.Notes()) info("warning: " + note);
   for (size_t i = 0; i < o.val.size(); ++i)
     info("validation set " + o.val[i].kind + ":" + o.val[i].path + ": " + std::to_string(val_pairs[i].size()) + " pairs");
 

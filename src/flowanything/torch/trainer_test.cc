@@ -1,12 +1,15 @@
 // `flowanything train` end to end, through the binary and its LibTorch plugin, on data the tests
 // generate with `flowanything generate` (the built-in demo scene): overfitting, kill and resume,
-// two processes over Gloo against one, the exported weights read back, and bad input.
+// two processes over Gloo against one, the exported weights read back, bad input, a SEA-RAFT
+// training config's fields, and every command of docs/training.md on tiny stand-in folders.
 #include <gtest/gtest.h>
 
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <cctype>
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
@@ -18,7 +21,13 @@
 #include <thread>
 #include <vector>
 
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
 #include "flowanything/dataset/jsonl.h"
+#include "flowanything/io/file.h"
+#include "flowanything/io/flow_formats.h"
+#include "flowanything/io/flow_io.h"
 #include "flowanything/testing/test_data.h"
 
 namespace fa {
@@ -269,6 +278,248 @@ TEST(Train, ConfigFileEqualsFlagsAndTheRunWritesItsConfig) {
   ASSERT_EQ(a.size(), 2u);
   ASSERT_EQ(b.size(), 2u);
   for (size_t i = 0; i < a.size(); ++i) EXPECT_EQ(a[i]["loss"].get<double>(), b[i]["loss"].get<double>());
+}
+
+// A SEA-RAFT training config (config/train/*.json schema; our own small values) given as --model
+// sets its training fields; a flag given wins over the file.
+TEST(Train, SeaRaftTrainingConfigSetsGammaLrAndTheRestButFlagsWin) {
+  FA_REQUIRE_PLUGIN();
+  const std::string data = DemoData(2), dir = MakeTempDir("train_searaft_cfg");
+  const std::string cfg = dir + "/tiny-S.json";
+  std::ofstream(cfg) << R"({"name": "tiny-S", "pretrain": "resnet18", "initial_dim": 64, "block_dims": [64, 128, 256],
+      "radius": 4, "dim": 128, "num_blocks": 2, "iters": 2, "use_var": true, "var_min": 0, "var_max": 10,
+      "image_size": [132, 164], "scale": 0, "batch_size": 2, "epsilon": 1e-8, "lr": 3e-4, "wdecay": 2e-5,
+      "clip": 1.0, "gamma": 0.7, "num_steps": 2, "restore_ckpt": null})";
+  std::string err;
+  ASSERT_EQ(RunCliBinary("train --model " + cfg + " --data " + data + " --out " + dir + "/run --lr 5e-4 --threads 2", &err), 0)
+      << err;
+  EXPECT_NE(err.find("gamma 0.7"), std::string::npos) << err;  // the run says what it took from the file
+  const auto bytes = ReadFileBytes(dir + "/run/config.json");
+  const nlohmann::json c = nlohmann::json::parse(bytes.begin(), bytes.end());
+  EXPECT_DOUBLE_EQ(c["gamma"].get<double>(), 0.7);
+  EXPECT_DOUBLE_EQ(c["wd"].get<double>(), 2e-5);
+  EXPECT_DOUBLE_EQ(c["lr"].get<double>(), 5e-4);  // the flag, not the file's 3e-4
+  EXPECT_EQ(c["crop"], nlohmann::json::array({132, 164}));  // no multiple of 8: SEA-RAFT pads
+  EXPECT_EQ(c["batch"].get<int>(), 2);
+  EXPECT_EQ(c["steps"].get<int>(), 2);
+  EXPECT_EQ(c["iters"].get<int>(), 2);
+  EXPECT_EQ(TrainLines(dir + "/run").size(), 2u);
+  // The written config.json given back as --config repeats the run (every field in it is explicit).
+  ASSERT_EQ(RunCliBinary("train --config " + dir + "/run/config.json --out " + dir + "/again -q", &err), 0) << err;
+  const auto a = TrainLines(dir + "/run"), b = TrainLines(dir + "/again");
+  ASSERT_EQ(b.size(), 2u);
+  for (size_t i = 0; i < a.size(); ++i) EXPECT_EQ(a[i]["loss"].get<double>(), b[i]["loss"].get<double>());
+}
+
+// ---- docs/training.md: every command of its code blocks, on tiny stand-ins -----------------------
+
+cv::Mat3b NoiseImage(int w, int h, unsigned seed) {
+  cv::Mat3b m(h, w);
+  std::mt19937 rng(seed);
+  for (auto& p : m) p = cv::Vec3b(rng() & 255, rng() & 255, rng() & 255);
+  cv::Mat3b out;
+  cv::blur(m, out, cv::Size(5, 5));
+  return out;
+}
+
+void Png(const std::string& path, unsigned seed) {
+  fs::create_directories(fs::path(path).parent_path());
+  ASSERT_TRUE(cv::imwrite(path, NoiseImage(192, 160, seed))) << path;
+}
+
+void Ppm(const std::string& path, unsigned seed) {
+  const cv::Mat3b m = NoiseImage(192, 160, seed);
+  std::string b = "P6\n192 160\n255\n";
+  b.append(reinterpret_cast<const char*>(m.data), m.total() * 3);
+  WriteFileBytes(path, b.data(), b.size());
+}
+
+void DenseFlow(const std::string& path) {
+  fs::create_directories(fs::path(path).parent_path());
+  WriteFlowFile(path, cv::Mat2f(160, 192, cv::Vec2f(1.5f, -0.5f)));
+}
+
+void SparseFlow(const std::string& path) {
+  fs::create_directories(fs::path(path).parent_path());
+  cv::Mat1b valid(160, 192);
+  for (int y = 0; y < valid.rows; ++y)
+    for (int x = 0; x < valid.cols; ++x) valid(y, x) = (x + y) % 3 == 0;
+  WriteKittiFlow(path, cv::Mat2f(160, 192, cv::Vec2f(2.f, 0.5f)), valid);
+}
+
+// Two or three pairs of each benchmark kind, in its download layout.
+std::map<std::string, std::string> TinyBenchmarks(const std::string& root) {
+  std::map<std::string, std::string> d;
+  const std::string chairs = root + "/FlyingChairs_release";
+  fs::create_directories(chairs + "/data");
+  for (int i = 1; i <= 3; ++i) {
+    char id[8];
+    std::snprintf(id, sizeof id, "%05d", i);
+    Ppm(chairs + "/data/" + id + "_img1.ppm", i);
+    Ppm(chairs + "/data/" + id + "_img2.ppm", 100 + i);
+    DenseFlow(chairs + "/data/" + id + "_flow.flo");
+  }
+  std::ofstream(chairs + "/FlyingChairs_train_val.txt") << "1\n2\n1\n";  // as the download names it
+  d["/data/FlyingChairs_release"] = chairs;
+  const std::string things = root + "/FlyingThings3D";
+  for (const std::string pass : {"frames_cleanpass", "frames_finalpass"})
+    for (int i = 6; i <= 8; ++i) Png(things + "/" + pass + "/TRAIN/A/0000/left/000" + std::to_string(i) + ".png", i);
+  for (int i = 6; i <= 8; ++i) {
+    const std::string n = "000" + std::to_string(i);
+    DenseFlow(things + "/optical_flow/TRAIN/A/0000/into_future/left/OpticalFlowIntoFuture_" + n + "_L.pfm");
+    DenseFlow(things + "/optical_flow/TRAIN/A/0000/into_past/left/OpticalFlowIntoPast_" + n + "_L.pfm");
+  }
+  d["/data/FlyingThings3D"] = things;
+  const std::string sintel = root + "/Sintel";
+  for (const std::string pass : {"clean", "final"})
+    for (int i = 1; i <= 3; ++i) Png(sintel + "/training/" + pass + "/alley_1/frame_000" + std::to_string(i) + ".png", 20 + i);
+  for (int i = 1; i <= 2; ++i) DenseFlow(sintel + "/training/flow/alley_1/frame_000" + std::to_string(i) + ".flo");
+  d["/data/Sintel"] = sintel;
+  const std::string kitti = root + "/KITTI2015";
+  for (int i = 0; i < 2; ++i) {
+    char id[8];
+    std::snprintf(id, sizeof id, "%06d", i);
+    Png(kitti + "/training/image_2/" + id + "_10.png", 40 + i);
+    Png(kitti + "/training/image_2/" + id + "_11.png", 50 + i);
+    SparseFlow(kitti + "/training/flow_occ/" + id + "_10.png");
+  }
+  d["/data/KITTI2015"] = kitti;
+  const std::string hd1k = root + "/HD1K";
+  for (int i = 0; i < 3; ++i) {
+    char name[32];
+    std::snprintf(name, sizeof name, "000000_%04d.png", i);
+    Png(hd1k + "/hd1k_input/image_2/" + name, 60 + i);
+    SparseFlow(hd1k + "/hd1k_flow_gt/flow_occ/" + name);
+  }
+  d["/data/HD1K"] = hd1k;
+  return d;
+}
+
+// The `flowanything ...` commands of the ```sh blocks of a Markdown file, continuation lines joined,
+// as argument lists (double quotes grouped). Commands run under an environment prefix or srun
+// (data-parallel examples) start with another word and are not taken.
+std::vector<std::vector<std::string>> DocCommands(const std::string& path) {
+  std::ifstream f(path);
+  std::vector<std::vector<std::string>> out;
+  std::string line, cmd;
+  bool in_sh = false;
+  while (std::getline(f, line)) {
+    if (line.rfind("```", 0) == 0) {
+      in_sh = !in_sh && line.rfind("```sh", 0) == 0;
+      continue;
+    }
+    if (!in_sh) continue;
+    const bool more = !line.empty() && line.back() == '\\';
+    cmd += more ? line.substr(0, line.size() - 1) + " " : line;
+    if (more) continue;
+    std::vector<std::string> args;
+    std::string tok;
+    bool quoted = false, any = false;
+    for (char ch : cmd) {
+      if (ch == '"') quoted = !quoted, any = true;
+      else if (ch == '#' && !quoted && tok.empty()) break;  // a comment
+      else if (std::isspace(static_cast<unsigned char>(ch)) && !quoted) {
+        if (any) args.push_back(tok);
+        tok.clear(), any = false;
+      } else tok += ch, any = true;
+    }
+    if (any) args.push_back(tok);
+    cmd.clear();
+    if (!args.empty() && (args[0] == "flowanything" || args[0] == "./build/flowanything")) {
+      args.erase(args.begin());
+      out.push_back(args);
+    }
+  }
+  return out;
+}
+
+// A SEA-RAFT config of the official schema (own values, tiny training fields) for `--model
+// .../NAME-{S,M,L}.json`: the architecture of that size, 2 steps at 128x160, batch 2. (The
+// official files are read-only references outside the repository.)
+std::string StandInSeaRaftConfig(const std::string& dir, const std::string& doc_path) {
+  const std::string name = fs::path(doc_path).stem().string();
+  const char size = name.back();
+  const std::string pretrain = size == 'S' ? "resnet18" : "resnet34";
+  const int dim = size == 'L' ? 256 : 128, iters = size == 'L' ? 12 : 4;
+  const std::string path = dir + "/" + name + ".json";
+  std::ofstream(path) << "{\"name\": \"" << name << "\", \"pretrain\": \"" << pretrain
+                      << "\", \"initial_dim\": 64, \"block_dims\": [64, 128, 256], \"radius\": 4, \"dim\": " << dim
+                      << ", \"num_blocks\": 2, \"iters\": " << iters
+                      << ", \"use_var\": true, \"var_min\": 0, \"var_max\": 10, \"image_size\": [128, 160], \"scale\": 0,"
+                         " \"batch_size\": 2, \"epsilon\": 1e-8, \"lr\": 2.5e-4, \"wdecay\": 1e-4, \"clip\": 1.0,"
+                         " \"gamma\": 0.8, \"num_steps\": 2}";
+  return path;
+}
+
+// Each command is run with --steps, --batch, --crop and --iters made small (2, 2, 128x160, 2),
+// the paths replaced by the stand-ins, and --threads 2 --workers 1 --val-max-pairs 1 --val-iters 2
+// added. A flag the CLI does not know, a wrong data kind or a missing --init fails it.
+TEST(TrainingDocs, EveryTrainingCommandRunsForTwoSteps) {
+  FA_REQUIRE_PLUGIN();
+  const std::string doc = std::string(FA_SOURCE_DIR) + "/docs/training.md";
+  const auto commands = DocCommands(doc);
+  const std::string dir = MakeTempDir("training_docs");
+  std::map<std::string, std::string> paths = TinyBenchmarks(dir + "/bench");
+  const std::string gen = DemoData(2);
+  for (const char* p : {"out/set", "out/valset", "/data/fa-set", "/data/fa-kitti"}) paths[p] = gen;
+  std::string err;
+  // The released SEA-RAFT-M checkpoint of the quick start: random SEA-RAFT-M weights stand in.
+  ASSERT_EQ(RunCliBinary("train --model sea-raft-m --data " + gen + " --steps 1 --batch 1 --crop 128,160 --iters 1 --out " +
+                             dir + "/released -q",
+                         &err),
+            0)
+      << err;
+  paths["Tartan-C-T-TSKH-kitti432x960-M.pth"] = dir + "/released/initial.pth";
+
+  int trains = 0;
+  for (std::vector<std::string> args : commands) {
+    if (args.empty() || args[0] == "generate") continue;  // needs a depth network
+    std::string line;
+    for (const auto& a : args) line += " " + a;
+    SCOPED_TRACE("docs/training.md:" + line);
+    std::map<std::string, std::string> named;  // flag -> value as written in the docs
+    for (size_t i = 0; i + 1 < args.size(); ++i)
+      if (args[i].rfind("--", 0) == 0) named[args[i]] = args[i + 1];
+    if (args[0] == "train") {
+      ++trains;
+      // A recipe names what it trains and for how long: the defaults are those of a quick check.
+      EXPECT_TRUE(named.count("--model")) << "no --model (the default is raft-small)";
+      EXPECT_TRUE(named.count("--steps")) << "no --steps (the default is 1000)";
+      EXPECT_TRUE(named.count("--out"));
+    }
+    for (size_t i = 0; i < args.size(); ++i) {
+      std::string& a = args[i];
+      const std::string flag = i > 0 ? args[i - 1] : "";
+      if (flag == "--steps" || flag == "--iters") a = "2";
+      else if (flag == "--batch") a = "2";
+      else if (flag == "--crop") a = "128,160";
+      else if (flag == "--model" && a.ends_with(".json")) a = StandInSeaRaftConfig(dir, a);
+      else if (a.rfind("runs/", 0) == 0) a = dir + "/" + a;
+      else if (a == "a.png" || a == "b.png") a = gen + "/demo_000/img" + (a == "a.png" ? "1" : "2") + ".png";
+      else if (a == "ab.flo") a = dir + "/ab.flo";
+      else {
+        // Longest placeholder first ("/data/fa-set" before "out/set" ...), within mixes too.
+        std::vector<std::pair<std::string, std::string>> by_length(paths.begin(), paths.end());
+        std::sort(by_length.begin(), by_length.end(), [](auto& x, auto& y) { return x.first.size() > y.first.size(); });
+        for (const auto& [from, to] : by_length)
+          for (size_t at = a.find(from); at != std::string::npos; at = a.find(from, at + to.size())) a.replace(at, from.size(), to);
+      }
+    }
+    std::string run;
+    for (const auto& a : args) run += (run.empty() ? "" : " ") + ("\"" + a + "\"");
+    if (args[0] == "train") {
+      if (!named.count("--threads")) run += " --threads 2";
+      if (!named.count("--iters")) run += " --iters 2";
+      run += " --workers 1 --val-max-pairs 1 --val-iters 2";
+    }
+    EXPECT_EQ(RunCliBinary(run, &err), 0) << run << "\n" << err;
+    if (args[0] == "train") {
+      EXPECT_EQ(err.find("warning"), std::string::npos) << err;  // e.g. chairs without its split file
+      if (named.count("--out")) EXPECT_TRUE(fs::exists(dir + "/" + named["--out"] + "/final.pth")) << named["--out"];
+    }
+  }
+  // The page has the quick start (2), the paper's SEA-RAFT (4), RAFT on KITTI (1) and RAFT's stages (4).
+  EXPECT_GE(trains, 11);
 }
 
 }  // namespace

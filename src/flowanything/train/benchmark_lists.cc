@@ -59,19 +59,25 @@ std::vector<int> ReadSplit(const fs::path& path) {
 
 }  // namespace
 
-std::vector<SampleRef> ListChairs(const std::string& root_in) {
-  const fs::path root(root_in);
+std::vector<SampleRef> ListChairs(const std::string& root_in, std::vector<std::string>* notes) {
+  fs::path root(root_in);
+  if (root.has_parent_path() && root.filename().empty()) root = root.parent_path();  // "x/data/" -> "x/data"
   const fs::path data = IsDir(root / "data") ? root / "data" : root;
-  std::vector<int> split;
-  for (const fs::path& p : {root / "chairs_split.txt", data / "chairs_split.txt", data.parent_path() / "chairs_split.txt"})
-    if (Exists(p)) {
-      split = ReadSplit(p);
-      break;
-    }
+  // The split under RAFT's name (its repository's chairs_split.txt) or under the download's
+  // (FlyingChairs_release/FlyingChairs_train_val.txt): the same 22,872 lines of 1 (train) / 2 (val).
+  fs::path split_path;
+  for (const fs::path& dir : {root, data, data.parent_path()})
+    for (const char* name : {"chairs_split.txt", "FlyingChairs_train_val.txt"})
+      if (split_path.empty() && Exists(dir / name)) split_path = dir / name;
+  const std::vector<int> split = split_path.empty() ? std::vector<int>{} : ReadSplit(split_path);
   const std::vector<fs::path> flows = SortedFiles(data, "_flow.flo");
-  if (!split.empty() && split.size() != flows.size())
-    throw FileError(data.string(), "holds " + std::to_string(flows.size()) + " flows but chairs_split.txt has " +
-                                       std::to_string(split.size()) + " lines");
+  if (!split_path.empty() && split.size() != flows.size())
+    throw FileError(data.string(), "holds " + std::to_string(flows.size()) + " flows but " + split_path.string() +
+                                       " has " + std::to_string(split.size()) + " lines");
+  if (split_path.empty() && !flows.empty() && notes)
+    notes->push_back("chairs:" + root_in + ": no split file (FlyingChairs_train_val.txt or chairs_split.txt in " +
+                     data.parent_path().string() + " or " + data.string() + "), so all " + std::to_string(flows.size()) +
+                     " pairs are used, the validation pairs included");
   std::vector<SampleRef> out;
   for (size_t i = 0; i < flows.size(); ++i) {
     if (!split.empty() && split[i] != 1) continue;  // 1 = training, 2 = validation

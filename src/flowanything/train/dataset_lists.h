@@ -10,8 +10,10 @@
 namespace fa::train {
 
 // FlyingChairs: ROOT = FlyingChairs_release or its data/ folder; sorted NNNNN_flow.flo with
-// NNNNN_img1.ppm / NNNNN_img2.ppm; with chairs_split.txt (ROOT, data/.. or data/) only the lines == 1.
-std::vector<SampleRef> ListChairs(const std::string& root);
+// NNNNN_img1.ppm / NNNNN_img2.ppm. With a split file in data/.. or data/, only its lines == 1 (the
+// training split): chairs_split.txt (RAFT's name) or FlyingChairs_train_val.txt (the download's).
+// Without one, every pair, and a note for the user in *notes (when given).
+std::vector<SampleRef> ListChairs(const std::string& root, std::vector<std::string>* notes = nullptr);
 // FlyingThings3D: passes frames_cleanpass and/or frames_finalpass; TRAIN/*/*/left, into_future
 // (img i -> i+1, flow i) then into_past (img i+1 -> i, flow i+1), for each pass in turn.
 std::vector<SampleRef> ListThings(const std::string& root, bool clean, bool final_pass);

@@ -26,13 +26,13 @@ const char* LayoutOf(const std::string& kind) {
 
 }  // namespace
 
-std::vector<SampleRef> ListSamples(const DataSpecItem& item) {
+std::vector<SampleRef> ListSamples(const DataSpecItem& item, std::vector<std::string>* notes) {
   std::error_code ec;
   if (!std::filesystem::is_directory(item.path, ec)) throw FileError(item.path, "not a folder (data kind " + item.kind + ")");
   const std::string& k = item.kind;
   std::vector<SampleRef> v;
   if (k == "fa" || k == "generated") v = ListGenerated(item.path, k);
-  else if (k == "chairs") v = ListChairs(item.path);
+  else if (k == "chairs") v = ListChairs(item.path, notes);
   else if (k == "things") v = ListThings(item.path, true, true);
   else if (k == "things-clean") v = ListThings(item.path, true, false);
   else if (k == "sintel") v = ListSintel(item.path, true, true);

@@ -32,8 +32,9 @@ struct SampleRef {
 };
 
 // The samples of one spec item, in the official order (sorted), without the weight applied.
-// Throws fa::Error naming the folder when it holds no samples of that kind.
-std::vector<SampleRef> ListSamples(const DataSpecItem& item);
+// Throws fa::Error naming the folder when it holds no samples of that kind. Warnings for the user
+// (e.g. FlyingChairs without its split file) are appended to *notes when given.
+std::vector<SampleRef> ListSamples(const DataSpecItem& item, std::vector<std::string>* notes = nullptr);
 
 // A decoded sample before augmentation: RGB uint8 images of one size, flow (u, v) in pixels, valid
 // 0/1 (dense rule for dense GT: |u| < 1000 and |v| < 1000, and NaN/inf invalid; sparse: from the file).

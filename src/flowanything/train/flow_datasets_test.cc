@@ -18,6 +18,7 @@
 #include "flowanything/testing/test_data.h"
 #include "flowanything/io/tar_reader.h"
 #include "flowanything/train/train_test_helpers.h"
+#include "flowanything/train/training_data.h"
 #include "flowanything/util/error.h"
 
 namespace fa::train {
@@ -82,6 +83,46 @@ TEST(Datasets, ChairsPpmPairsAndTrainSplit) {
   // A split of the wrong length is an error naming the folder.
   { std::ofstream(root + "/chairs_split.txt") << "1\n2\n"; }
   EXPECT_THROW(ListSamples({"chairs", root, 1}), Error);
+}
+
+// The official FlyingChairs_release download names its split FlyingChairs_train_val.txt (RAFT's
+// repository: chairs_split.txt). Either selects the training pairs; with neither, all pairs are
+// used and the listing says so.
+TEST(Datasets, ChairsSplitUnderTheDownloadsNameAndAWarningWithout) {
+  const std::string root = fa::testing::MakeTempDir("chairs_dl") + "/FlyingChairs_release";
+  MakeDirs(root + "/data");
+  for (int i = 1; i <= 4; ++i) {
+    char id[8];
+    std::snprintf(id, sizeof id, "%05d", i);
+    WriteFileBytes(root + "/data/" + id + "_img1.ppm", testing::PpmBytes(TaggedRgb(10 * i)));
+    WriteFileBytes(root + "/data/" + id + "_img2.ppm", testing::PpmBytes(TaggedRgb(10 * i + 1)));
+    WriteFlo(root + "/data/" + id + "_flow.flo", ConstFlow(static_cast<float>(i), 0));
+  }
+  std::vector<std::string> notes;
+  EXPECT_EQ(ListSamples({"chairs", root, 1}, &notes).size(), 4u);
+  ASSERT_EQ(notes.size(), 1u);
+  EXPECT_NE(notes[0].find("FlyingChairs_train_val.txt"), std::string::npos) << notes[0];
+  EXPECT_NE(notes[0].find("validation"), std::string::npos) << notes[0];
+  {  // and the training stream hands the warning on (the trainer prints it)
+    TrainingDataOptions o;
+    o.spec = "chairs:" + root;
+    EXPECT_EQ(TrainingData(o).Notes(), notes);
+  }
+
+  { std::ofstream(root + "/FlyingChairs_train_val.txt") << "1\n2\n2\n1\n"; }
+  for (const std::string& r : {root, root + "/data", root + "/data/"}) {  // ROOT or its data/ folder
+    notes.clear();
+    EXPECT_EQ(Tags(ListSamples({"chairs", r, 1}, &notes)), (std::vector<std::array<int, 3>>{{10, 11, 1}, {40, 41, 4}})) << r;
+    EXPECT_TRUE(notes.empty()) << r << ": " << notes[0];
+  }
+  // Of the wrong length, it is an error that names it.
+  { std::ofstream(root + "/FlyingChairs_train_val.txt") << "1\n2\n"; }
+  try {
+    ListSamples({"chairs", root, 1});
+    ADD_FAILURE() << "a split of 2 lines for 4 pairs was accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("FlyingChairs_train_val.txt"), std::string::npos) << e.what();
+  }
 }
 
 TEST(Datasets, ThingsFutureAndPastPairs) {

@@ -1,11 +1,14 @@
 #include "flowanything/train/train_options.h"
 
+#include <algorithm>
 #include <cctype>
 #include <cmath>
 #include <limits>
+#include <sstream>
 #include <type_traits>
 #include <set>
 
+#include "flowanything/io/file.h"
 #include "flowanything/train/data_spec.h"
 #include "flowanything/util/error.h"
 
@@ -23,7 +26,82 @@ const std::set<std::string>& ValidationKinds() {
   return k;
 }
 
+bool IsJsonPath(const std::string& s) { return s.size() > 5 && s.compare(s.size() - 5, 5, ".json") == 0; }
+
+std::string Num(double v) {
+  std::ostringstream out;
+  out << v;
+  return out.str();
+}
+
 }  // namespace
+
+bool IsSeaRaftModel(const std::string& model) {
+  if (IsJsonPath(model)) return true;
+  std::string n = model;
+  std::transform(n.begin(), n.end(), n.begin(), [](unsigned char c) { return std::tolower(c); });
+  std::replace(n.begin(), n.end(), '_', '-');
+  for (const char* s : {"sea-raft-s", "sea-raft-m", "sea-raft-l", "searaft-s", "searaft-m", "searaft-l"})
+    if (n == s) return true;
+  return false;
+}
+
+std::string ApplyModelDefaults(const std::set<std::string>& given, TrainOptions* o) {
+  auto free = [&](const char* field) { return !given.count(field); };
+  if (!IsJsonPath(o->model)) {
+    if (!IsSeaRaftModel(o->model) || !free("gamma") || o->gamma == 0.85) return "";
+    o->gamma = 0.85;
+    return "gamma 0.85";
+  }
+  const std::string& path = o->model;
+  const std::vector<unsigned char> bytes = ReadFileBytes(path, 1 << 20);
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(bytes.begin(), bytes.end());
+  } catch (const nlohmann::json::exception& ex) {
+    throw FileError(path, std::string("is not valid JSON: ") + ex.what());
+  }
+  if (!j.is_object()) throw FileError(path, "is not a JSON object (a SEA-RAFT config)");
+  std::vector<std::string> set;
+  auto has = [&](const char* key) { return j.contains(key) && !j[key].is_null(); };
+  auto bad = [&](const char* key, const char* want) {
+    return FileError(path, std::string("field '") + key + "' must be " + want);
+  };
+  auto number = [&](const char* key, const char* field, double* dst) {
+    if (!has(key) || !free(field)) return;
+    if (!j[key].is_number()) throw bad(key, "a number");
+    *dst = j[key].get<double>();
+    set.push_back(std::string(field) + " " + Num(*dst));
+  };
+  auto integer = [&](const char* key, const char* field, auto* dst) {
+    if (!has(key) || !free(field)) return;
+    const nlohmann::json& v = j[key];
+    if (!v.is_number_integer() || v.get<int64_t>() < 0 || v.get<int64_t>() > 1'000'000'000) throw bad(key, "a non-negative integer");
+    *dst = static_cast<std::remove_pointer_t<decltype(dst)>>(v.get<int64_t>());
+    set.push_back(std::string(field) + " " + std::to_string(*dst));
+  };
+  number("gamma", "gamma", &o->gamma);
+  number("lr", "lr", &o->lr);
+  number("wdecay", "wd", &o->wd);
+  number("clip", "clip", &o->clip);
+  number("epsilon", "epsilon", &o->epsilon);
+  integer("batch_size", "batch", &o->batch);
+  integer("num_steps", "steps", &o->steps);
+  integer("iters", "iters", &o->iters);
+  if (has("image_size") && free("crop")) {
+    const nlohmann::json& v = j["image_size"];
+    if (!v.is_array() || v.size() != 2 || !v[0].is_number_integer() || !v[1].is_number_integer() ||
+        v[0].get<int64_t>() < 1 || v[1].get<int64_t>() < 1 || v[0].get<int64_t>() > 8192 || v[1].get<int64_t>() > 8192)
+      throw bad("image_size", "[height, width]");
+    o->crop_h = v[0].get<int>();
+    o->crop_w = v[1].get<int>();
+    set.push_back("crop " + std::to_string(o->crop_h) + "x" + std::to_string(o->crop_w));
+  }
+  if (set.empty()) return "";
+  std::string text;
+  for (const std::string& s : set) text += (text.empty() ? "" : ", ") + s;
+  return text;
+}
 
 void TrainOptions::Check() const {
   if (model.empty()) throw OptionError("model", ": is empty");
@@ -34,7 +112,10 @@ void TrainOptions::Check() const {
   Range("batch", batch, 1, 4096);
   Range("crop_h", crop_h, 128, 8192);
   Range("crop_w", crop_w, 128, 8192);
-  if (crop_h % 8 || crop_w % 8) throw OptionError("crop", ": both sides must be multiples of 8");
+  // RAFT's forward needs the crop in multiples of 8; SEA-RAFT's pads its input (as the official).
+  if ((crop_h % 8 || crop_w % 8) && !IsSeaRaftModel(model))
+    throw OptionError("crop", ": both sides must be multiples of 8 for RAFT (" + std::to_string(crop_h) + "x" +
+                                  std::to_string(crop_w) + ")");
   Range("lr", lr, 1e-12, 1);
   Range("wd", wd, 0, 10);
   Range("epsilon", epsilon, 1e-30, 1);

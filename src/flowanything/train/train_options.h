@@ -3,6 +3,7 @@
 // file (--config, the same names as the fields) and the config.json a run writes into its folder.
 // Torch-free; the trainer itself is in the LibTorch plugin (torch/trainer.cc).
 #include <cstdint>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -22,12 +23,13 @@ struct TrainOptions {
   std::string out;                   // run folder: config.json, log.jsonl, checkpoints/, final weights
   int64_t steps = 1000;              // optimizer steps
   int batch = 6;                     // global batch (over all processes; each takes batch / world)
-  int crop_h = 368, crop_w = 496;    // training crop
+  int crop_h = 368, crop_w = 496;    // training crop (multiples of 8 for RAFT; SEA-RAFT pads internally)
   double lr = 1.25e-4;               // OneCycle max learning rate
   double wd = 1e-4;                  // AdamW weight decay (decoupled)
   double epsilon = 1e-8;             // AdamW eps
   double clip = 1.0;                 // global gradient-norm clip (<= 0: off)
-  double gamma = 0.8;                // sequence-loss weight decay over the predictions
+  double gamma = 0.8;                // sequence-loss weight decay over the predictions (ApplyModelDefaults:
+                                     // SEA-RAFT 0.85)
   double max_flow = 400;             // GT longer than this is left out of the loss
   int iters = 0;                     // refinement iterations per forward; 0 = the model's (RAFT 12, SEA-RAFT S/M 4, L 12)
   std::string freeze_bn = "auto";    // auto (RAFT: frozen unless training from scratch; SEA-RAFT: never) | yes | no
@@ -48,6 +50,21 @@ struct TrainOptions {
   // Every field in range; throws fa::OptionError(field, ...). Touches no file.
   void Check() const;
 };
+
+// The training settings that come with the model, for the fields the user did not set. `given`
+// names the fields (TrainOptions' JSON names: "gamma", "crop", ...) set by --config or a flag;
+// they are kept, so that flags and the config file win.
+// - A SEA-RAFT config .json (the official config/train/*.json, also config/eval/*.json): its gamma,
+//   lr, wdecay (wd), image_size (crop), batch_size (batch), num_steps (steps), iters, clip and
+//   epsilon, where the file has them (null = absent). Other keys are the architecture's or unused.
+// - sea-raft-s|m|l: gamma 0.85, as their configs (config/eval/spring-*.json) and every SEA-RAFT
+//   stage but the chairs one.
+// - raft, raft-small: nothing (the struct's defaults are RAFT's train.py defaults).
+// Returns what it set, for the user ("gamma 0.85, lr 0.0001, crop 432x960"), or "". Throws
+// fa::Error naming the file when it cannot be read, is not a JSON object, or a field has the wrong type.
+std::string ApplyModelDefaults(const std::set<std::string>& given, TrainOptions* o);
+// True for the SEA-RAFT models: sea-raft-s|m|l (any case, '_' for '-') and config .json files.
+bool IsSeaRaftModel(const std::string& model);
 
 nlohmann::json ToJson(const TrainOptions& o);
 // Fields absent from `j` keep the value already in *o; an unknown field or a field of the wrong

@@ -1,7 +1,10 @@
 #include "flowanything/train/train_options.h"
 
+#include <fstream>
+
 #include <gtest/gtest.h>
 
+#include "flowanything/testing/test_data.h"
 #include "flowanything/util/error.h"
 
 namespace fa::train {
@@ -78,6 +81,73 @@ TEST(TrainOptions, CheckRejectsOutOfRange) {
   o = Valid();
   o.data = "bogus:/x";
   EXPECT_EQ(field_of(o), "data");
+}
+
+// A SEA-RAFT training config (the official config/train/*.json schema; values of our own) brings
+// its training fields; a field the user set (--config or a flag) is kept.
+TEST(TrainOptions, SeaRaftTrainingConfigSetsItsTrainingFields) {
+  const std::string cfg = fa::testing::MakeTempDir("searaft_cfg") + "/stage-S.json";
+  std::ofstream(cfg) << R"({"name": "stage-S", "pretrain": "resnet18", "iters": 3, "use_var": true,
+      "image_size": [132, 164], "scale": 0, "batch_size": 12, "epsilon": 1e-7, "lr": 3e-4,
+      "wdecay": 2e-5, "clip": 0.5, "gamma": 0.7, "num_steps": 4321, "restore_ckpt": null})";
+  TrainOptions o = Valid();
+  o.model = cfg;
+  const std::string note = ApplyModelDefaults({}, &o);
+  EXPECT_DOUBLE_EQ(o.gamma, 0.7);
+  EXPECT_DOUBLE_EQ(o.lr, 3e-4);
+  EXPECT_DOUBLE_EQ(o.wd, 2e-5);
+  EXPECT_DOUBLE_EQ(o.clip, 0.5);
+  EXPECT_DOUBLE_EQ(o.epsilon, 1e-7);
+  EXPECT_EQ(o.batch, 12);
+  EXPECT_EQ(o.steps, 4321);
+  EXPECT_EQ(o.iters, 3);
+  EXPECT_EQ(o.crop_h, 132);
+  EXPECT_EQ(o.crop_w, 164);
+  EXPECT_NE(note.find("gamma 0.7"), std::string::npos) << note;
+  EXPECT_NE(note.find("crop 132x164"), std::string::npos) << note;
+  EXPECT_NO_THROW(o.Check());  // 132x164 is no multiple of 8: fine for SEA-RAFT, which pads
+
+  // Fields the user gave win over the file.
+  TrainOptions k = Valid();
+  k.model = cfg;
+  k.lr = 1e-3;
+  k.crop_h = 256;
+  ApplyModelDefaults({"lr", "crop"}, &k);
+  EXPECT_DOUBLE_EQ(k.lr, 1e-3);
+  EXPECT_EQ(k.crop_h, 256);
+  EXPECT_EQ(k.crop_w, 496);
+  EXPECT_DOUBLE_EQ(k.gamma, 0.7);
+
+  // A field of the wrong type is an error naming the file and the field.
+  std::ofstream(cfg) << R"({"gamma": "high"})";
+  try {
+    ApplyModelDefaults({}, &o);
+    ADD_FAILURE() << "a string gamma was accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("stage-S.json"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("gamma"), std::string::npos) << e.what();
+  }
+}
+
+// The presets: SEA-RAFT's gamma is 0.85 unless given; RAFT keeps 0.8; RAFT needs multiples of 8.
+TEST(TrainOptions, ModelDefaultGammaAndCropRule) {
+  TrainOptions o = Valid();
+  o.model = "sea-raft-m";
+  EXPECT_EQ(ApplyModelDefaults({}, &o), "gamma 0.85");
+  EXPECT_DOUBLE_EQ(o.gamma, 0.85);
+  o.gamma = 0.9;
+  EXPECT_EQ(ApplyModelDefaults({"gamma"}, &o), "");
+  EXPECT_DOUBLE_EQ(o.gamma, 0.9);
+  for (const char* raft : {"raft", "raft-small"}) {
+    TrainOptions r = Valid();
+    r.model = raft;
+    EXPECT_EQ(ApplyModelDefaults({}, &r), "");
+    EXPECT_DOUBLE_EQ(r.gamma, 0.8);
+    r.crop_h = 132;
+    EXPECT_THROW(r.Check(), OptionError);
+  }
+  EXPECT_TRUE(IsSeaRaftModel("SEA_RAFT_S"));
+  EXPECT_FALSE(IsSeaRaftModel("raft"));
 }
 
 TEST(TrainOptions, ValidationSetSyntax) {

@@ -41,6 +41,7 @@ struct TrainingData::Impl {
   std::vector<AugmentOptions> augment;          // per item
   std::vector<int64_t> ends;                    // cumulative weighted sizes
   int64_t size = 0;
+  std::vector<std::string> notes;               // warnings from the listers, for the user
 
   std::mutex mutex;  // guards the permutation cache
   std::map<int64_t, std::shared_ptr<const std::vector<int64_t>>> permutations;
@@ -89,7 +90,7 @@ TrainingData::TrainingData(const TrainingDataOptions& options) : impl_(std::make
   const bool only_kitti = std::all_of(kinds.begin(), kinds.end(), [](const std::string& k) { return k == "kitti"; });
   const bool mixed = std::any_of(kinds.begin(), kinds.end(), [&](const std::string& k) { return k != kinds[0]; });
   for (const DataSpecItem& item : d.items) {
-    d.samples.push_back(ListSamples(item));
+    d.samples.push_back(ListSamples(item, &d.notes));
     AugmentOptions a = DefaultAugmentFor(item.kind, options.crop_h, options.crop_w);
     // The official stage mixes: KITTI alone is RAFT's / SEA-RAFT's kitti fine-tuning stage (scale
     // -0.2..0.4, no flip); Things within a mix is the 'sintel' stage's C+T+K+S+H (-0.2..0.6).
@@ -105,6 +106,7 @@ TrainingData::TrainingData(const TrainingDataOptions& options) : impl_(std::make
 
 int64_t TrainingData::size() const { return impl_->size; }
 int TrainingData::items() const { return static_cast<int>(impl_->items.size()); }
+const std::vector<std::string>& TrainingData::Notes() const { return impl_->notes; }
 const AugmentOptions& TrainingData::AugmentFor(int item) const { return impl_->augment.at(static_cast<size_t>(item)); }
 
 const SampleRef& TrainingData::RefFor(int64_t k) const {

@@ -37,6 +37,9 @@ class TrainingData {
   TrainSample Load(int64_t k, std::vector<std::string>* skipped) const;
   // "fa:out/set x2 (120 samples) + kitti:/data/kitti (200)"
   std::string Describe() const;
+  // Warnings from listing the data, one line each, for the user (e.g. FlyingChairs without its
+  // split file, which then trains on the validation pairs too).
+  const std::vector<std::string>& Notes() const;
   // The augmentation used for the samples of spec item `item` (DefaultAugmentFor, adjusted for the
   // official stage mixes; see training_data.cc).
   const AugmentOptions& AugmentFor(int item) const;
