@@ -323,9 +323,9 @@ std::function<int()> AddGenerateCommand(CLI::App& app) {
   c->add_option("--format", a.format, "Flow file: flo | kitti | both")->capture_default_str();
   c->add_option("--layout", a.layout, "samples (one folder per sample) | flat (image_1/ image_2/ flow/ ...) | webdataset (.tar shards)")->capture_default_str();
   c->add_option("--inpaint", a.inpaint,
-                "Filler of every pixel the fill mask (hole.png) marks: smooth (Gaussian pyramid fill from the far side of depth "
-                "steps) | layered (far-side Telea for disocclusions, NS blended into a smooth fill out of frame; slow) | pullpush "
-                "| telea | ns | depth | fsr-fast; layered:KEY=V;... tunes it (docs/realism.md)")
+                "Filler of every pixel the fill mask (hole.png) marks: smooth (the nearest rendered colour, blurred over the "
+                "fill; moving objects are never sources) | layered (far-side Telea for disocclusions, NS blended into a smooth fill out of frame; slow) | pullpush "
+                "| telea | ns | depth | fsr-fast; smooth:KEY=V;... and layered:KEY=V;... tune them (docs/method.md)")
       ->capture_default_str();
   c->add_option("--close-gap", a.close_gap,
                 "No cracks: neighbours at most this many plane steps apart are one surface, closed by walls across the planes "

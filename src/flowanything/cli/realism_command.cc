@@ -29,11 +29,13 @@ int RunRealism(const RealismArgs& a) {
   SetNumThreads(a.threads);
   if (!a.stereo.empty() + !a.rgbd.empty() + !a.sequence.empty() != 1)
     throw Error("give one of: a stereo folder, --rgbd IMAGE DEPTH (with --second, --intrinsics, --pose), --sequence DIR");
+  if (a.sequence.empty() && (!a.pairs.empty() || a.gap != 0)) throw Error("--pairs and --gap need --sequence");
   RealismReport report;
   nlohmann::json per_pair = nlohmann::json::array();
   if (!a.sequence.empty()) {
     const RgbdSequence seq = ReadRgbdSequence(a.sequence);
-    if (!a.pairs.empty() && a.gap > 0) throw Error("give --pairs or --gap, not both");
+    if (!a.pairs.empty() && a.gap != 0) throw Error("give --pairs or --gap, not both");
+    if (a.gap < 0) throw Error("--gap: must be at least 1");
     const std::vector<std::pair<int, int>> pairs =
         !a.pairs.empty() ? ParseFramePairs(a.pairs, "pairs") : PairsWithGap(seq, a.gap > 0 ? a.gap : 5);
     std::vector<RealismReport> reports;

@@ -263,9 +263,7 @@ RealismScene SequenceScene(const RgbdSequence& s, int a, int b) {
     if (!std::binary_search(s.frames.begin(), s.frames.end(), f))
       throw FileError(FrameFile(s.dir, f, "color.png"), "no such frame in the sequence");
   RealismScene out;
-  char src[96];
-  std::snprintf(src, sizeof src, "%s frames %d -> %d", s.dir.c_str(), a, b);
-  out.source = src;
+  out.source = s.dir + " frames " + std::to_string(a) + " -> " + std::to_string(b);
   out.image = ReadPhoto(FrameFile(s.dir, a, "color.png"));
   out.second = ReadPhoto(FrameFile(s.dir, b, "color.png"));
   out.depth = ReadDepthFile(FrameFile(s.dir, a, "depth.png")) * 0.001;
@@ -274,6 +272,11 @@ RealismScene SequenceScene(const RgbdSequence& s, int a, int b) {
   if (out.depth.size() != out.image.size()) throw FileError(FrameFile(s.dir, a, "depth.png"), "differs in size from its colour frame");
   if (out.second_depth.size() != out.image.size()) throw FileError(FrameFile(s.dir, b, "depth.png"), "differs in size from its colour frame");
   const cv::Matx44d ta = ReadMatrixFile(FrameFile(s.dir, a, "pose.txt"), 4), tb = ReadMatrixFile(FrameFile(s.dir, b, "pose.txt"), 4);
+  for (const auto& [t, f] : {std::pair{ta, a}, std::pair{tb, b}}) {
+    const cv::Matx33d r(t(0, 0), t(0, 1), t(0, 2), t(1, 0), t(1, 1), t(1, 2), t(2, 0), t(2, 1), t(2, 2));
+    if (t(3, 0) != 0 || t(3, 1) != 0 || t(3, 2) != 0 || t(3, 3) != 1 || std::abs(cv::determinant(r) - 1) > 0.05)
+      throw FileError(FrameFile(s.dir, f, "pose.txt"), "is not a rigid camera-to-world pose (rotation with determinant 1, last row 0 0 0 1)");
+  }
   const cv::Matx44d m = tb.inv() * ta;  // camera a -> world -> camera b
   Rigid3 motion;
   for (int r = 0; r < 3; ++r) {

@@ -180,7 +180,9 @@ SceneDepth MakeSceneDepth(const cv::Mat1f& raw, DepthKind kind, double scale, co
     throw FileError(source, "depth map has no valid value (all zero, negative, NaN or inf)");
   out.invalid_fraction = static_cast<double>(invalid) / raw.total();
   if (invalid > 0) {
-    out.known = valid.clone();
+    // Relative inverse depth is often normalised so that the farthest content is 0: its invalid
+    // values are filled as before and count as known (docs/method.md "Missing depth").
+    if (kind != DepthKind::kInverse) out.known = valid.clone();
     FillFromFarthestNeighbour(p, valid);
   }
 

@@ -21,7 +21,7 @@ struct SceneDepth {
   double p_min = 0, p_max = 0;
   bool metric = false;  // true for kDepth / kDisparity: units are the file's
   double invalid_fraction = 0;  // share of pixels that were filled
-  cv::Mat1b known;  // nonzero where the input had a depth value; empty when every pixel had one
+  cv::Mat1b known;  // nonzero where the input had a depth value; empty when every pixel had one (always for kInverse)
   double NearestDepth() const { return 1.0 / p_max; }
 };
 

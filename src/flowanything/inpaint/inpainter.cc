@@ -1,6 +1,7 @@
 #include "flowanything/inpaint/inpainter.h"
 
 #include <algorithm>
+#include <cmath>
 #include <type_traits>
 #include <vector>
 
@@ -157,7 +158,7 @@ std::unique_ptr<Inpainter> MakeInpainter(const std::string& name) {
     SmoothFillOptions o;
     std::string rest = name.size() > 7 ? name.substr(7) : "";
     size_t pos = 0;
-    while (pos < rest.size()) {  // smooth:KEY=V,... with KEY in sr, s, b0, b1
+    while (pos < rest.size()) {  // smooth:KEY=V;... with KEY in sr, s, fs, b0, b1
       size_t end = rest.find_first_of(",;", pos);
       if (end == std::string::npos) end = rest.size();
       const std::string item = rest.substr(pos, end - pos);
@@ -169,6 +170,7 @@ std::unique_ptr<Inpainter> MakeInpainter(const std::string& name) {
         throw OptionError("inpaint", ": '" + item + "' in " + name + " is not KEY=NUMBER");
       }
       const std::string k = item.substr(0, eq);
+      if (!std::isfinite(v) || std::abs(v) > 1e6) throw OptionError("inpaint", ": '" + item + "' in " + name + " is out of range");
       if (k == "sr") o.side_radius = static_cast<int>(v);
       else if (k == "s") o.sigma = v;
       else if (k == "b0") o.blend_begin = v;

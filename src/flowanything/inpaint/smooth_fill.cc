@@ -34,38 +34,56 @@ cv::Mat3b SmoothFill(const FillInput& in, const SmoothFillOptions& o) {
   for (int y = 0; y < sources.rows; ++y)
     for (int x = 0; x < sources.cols; ++x)
       if (sources(y, x)) colour_of[std::min<size_t>(labels(y, x), colour_of.size() - 1)] = in.image(y, x);
+  // The Voronoi fill, and the sums normalised convolution needs: colour x fill and the fill (0/1).
   cv::Mat3b nearest = in.image.clone();
-  for (int y = 0; y < fill.rows; ++y)
-    for (int x = 0; x < fill.cols; ++x)
-      if (fill(y, x)) nearest(y, x) = colour_of[std::min<size_t>(labels(y, x), colour_of.size() - 1)];
-  // Smoothed over the fill pixels only (normalised convolution): no colour from outside comes in.
-  // Near the sources with sigma; far from them (blend_begin .. blend_end px) cross-faded into a
-  // wider blur (far_sigma), computed at a quarter of the resolution.
-  // Both blurs at a reduced resolution (the Voronoi fill is piecewise constant): a masked blur of
-  // the fill at 1/scale, normalised, upsampled bilinearly.
-  auto reduced_blur = [&](int scale, double sigma) {
-    const cv::Size q((fill.cols + scale - 1) / scale, (fill.rows + scale - 1) / scale);
-    cv::Mat3b small;
-    cv::Mat1b small_fill;
-    cv::resize(nearest, small, q, 0, 0, cv::INTER_AREA);
-    cv::resize(fill, small_fill, q, 0, 0, cv::INTER_NEAREST);
-    cv::Mat3f fc;
-    cv::Mat1f fw;
-    MaskedGaussianSums(small, small_fill, sigma / scale, &fc, &fw);
-    cv::Mat3f fwc, up;
-    cv::merge(std::vector<cv::Mat>{fw, fw, fw}, fwc);
-    cv::divide(fc, cv::max(fwc, 1e-6f), fc);
-    cv::resize(fc, up, fill.size(), 0, 0, cv::INTER_LINEAR);
+  cv::Mat3f premultiplied(fill.size());
+  cv::Mat1f fill01(fill.size());
+  for (int y = 0; y < fill.rows; ++y) {
+    const uchar* f = fill[y];
+    const int* l = labels[y];
+    cv::Vec3b* n = nearest[y];
+    cv::Vec3f* c = premultiplied[y];
+    float* w = fill01[y];
+    for (int x = 0; x < fill.cols; ++x) {
+      if (f[x]) n[x] = colour_of[std::min<size_t>(l[x], colour_of.size() - 1)];
+      c[x] = f[x] ? cv::Vec3f(n[x]) : cv::Vec3f(0, 0, 0);
+      w[x] = f[x] ? 1.f : 0.f;
+    }
+  }
+  // Smoothed over the fill pixels only: near the sources with sigma at half resolution; far from
+  // them (blend_begin .. blend_end px) cross-faded into a wider blur (far_sigma) at a quarter (the
+  // Voronoi fill is piecewise constant). Normalised convolution at a reduced size: the two sums
+  // are averaged down (so no fill pixel is skipped and nothing outside the fill comes in),
+  // blurred, divided and upsampled bilinearly; where no fill pixel is within reach the weight is ~0.
+  const cv::Size half((fill.cols + 1) / 2, (fill.rows + 1) / 2), quarter((half.width + 1) / 2, (half.height + 1) / 2);
+  cv::Mat3f c2, c4;
+  cv::Mat1f w2, w4;
+  cv::resize(premultiplied, c2, half, 0, 0, cv::INTER_AREA);
+  cv::resize(fill01, w2, half, 0, 0, cv::INTER_AREA);
+  auto blur_up = [&](cv::Mat3f c, cv::Mat1f w, double sigma, cv::Mat1f* weight) {
+    cv::GaussianBlur(c, c, {0, 0}, sigma, sigma, cv::BORDER_CONSTANT);
+    cv::GaussianBlur(w, w, {0, 0}, sigma, sigma, cv::BORDER_CONSTANT);
+    for (int y = 0; y < c.rows; ++y)
+      for (int x = 0; x < c.cols; ++x) c(y, x) /= std::max(w(y, x), 1e-6f);
+    cv::Mat3f up;
+    cv::resize(c, up, fill.size(), 0, 0, cv::INTER_LINEAR);
+    cv::resize(w, *weight, fill.size(), 0, 0, cv::INTER_LINEAR);
     return up;
   };
-  const cv::Mat3f near = reduced_blur(2, o.sigma);
+  cv::Mat1f near_w, far_w;
+  const cv::Mat3f near = blur_up(c2.clone(), w2.clone(), o.sigma / 2, &near_w);
   const bool far_fill = o.blend_end > 0 && cv::countNonZero(fill & (dist > o.blend_begin)) > 0;
-  const cv::Mat3f far = far_fill ? reduced_blur(4, o.far_sigma) : cv::Mat3f();
+  cv::Mat3f far;
+  if (far_fill) {
+    cv::resize(c2, c4, quarter, 0, 0, cv::INTER_AREA);
+    cv::resize(w2, w4, quarter, 0, 0, cv::INTER_AREA);
+    far = blur_up(c4, w4, o.far_sigma / 4, &far_w);
+  }
   for (int y = 0; y < fill.rows; ++y)
     for (int x = 0; x < fill.cols; ++x) {
       if (!fill(y, x)) continue;
-      cv::Vec3f v = near(y, x);
-      if (far_fill) {
+      cv::Vec3f v = near_w(y, x) > 1e-3f ? near(y, x) : cv::Vec3f(nearest(y, x));
+      if (far_fill && far_w(y, x) > 1e-3f) {
         const float a = std::clamp(static_cast<float>((dist(y, x) - o.blend_begin) / (o.blend_end - o.blend_begin)), 0.f, 1.f);
         v = v * (1 - a) + far(y, x) * a;
       }
