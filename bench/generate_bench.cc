@@ -93,20 +93,12 @@ void BM_PullPushFill(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(fa::PullPushFill(unfilled, P().hole == 0));
 }
 // The fill mask of the pair's view (render/fill_mask.h), and the default filler over it.
+// Arg: grow thin parts (1, the generator's setting) or not (0).
 void BM_FillReasons(benchmark::State& state) {
   fa::SetNumThreads(1);
   fa::FillMaskOptions o;
   o.hidden_tolerance = 1.5 * (F().depth.p_max - F().depth.p_min) / 63;
-  const std::vector<fa::Rigid3> motions = {F().motion};
-  const cv::Mat1b front;
-  for (auto _ : state)
-    benchmark::DoNotOptimize(fa::FillReasons({P().target, front, motions, F().demo.intrinsics, F().demo.intrinsics, F().depth.disparity}, o));
-}
-void BM_FillReasonsNoGrow(benchmark::State& state) {
-  fa::SetNumThreads(1);
-  fa::FillMaskOptions o;
-  o.hidden_tolerance = 1.5 * (F().depth.p_max - F().depth.p_min) / 63;
-  o.grow_thin = false;
+  o.grow_thin = state.range(0) != 0;
   const std::vector<fa::Rigid3> motions = {F().motion};
   const cv::Mat1b front;
   for (auto _ : state)
@@ -149,8 +141,7 @@ BENCHMARK(BM_RenderTarget)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRe
 BENCHMARK(BM_RenderSource)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_OcclusionMask)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PullPushFill)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_FillReasons)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_FillReasonsNoGrow)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_FillReasons)->Arg(1)->Arg(0)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Stretched)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_SmoothFill)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_MakeSceneDepth)->Unit(benchmark::kMillisecond);

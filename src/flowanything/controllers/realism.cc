@@ -416,6 +416,7 @@ RealismReport EvaluateRealism(const RealismScene& scene, const std::vector<std::
     fill /= 255;
     row("forward-splat+telea", splat.image, fill, ms);
   }
+  const SceneDepth depth = MakeSceneDepth(scene.depth, DepthKind::kDepth, 1.0, scene.source);  // once for every filler
   for (const std::string& name : fillers) {
     const auto t0 = std::chrono::steady_clock::now();
     GeneratorOptions g;
@@ -427,10 +428,10 @@ RealismReport EvaluateRealism(const RealismScene& scene, const std::vector<std::
     g.motion = views.motion;
     g.budget.max_fill = 1;
     g.second_intrinsics = views.target;
-    const ImageScene s(scene.image, MakeSceneDepth(scene.depth, DepthKind::kDepth, 1.0, scene.source), views.source, g);
+    const ImageScene s(scene.image, depth, views.source, g);
     const Pair p = s.Render(views.motion);
     const double ms = MsSince(t0);
-    save("mpi+" + name + "-reasons", cv::Mat1b(p.fill_reasons * 50));
+    if (!o.save_dir.empty()) save("mpi+" + name + "-reasons", cv::Mat1b(p.fill_reasons * 50));
     row("mpi+" + name, p.img2, p.hole, ms);
   }
   if (regions_out) *regions_out = r;

@@ -134,18 +134,6 @@ cv::Mat1b LocalFarSideSources(const cv::Mat1b& fill_in, const cv::Mat1f& depth, 
   return known;
 }
 
-void MaskedGaussianSums(const cv::Mat3b& image, const cv::Mat1b& region, double sigma, cv::Mat3f* colour, cv::Mat1f* weight) {
-  cv::Mat3f& c = *colour;
-  cv::Mat1f& w = *weight;
-  image.convertTo(c, CV_32F);
-  region.convertTo(w, CV_32F, 1.0 / 255);
-  cv::Mat3f cw;
-  cv::merge(std::vector<cv::Mat>{w, w, w}, cw);
-  c = c.mul(cw);
-  cv::GaussianBlur(c, c, {0, 0}, sigma, sigma, cv::BORDER_CONSTANT);
-  cv::GaussianBlur(w, w, {0, 0}, sigma, sigma, cv::BORDER_CONSTANT);
-}
-
 namespace {
 
 // OpenCV's fill of radius r at half resolution (a quarter of the pixels, radius r/2), upsampled,
@@ -175,7 +163,13 @@ cv::Mat3b HalfResolutionFill(const cv::Mat3b& image, const cv::Mat1b& hole, int 
 cv::Mat3b MaskedGaussian(const cv::Mat3b& image, const cv::Mat1b& region, double sigma) {
   cv::Mat3f c;
   cv::Mat1f w;
-  MaskedGaussianSums(image, region, sigma, &c, &w);
+  image.convertTo(c, CV_32F);
+  region.convertTo(w, CV_32F, 1.0 / 255);
+  cv::Mat3f cw;
+  cv::merge(std::vector<cv::Mat>{w, w, w}, cw);
+  c = c.mul(cw);
+  cv::GaussianBlur(c, c, {0, 0}, sigma, sigma, cv::BORDER_CONSTANT);
+  cv::GaussianBlur(w, w, {0, 0}, sigma, sigma, cv::BORDER_CONSTANT);
   cv::Mat3b out = image.clone();
   for (int y = 0; y < out.rows; ++y)
     for (int x = 0; x < out.cols; ++x)

@@ -45,10 +45,6 @@ cv::Mat3b SmoothPyramidFill(const cv::Mat3b& image, const cv::Mat1b& known);
 // Unlike FarSideSources this does not depend on how fill regions happen to connect.
 cv::Mat1b LocalFarSideSources(const cv::Mat1b& fill, const cv::Mat1f& depth, int radius);
 
-// Normalised convolution's two sums: the Gaussian (sigma px, zero outside the image) of the image
-// times the region (255 = in it) and of the region as 0/1. Their ratio is the region's blur.
-void MaskedGaussianSums(const cv::Mat3b& image, const cv::Mat1b& region, double sigma, cv::Mat3f* colour, cv::Mat1f* weight);
-
 // The layered fill itself (see above); outside may be empty (then every fill pixel is treated as
 // a disocclusion). Only fill pixels change.
 cv::Mat3b LayeredFill(const FillInput& in, const LayeredFillOptions& options);
