@@ -40,7 +40,12 @@ function(fa_test_binary target)
   else()
     add_test(NAME ${target} COMMAND ${target} --gtest_color=no)
   endif()
-  set_tests_properties(${target} PROPERTIES LABELS "${ARG_LABELS}" TIMEOUT 1800)
+  # Tests run two at a time (ctest -j2) on CI's 2 cores: spinning OpenMP threads would make two
+  # LibTorch tests slow each other down many times over (util/openmp_wait.h).
+  set_tests_properties(${target} PROPERTIES LABELS "${ARG_LABELS}" TIMEOUT 1800 ENVIRONMENT OMP_WAIT_POLICY=PASSIVE)
+  if(ARG_SPLIT)
+    set_tests_properties(${target}_${label} PROPERTIES ENVIRONMENT OMP_WAIT_POLICY=PASSIVE)
+  endif()
 endfunction()
 
 # The tests of module NAME (NAME/*_test.cc, less EXCLUDE) in one binary fa_NAME_test.

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <memory>
 
@@ -12,6 +13,7 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "flowanything/cli/bench_contention.h"
 #include "flowanything/cli/commands.h"
 #include "flowanything/estimation/flow_method.h"
 #include "flowanything/controllers/input_list.h"
@@ -23,6 +25,7 @@
 #include "flowanything/dataset/sample_writer.h"
 #include "flowanything/scene/demo_scene.h"
 #include "flowanything/util/error.h"
+#include "flowanything/util/openmp_wait.h"
 #include "flowanything/util/parallel.h"
 
 namespace fa {
@@ -41,6 +44,7 @@ struct BenchArgs {
   std::string weights;              // their checkpoint (else random weights: the timing is the same)
   std::vector<std::string> model_sizes = {"496x368", "1024x440"};
   bool on_demand_corr = false;
+  std::vector<std::string> contention;  // jobs of `--contention` (empty: not that bench)
 };
 
 double Median(std::vector<double> v) {
@@ -146,8 +150,10 @@ void ModelRow(const BenchArgs& a, const std::string& model, int w, int h, int th
 }
 
 int RunModelBench(const BenchArgs& a) {
-  std::printf("flow models (%s weights, %d timed runs after one warm-up, median; each row in its own process)\n",
-              a.weights.empty() ? "random" : "given", a.repeat);
+  const char* wait = std::getenv(kOpenMpWaitVariable);
+  std::printf("flow models (%s weights, %d timed runs after one warm-up, median; each row in its own process; "
+              "OMP_WAIT_POLICY=%s)\n",
+              a.weights.empty() ? "random" : "given", a.repeat, wait ? wait : "unset");
   std::printf("%-12s %-10s %7s %11s %13s %9s\n", "model", "size", "threads", "ms/pair", "peak_RSS_MiB", "load_ms");
   for (const std::string& model : a.models)
     for (const std::string& s : a.model_sizes) {
@@ -179,6 +185,12 @@ int RunModelBench(const BenchArgs& a) {
 }
 
 int RunBench(const BenchArgs& a) {
+  if (!a.contention.empty()) {
+    ContentionBenchOptions o;
+    o.jobs = a.contention;
+    o.threads = a.threads.back();
+    return RunContentionBench(o);
+  }
   if (!a.models.empty()) return RunModelBench(a);
   if (a.dataset > 0) return RunDatasetBench(a);
   namespace fs = std::filesystem;
@@ -252,6 +264,10 @@ std::function<int()> AddBenchCommand(CLI::App& app) {
   c->add_option("--weights", args->weights, "With --model: a checkpoint (default: random weights, the same speed)");
   c->add_option("--model-sizes", args->model_sizes, "With --model: WxH sizes")->capture_default_str();
   c->add_flag("--on-demand-corr", args->on_demand_corr, "With --model: the on-demand correlation");
+  c->add_option("--contention", args->contention,
+                 "Two copies of a job at once against one alone, for each OpenMP wait policy: train, flow (comma list; "
+                 "--threads: its last value per process)")
+      ->delimiter(',');
   return [args] { return RunBench(*args); };
 }
 

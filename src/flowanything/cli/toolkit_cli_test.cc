@@ -276,3 +276,31 @@ TEST(PlotCli, WritesTheCurvesAndBadRunsAreOneLineErrors) {
 
 }  // namespace
 }  // namespace fa
+
+namespace fa {
+namespace {
+
+// The executable chooses the passive OpenMP wait for itself (util/openmp_wait.h) unless the user
+// set one: bench --model reports the policy its process runs under.
+std::string BenchHeader(const std::string& env) {
+  const std::string out = MakeTempDir("wait-policy") + "/out.txt";
+  const std::string cmd = env + " " + FA_CLI_PATH +
+                          " bench --model dis-ultrafast --model-sizes 64x48 --threads 1 --repeat 1 > " + out + " 2>&1";
+  EXPECT_EQ(std::system(cmd.c_str()), 0) << cmd;
+  return ReadText(out);
+}
+
+TEST(WaitPolicy, PassiveUnlessTheUserChose) {
+  EXPECT_NE(BenchHeader("env -u OMP_WAIT_POLICY -u GOMP_SPINCOUNT").find("OMP_WAIT_POLICY=PASSIVE"), std::string::npos);
+  EXPECT_NE(BenchHeader("env OMP_WAIT_POLICY=ACTIVE").find("OMP_WAIT_POLICY=ACTIVE"), std::string::npos);
+  EXPECT_NE(BenchHeader("env -u OMP_WAIT_POLICY GOMP_SPINCOUNT=1000").find("OMP_WAIT_POLICY=unset"), std::string::npos);
+}
+
+TEST(WaitPolicy, ContentionBenchRejectsUnknownJobs) {
+  std::string err;
+  EXPECT_EQ(RunCliBinary("bench --contention render", &err), 1);
+  EXPECT_NE(err.find("unknown job 'render'"), std::string::npos) << err;
+}
+
+}  // namespace
+}  // namespace fa

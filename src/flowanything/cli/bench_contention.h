@@ -1,0 +1,21 @@
+#pragma once
+// `bench --contention`: how much two copies of the same job slow each other down on this machine,
+// under each OpenMP wait policy (util/openmp_wait.h). Each job runs alone, then two copies at once,
+// as child processes of this executable; the figures are wall seconds.
+#include <string>
+#include <vector>
+
+namespace fa {
+
+struct ContentionBenchOptions {
+  std::vector<std::string> jobs = {"train", "flow"};  // train: RAFT-small, batch 2, 128x160, 30 steps;
+                                                      // flow: RAFT-small on 8 pairs of the demo scene
+  int threads = 2;                                    // LibTorch threads of each process
+  std::vector<std::string> policies = {"PASSIVE", "ACTIVE"};  // OMP_WAIT_POLICY of the children
+  void Check() const;
+};
+
+// Prints one row per job and policy; returns 0. Throws fa::Error when a child fails.
+int RunContentionBench(const ContentionBenchOptions& options);
+
+}  // namespace fa

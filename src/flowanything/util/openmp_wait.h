@@ -1,0 +1,32 @@
+#pragma once
+// How idle OpenMP threads wait. LibTorch and OpenBLAS run on libgomp, whose idle threads spin on
+// their core for a while before they sleep. On a machine shared with another busy process (a second
+// `train`, `generate` beside `train`, our own loader threads) the spinning threads take the cores
+// the other process's threads need, and both slow down many times over (docs/performance.md,
+// "Several processes on one machine"). A passive wait (sleep at once) costs a few percent alone and
+// removes the collapse, so it is the default of the flowanything executable.
+//
+// libgomp reads its environment once, when it is loaded, before main() runs; the executable links
+// it through OpenCV's BLAS, so the only way to choose the policy for ourselves is to set the
+// variable and start the program again (exec, same pid, same arguments).
+
+namespace fa {
+
+// The name of the variable libgomp reads, and the value we choose.
+inline constexpr const char* kOpenMpWaitVariable = "OMP_WAIT_POLICY";
+inline constexpr const char* kOpenMpDefaultWait = "PASSIVE";
+
+// True when the user has chosen a wait behaviour themselves (OMP_WAIT_POLICY or GOMP_SPINCOUNT set,
+// to any value): then we leave it alone.
+bool OpenMpWaitChosenByUser();
+
+// True for the subcommands that may run LibTorch (train, flow, eval, bench): only they pay the
+// ~30 ms of a second start.
+bool SubcommandUsesOpenMp(int argc, char** argv);
+
+// Call first thing in main(): for those subcommands, unless the user chose, sets
+// OMP_WAIT_POLICY=PASSIVE and re-executes /proc/self/exe with the same arguments. Returns (doing
+// nothing) otherwise or when the exec fails; on success it does not return.
+void ExecWithPassiveOpenMpWait(int argc, char** argv);
+
+}  // namespace fa
