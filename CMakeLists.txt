@@ -109,7 +109,7 @@ fa_module(dataset PUBLIC fa_geometry fa_io nlohmann_json::nlohmann_json PRIVATE 
 fa_module(generator PUBLIC fa_dataset fa_depth fa_render fa_scene fa_inpaint fa_models)
 fa_module(controllers PUBLIC fa_generator fa_dataset fa_eval)
 fa_module(estimation PUBLIC fa_io fa_models PRIVATE fa_dataset opencv_video)
-fa_module(report PUBLIC fa_dataset PRIVATE fa_eval fa_viz)
+fa_module(report PUBLIC fa_dataset PRIVATE fa_eval fa_viz fa_train)
 # Training, torch-free half: options, data specs, dataset readers, augmentation, the batch loader.
 fa_module(train PUBLIC fa_io fa_dataset nlohmann_json::nlohmann_json)
 fa_module(cli PUBLIC fa_controllers fa_report fa_eval fa_viz fa_estimation fa_train PRIVATE CLI11::CLI11)

@@ -11,9 +11,9 @@
 #include "flowanything/cli/commands.h"
 #include "flowanything/cli/stop_signal.h"
 #include "flowanything/io/file.h"
-#include "flowanything/models/torch_plugin.h"
 #include "flowanything/train/train_callbacks.h"
 #include "flowanything/train/train_options.h"
+#include "flowanything/train/run_training.h"
 #include "flowanything/util/error.h"
 #include "flowanything/util/progress.h"
 
@@ -118,8 +118,7 @@ int RunTrain(TrainArgs& a, CLI::App& c) {
   }
   if (!o.resume) o.Check();  // on resume the run folder's config.json is checked instead
   std::string why;
-  const TorchPluginApi* api = TorchPlugin(&why);
-  if (!api || !api->run_training) throw Error("train needs the LibTorch plugin: " + why);
+  if (!train::TrainingAvailable(&why)) throw Error("train needs the LibTorch plugin: " + why);
   InstallStopHandlers();
   std::unique_ptr<ProgressBar> bar;
   train::TrainCallbacks cb;
@@ -133,8 +132,7 @@ int RunTrain(TrainArgs& a, CLI::App& c) {
     }
     bar->Add();
   };
-  train::TrainResult result;
-  api->run_training(o, cb, &result);
+  const train::TrainResult result = train::RunTraining(o, cb);
   if (bar) bar->Finish();
   if (result.stopped) {
     std::fprintf(stderr, "flowanything: stopped at step %lld (checkpoint written)\n", static_cast<long long>(result.steps_done));

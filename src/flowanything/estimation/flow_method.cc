@@ -6,7 +6,7 @@
 #include <opencv2/video/tracking.hpp>
 
 #include "flowanything/io/image_codec.h"
-#include "flowanything/models/torch_plugin.h"
+#include "flowanything/estimation/flow_network.h"
 #include "flowanything/util/error.h"
 
 namespace fa {
@@ -68,8 +68,8 @@ class NetworkMethod : public FlowMethod {
  public:
   explicit NetworkMethod(const FlowMethodOptions& o) {
     std::string why;
-    const TorchPluginApi* api = TorchPlugin(&why);
-    if (!api || !api->make_flow_network) throw OptionError("model", " " + o.model + ": flow networks need " + why);
+    const FlowNetworkPluginApi* api = FlowNetworkPlugin(&why);
+    if (!api) throw OptionError("model", " " + o.model + ": flow networks need " + why);
     FlowNetworkOptions n;
     n.model = o.model;
     n.weights = o.weights;

@@ -12,6 +12,7 @@
 #include "flowanything/io/file.h"
 #include "flowanything/io/image_io.h"
 #include "flowanything/report/report_util.h"
+#include "flowanything/train/run_files.h"
 #include "flowanything/util/error.h"
 
 namespace fs = std::filesystem;
@@ -27,11 +28,12 @@ void TruncateFrom(std::map<std::string, Series>& series, double step) {
     while (!s.empty() && s.back().step >= step) s.pop_back();
 }
 
-void AddNumericFields(const nlohmann::json& line, double step, std::map<std::string, Series>& series) {
-  for (const auto& [key, value] : line.items()) {
-    if (key == "kind" || key == "step" || key == "set" || !value.is_number()) continue;
-    const double v = value.get<double>();
-    if (std::isfinite(v)) series[key].push_back({step, v});
+// The record's finite fields, each appended to the series of its JSON name.
+template <typename Record>
+void AddFields(const Record& r, std::map<std::string, Series>& series) {
+  for (const train::LogField<Record>& f : Record::Fields()) {
+    const double v = r.*f.member;
+    if (std::isfinite(v)) series[f.name].push_back({static_cast<double>(r.step), v});
   }
 }
 
@@ -380,31 +382,25 @@ TrainingLog ParseTrainingLog(const std::vector<JsonLine>& lines, const std::stri
   std::map<std::string, double> last_val_step;
   for (const JsonLine& line : lines) {
     const nlohmann::json& j = line.value;
-    if (!j.is_object() || !j.contains("step") || !j["step"].is_number() || !j.contains("kind") || !j["kind"].is_string()) {
-      ++log.ignored_lines;
-      continue;
-    }
-    const double step = j["step"].get<double>();
-    const std::string kind = j["kind"].get<std::string>();
-    if (!std::isfinite(step)) {
-      ++log.ignored_lines;
-    } else if (kind == "train") {
+    const std::optional<std::string> kind = train::LogLineKind(j);
+    if (kind == "train") {
+      const train::TrainLogLine r = train::TrainLogLine::FromJson(j);
       ++log.train_lines;
-      if (step <= last_train) TruncateFrom(log.train, step);
-      last_train = step;
-      AddNumericFields(j, step, log.train);
+      if (r.step <= last_train) TruncateFrom(log.train, r.step);
+      last_train = r.step;
+      AddFields(r, log.train);
     } else if (kind == "val") {
+      const train::ValLogLine r = train::ValLogLine::FromJson(j);
       ++log.val_lines;
-      const std::string set = j.contains("set") && j["set"].is_string() ? j["set"].get<std::string>() : "val";
-      if (!log.val.count(set)) {
-        log.val_sets.push_back(set);
-        last_val_step[set] = -std::numeric_limits<double>::infinity();
+      if (!log.val.count(r.set)) {
+        log.val_sets.push_back(r.set);
+        last_val_step[r.set] = -std::numeric_limits<double>::infinity();
       }
-      std::map<std::string, Series>& series = log.val[set];
-      if (step <= last_val_step[set]) TruncateFrom(series, step);
-      last_val_step[set] = step;
-      AddNumericFields(j, step, series);
-      log.last_val[set] = j;
+      std::map<std::string, Series>& series = log.val[r.set];
+      if (r.step <= last_val_step[r.set]) TruncateFrom(series, r.step);
+      last_val_step[r.set] = r.step;
+      AddFields(r, series);
+      log.last_val[r.set] = j;
     } else {
       ++log.ignored_lines;
     }

@@ -6,11 +6,9 @@
 // text) and one self-contained HTML page (inline SVG, no scripts) with the last validation figures
 // per set and the run's config.json as tables.
 //
-// The log: train lines {"kind":"train","step":S,"loss":L,"epe":E,"1px":a,"3px":b,"5px":c,"lr":x,
-// "grad_norm":g,"s_per_step":t,"samples_per_s":r,"skipped":n,"time":T} and validation lines
-// {"kind":"val","step":S,"set":"NAME","epe":E,"1px":a,"3px":b,"5px":c,"pairs":N[,"fl":F]}; every
-// field but kind and step may be missing (or null: a NaN the trainer could not write), 1px/3px/5px
-// are fractions in [0, 1], fl is a percentage.
+// The log's records are train/run_files.h's TrainLogLine and ValLogLine (the trainer writes them
+// with the same ToJson): every field but kind and step may be missing or null (a NaN the trainer
+// could not write); 1px/3px/5px are fractions in [0, 1], fl is a percentage.
 #include <map>
 #include <string>
 #include <vector>

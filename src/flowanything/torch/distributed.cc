@@ -112,4 +112,67 @@ void DataParallelGroup::Broadcast(std::vector<torch::Tensor>& tensors) {
 
 void DataParallelGroup::Barrier() { impl_->group->barrier()->wait(); }
 
+void OnAllRanks(DataParallelGroup* group, const char* what, const std::function<void()>& f) {
+  std::exception_ptr failure;
+  try {
+    f();
+  } catch (...) {
+    failure = std::current_exception();
+  }
+  if (group) {
+    torch::Tensor flag = torch::tensor({failure ? 1.0f : 0.0f});
+    group->AllreduceSum(flag);
+    if (!failure && flag.item<float>() > 0)
+      throw Error(std::string(what) + ": another process of the run failed (its message says why)");
+  }
+  if (failure) std::rethrow_exception(failure);
+}
+
+StepFigures AverageGradients(DataParallelGroup& group, const std::vector<torch::Tensor>& params,
+                             const StepFigures& mine) {
+  torch::NoGradGuard ng;
+  std::vector<torch::Tensor> parts;
+  for (const auto& p : params) parts.push_back(p.grad().defined() ? p.grad().reshape(-1) : torch::zeros({p.numel()}));
+  parts.push_back(torch::tensor({mine.loss, mine.epe, mine.px1, mine.px3, mine.px5, static_cast<double>(mine.skipped),
+                                 mine.stop ? 1.0 : 0.0},
+                                torch::kDouble)
+                      .to(torch::kFloat));
+  torch::Tensor flat = torch::cat(parts);
+  group.AllreduceSum(flat);
+  const int64_t ngrad = flat.numel() - 7;
+  const int w = group.world_size();
+  flat.narrow(0, 0, ngrad).div_(w);
+  int64_t off = 0;
+  for (const auto& p : params) {
+    const int64_t n = p.numel();
+    // (A parameter without a gradient on this rank gets the average: none do in these models.)
+    if (!p.grad().defined()) p.mutable_grad() = torch::zeros_like(p);
+    p.mutable_grad().copy_(flat.narrow(0, off, n).view_as(p));
+    off += n;
+  }
+  const auto stats = flat.narrow(0, ngrad, 7).to(torch::kDouble);
+  StepFigures all;
+  all.loss = stats[0].item<double>() / w;
+  all.epe = stats[1].item<double>() / w;
+  all.px1 = stats[2].item<double>() / w;
+  all.px3 = stats[3].item<double>() / w;
+  all.px5 = stats[4].item<double>() / w;
+  all.skipped = static_cast<int64_t>(stats[5].item<double>() + 0.5);
+  all.stop = stats[6].item<double>() > 0;
+  return all;
+}
+
+void AgreeOnStart(DataParallelGroup& group, int64_t start, const std::string& where) {
+  torch::Tensor steps = torch::tensor({static_cast<double>(start)}, torch::kDouble);
+  group.AllreduceSum(steps);
+  if (steps.item<double>() != static_cast<double>(start) * group.world_size())
+    throw Error("the processes found different checkpoints in " + where + " (this one: step " + std::to_string(start) +
+                "); the run folder must be shared by all machines");
+}
+
+void BroadcastInitialWeights(DataParallelGroup& group, std::vector<torch::Tensor> tensors) {
+  torch::NoGradGuard ng;
+  group.Broadcast(tensors);
+}
+
 }  // namespace fa

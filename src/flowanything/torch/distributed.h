@@ -10,6 +10,8 @@
 
 #include <torch/types.h>
 
+#include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -45,5 +47,32 @@ class DataParallelGroup {
   DistributedEnv env_;
   std::unique_ptr<Impl> impl_;
 };
+
+// Data-parallel agreement: runs `f` on this rank; then every rank learns whether any rank failed
+// (one small allreduce), so that no rank waits in a collective for a peer that has already
+// stopped: the others throw fa::Error "WHAT: another process of the run failed". Without a group
+// (one process) it just runs `f`.
+void OnAllRanks(DataParallelGroup* group, const char* what, const std::function<void()>& f);
+
+// What one step reports besides its gradients; summed over the ranks with them.
+struct StepFigures {
+  double loss = 0, epe = 0, px1 = 0, px3 = 0, px5 = 0;  // averaged over the ranks
+  int64_t skipped = 0;                                  // summed over the ranks
+  bool stop = false;                                    // any rank asked to stop
+};
+
+// One collective per step: every parameter's gradient (a missing one counts as zeros) and the
+// step's figures in one buffer, summed, gradients divided by the ranks. Sets the gradients and
+// returns the figures of the whole step.
+StepFigures AverageGradients(DataParallelGroup& group, const std::vector<torch::Tensor>& params,
+                             const StepFigures& mine);
+
+// Every rank must resume at the same step (a run folder shared by all machines); throws fa::Error
+// naming `where` otherwise.
+void AgreeOnStart(DataParallelGroup& group, int64_t start, const std::string& where);
+
+// Copies rank 0's values into every rank's tensors (the initial weights: the same seed makes
+// them equal already; this makes sure).
+void BroadcastInitialWeights(DataParallelGroup& group, std::vector<torch::Tensor> tensors);
 
 }  // namespace fa

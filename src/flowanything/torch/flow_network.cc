@@ -1,10 +1,10 @@
 // The flow networks (fa_nets: RAFT, SEA-RAFT) behind the plugin's torch-free FlowNetwork
-// interface (models/torch_plugin.h).
+// interface (estimation/flow_network.h).
 #include <cstring>
 
 #include <opencv2/imgproc.hpp>
 
-#include "flowanything/models/torch_plugin.h"
+#include "flowanything/torch/nets_flow_network.h"
 #include "flowanything/nets/flow_estimator.h"
 #include "flowanything/util/error.h"
 

@@ -14,7 +14,7 @@
 #include <torch/version.h>
 
 #include "flowanything/models/inference_engine.h"
-#include "flowanything/models/torch_plugin.h"
+#include "flowanything/torch/torchscript_engine.h"
 #include "flowanything/util/error.h"
 
 namespace fa {
@@ -152,6 +152,8 @@ class TorchScriptEngine : public InferenceEngine {
   mutable torch::jit::Module module_;
 };
 
+}  // namespace
+
 std::unique_ptr<InferenceEngine> LoadTorchScript(const std::string& path, int threads) {
   return std::make_unique<TorchScriptEngine>(path, threads);
 }
@@ -166,23 +168,4 @@ void SaveTorchScript(const std::string& source, const std::string& path) {
   }
 }
 
-}  // namespace
-
-std::unique_ptr<FlowNetwork> MakeNetsFlowNetwork(const FlowNetworkOptions& options);  // flow_network.cc
-void RunTrainingEntry(const train::TrainOptions& options, const train::TrainCallbacks& callbacks,
-                      train::TrainResult* result);  // trainer.cc
-
 }  // namespace fa
-
-extern "C" __attribute__((visibility("default"))) const fa::TorchPluginApi* fa_torch_plugin_api() {
-  static const fa::TorchPluginApi api = [] {
-    fa::TorchPluginApi a;
-    a.torch_version = TORCH_VERSION;
-    a.load_torchscript = &fa::LoadTorchScript;
-    a.save_torchscript = &fa::SaveTorchScript;
-    a.make_flow_network = &fa::MakeNetsFlowNetwork;
-    a.run_training = &fa::RunTrainingEntry;
-    return a;
-  }();
-  return &api;
-}

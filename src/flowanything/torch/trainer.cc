@@ -7,12 +7,9 @@
 
 #include <algorithm>
 #include <chrono>
-#include <cinttypes>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <optional>
-#include <set>
 #include <thread>
 
 #include "flowanything/dataset/jsonl.h"
@@ -21,17 +18,18 @@
 #include "flowanything/io/file.h"
 #include "flowanything/io/flow_formats.h"
 #include "flowanything/io/image_io.h"
-#include "flowanything/models/torch_plugin.h"
+#include "flowanything/torch/trainer.h"
 #include "flowanything/nets/checkpoint.h"
 #include "flowanything/nets/flow_net.h"
 #include "flowanything/nets/raft.h"
 #include "flowanything/nets/training.h"
 #include "flowanything/torch/distributed.h"
+#include "flowanything/torch/run_folder.h"
 #include "flowanything/train/train_callbacks.h"
 #include "flowanything/train/data_spec.h"
+#include "flowanything/train/run_files.h"
 #include "flowanything/train/train_options.h"
 #include "flowanything/train/training_data.h"
-#include "flowanything/util/dir_lock.h"
 #include "flowanything/util/error.h"
 
 namespace fa {
@@ -39,8 +37,6 @@ namespace {
 
 namespace fs = std::filesystem;
 using train::TrainOptions;
-
-constexpr int kCheckpointFormat = 1;
 
 // ---- tensors from samples --------------------------------------------------------------------
 
@@ -75,110 +71,6 @@ torch::Tensor BgrToRgbTensor(const cv::Mat3b& bgr) {
   return ImageTensor(bgr).flip({0});  // channel order BGR -> RGB
 }
 
-// ---- checkpoints -------------------------------------------------------------------------------
-
-std::string StepName(int64_t step) {
-  char b[40];
-  std::snprintf(b, sizeof b, "step_%08" PRId64, step);
-  return b;
-}
-
-struct CheckpointRef {
-  int64_t step = 0;
-  fs::path dir;
-};
-
-// Complete checkpoints (state.json written last, in a folder renamed into place), oldest first.
-std::vector<CheckpointRef> ListCheckpoints(const fs::path& dir) {
-  std::vector<CheckpointRef> out;
-  std::error_code ec;
-  if (!fs::is_directory(dir, ec)) return out;
-  for (const auto& e : fs::directory_iterator(dir, ec)) {
-    const std::string name = e.path().filename().string();
-    if (name.rfind("step_", 0) != 0 || name.find('.') != std::string::npos) continue;
-    if (!fs::exists(e.path() / "state.json", ec)) continue;
-    try {
-      out.push_back({std::stoll(name.substr(5)), e.path()});
-    } catch (...) {
-    }
-  }
-  std::sort(out.begin(), out.end(), [](const auto& a, const auto& b) { return a.step < b.step; });
-  return out;
-}
-
-std::vector<std::string> UniqueParameterNames(const nets::FlowNet& net) {
-  std::vector<std::string> names;
-  std::set<const void*> seen;
-  for (const auto& item : net.named_parameters())
-    if (seen.insert(item.value().unsafeGetTensorImpl()).second) names.push_back(item.key());
-  return names;
-}
-
-void WriteCheckpoint(const fs::path& dir, int64_t step, nets::FlowNet& net, const nets::AdamW& opt,
-                     const nlohmann::json& state) {
-  const fs::path final_dir = dir / StepName(step);
-  const fs::path tmp = dir / (StepName(step) + ".partial");
-  std::error_code ec;
-  fs::remove_all(tmp, ec);
-  fs::create_directories(tmp, ec);
-  if (ec) throw FileError(tmp.string(), "cannot create the checkpoint folder (" + ec.message() + ")");
-  try {
-    nets::SaveWeights(net, (tmp / "weights.pth").string());
-    nets::StateDict sd;
-    const std::vector<std::string> names = UniqueParameterNames(net);
-    for (size_t i = 0; i < names.size(); ++i) {
-      const auto& s = opt.state()[i];
-      if (!s.exp_avg.defined()) continue;
-      sd.entries.push_back({"exp_avg." + names[i], s.exp_avg});
-      sd.entries.push_back({"exp_avg_sq." + names[i], s.exp_avg_sq});
-      sd.entries.push_back({"step." + names[i], torch::tensor(s.step, torch::kLong)});
-    }
-    nets::WritePth(sd, (tmp / "optimizer.pth").string());
-    const std::string text = state.dump(2) + "\n";
-    WriteFileBytes((tmp / "state.json").string(), text.data(), text.size());
-  } catch (const std::exception& ex) {
-    fs::remove_all(tmp, ec);
-    throw Error("writing checkpoint " + final_dir.string() + ": " + FirstLine(ex.what()));
-  }
-  fs::remove_all(final_dir, ec);
-  fs::rename(tmp, final_dir, ec);
-  if (ec) throw FileError(final_dir.string(), "cannot rename the checkpoint into place (" + ec.message() + ")");
-}
-
-// Loads weights and optimizer state of a checkpoint; returns its state.json.
-nlohmann::json ReadCheckpoint(const CheckpointRef& c, nets::FlowNet& net, nets::AdamW& opt) {
-  const std::string state_path = (c.dir / "state.json").string();
-  nlohmann::json state;
-  try {
-    const auto bytes = ReadFileBytes(state_path, 1 << 20);
-    state = nlohmann::json::parse(bytes.begin(), bytes.end());
-  } catch (const nlohmann::json::exception& ex) {
-    throw FileError(state_path, std::string("is not valid JSON: ") + ex.what());
-  }
-  if (!state.is_object() || state.value("format", 0) != kCheckpointFormat || !state.contains("step"))
-    throw FileError(state_path, "is not a checkpoint state of this version");
-  try {
-    nets::LoadWeights(net, (c.dir / "weights.pth").string());
-    const nets::StateDict sd = nets::ReadPth((c.dir / "optimizer.pth").string());
-    const std::vector<std::string> names = UniqueParameterNames(net);
-    std::vector<nets::AdamW::ParamState> st(names.size());
-    for (size_t i = 0; i < names.size(); ++i) {
-      const torch::Tensor* m = sd.Find("exp_avg." + names[i]);
-      const torch::Tensor* v = sd.Find("exp_avg_sq." + names[i]);
-      const torch::Tensor* k = sd.Find("step." + names[i]);
-      if (!m && !v && !k) continue;
-      if (!m || !v || !k) throw Error("optimizer state of " + names[i] + " is incomplete");
-      st[i] = {m->clone(), v->clone(), k->item<int64_t>()};
-    }
-    opt.SetState(std::move(st));
-  } catch (const Error&) {
-    throw;
-  } catch (const std::exception& ex) {
-    throw Error("checkpoint " + c.dir.string() + ": " + FirstLine(ex.what()));
-  }
-  return state;
-}
-
 // ---- validation -------------------------------------------------------------------------------
 
 // The pairs of a validation set (listed when the run starts, so that a bad folder fails at once).
@@ -198,7 +90,7 @@ int ValidationIters(const nets::FlowNet& net, BenchmarkKind kind, int requested)
   return net.DefaultIters();
 }
 
-nlohmann::json Validate(nets::FlowNet& net, const train::ValidationSet& set, const std::vector<BenchmarkPair>& pairs,
+train::ValLogLine Validate(nets::FlowNet& net, const train::ValidationSet& set, const std::vector<BenchmarkPair>& pairs,
                         int requested_iters) {
   const BenchmarkKind kind = ParseBenchmarkKind(set.kind);
   std::vector<FlowCounts> counts;
@@ -228,9 +120,16 @@ nlohmann::json Validate(nets::FlowNet& net, const train::ValidationSet& set, con
   const double n = std::max<long>(1, all.pixels);
   // Sintel and generated: EPE pooled over all pixels (RAFT validate_sintel); KITTI: per image.
   const double epe = kind == BenchmarkKind::kKitti ? m.epe.per_image : m.epe.pooled;
-  return {{"set", set.kind + ":" + set.path}, {"epe", epe},          {"1px", 1.0 - all.over1 / n},
-          {"3px", 1.0 - all.over3 / n},       {"5px", 1.0 - all.over5 / n}, {"fl", 100.0 * all.outliers / n},
-          {"pairs", static_cast<int>(pairs.size())}, {"iters", eo.iters}};
+  train::ValLogLine line;
+  line.set = set.kind + ":" + set.path;
+  line.epe = epe;
+  line.px1 = 1.0 - all.over1 / n;
+  line.px3 = 1.0 - all.over3 / n;
+  line.px5 = 1.0 - all.over5 / n;
+  line.fl = 100.0 * all.outliers / n;
+  line.pairs = static_cast<double>(pairs.size());
+  line.iters = eo.iters;
+  return line;
 }
 
 // ---- the run ------------------------------------------------------------------------------------
@@ -288,308 +187,281 @@ TrainOptions ResolveResume(const TrainOptions& given) {
   return o;
 }
 
-// Data-parallel agreement: runs `f` on this rank; then every rank learns whether any rank failed
-// (one small allreduce), so that no rank waits in a collective for a peer that has already
-// stopped. Without a group it just runs `f`.
-template <typename F>
-void OnAllRanks(DataParallelGroup* group, const char* what, F f) {
-  std::exception_ptr failure;
-  try {
-    f();
-  } catch (...) {
-    failure = std::current_exception();
-  }
-  if (group) {
-    torch::Tensor flag = torch::tensor({failure ? 1.0f : 0.0f});
-    group->AllreduceSum(flag);
-    if (!failure && flag.item<float>() > 0)
-      throw Error(std::string(what) + ": another process of the run failed (its message says why)");
-  }
-  if (failure) std::rethrow_exception(failure);
-}
-
-void Run(const TrainOptions& given, const train::TrainCallbacks& cb, train::TrainResult* result) {
-  const DistributedEnv env = DistributedEnv::FromEnvironment();
-  TrainOptions o = given.resume ? ResolveResume(given) : given;
-  o.Check();
-  if (o.batch % env.world_size)
-    throw OptionError("batch", ": " + std::to_string(o.batch) + " is not divisible by the " +
-                                   std::to_string(env.world_size) + " processes");
-  if (!o.resume) MakePathsAbsolute(&o);
-  const bool rank0 = env.rank == 0;
-  auto info = [&](const std::string& s) {
-    if (rank0 && cb.info) cb.info(s);
+// The trainer in named parts. Run() reads as the official loop: Setup, then per step the batch,
+// Step, Log, MaybeValidate, MaybeCheckpoint, then Finish. Rank 0 alone holds the run folder and
+// the log; every rank runs Setup and Step (the collectives).
+class Trainer {
+ public:
+  struct StepResult {
+    StepFigures figures;    // the whole step's (reduced over the ranks)
+    double lr = 0, grad_norm = 0;
+    bool finite = true;     // false: the update was skipped
   };
-  const fs::path out(o.out), ckpt_dir = train::RunCheckpointDir(o.out);
 
-  // The rendezvous comes first, so that a failure of any rank below reaches all of them.
-  std::unique_ptr<DataParallelGroup> group;
-  if (env.world_size > 1) group = std::make_unique<DataParallelGroup>(env);
+  Trainer(const TrainOptions& given, const train::TrainCallbacks& cb)
+      : env_(DistributedEnv::FromEnvironment()), cb_(cb), rank0_(env_.rank == 0) {
+    o_ = given.resume ? ResolveResume(given) : given;
+    o_.Check();
+    if (o_.batch % env_.world_size)
+      throw OptionError("batch", ": " + std::to_string(o_.batch) + " is not divisible by the " +
+                                     std::to_string(env_.world_size) + " processes");
+    if (!o_.resume) MakePathsAbsolute(&o_);
+    per_rank_ = o_.batch / env_.world_size;
+    schedule_total_ = o_.steps + 100;  // as the official fetch_optimizer
+  }
 
-  // The run folder: refused when it already holds a run (unless resuming), locked for the run.
-  std::optional<DirLock> lock;
-  OnAllRanks(group.get(), "the run folder", [&] {
-    if (!rank0) return;
-    std::error_code ec;
-    if (!o.resume && (fs::exists(train::RunLogPath(o.out), ec) || !ListCheckpoints(ckpt_dir).empty()))
-      throw FileError(o.out, "already holds a training run (use --resume to continue it, or another --out)");
-    fs::create_directories(ckpt_dir, ec);
-    if (!fs::is_directory(ckpt_dir, ec)) throw FileError(o.out, "cannot create the run folder");
-    lock.emplace(o.out, "flowanything train");
-    for (const auto& e : fs::directory_iterator(ckpt_dir, ec))  // debris of a kill while writing
-      if (e.path().extension() == ".partial") fs::remove_all(e.path(), ec);
-  });
+  const TrainOptions& options() const { return o_; }
+  int64_t step() const { return step_; }
 
-  const int local = env.local_world_size;
-  const int threads = o.threads > 0 ? o.threads : std::max(1, static_cast<int>(std::thread::hardware_concurrency()) / local);
-  torch::set_num_threads(threads);
-
-  // Data and validation sets first: a bad spec or folder fails before the model is built.
-  train::TrainingDataOptions dopt;
-  dopt.spec = o.data;
-  dopt.crop_h = o.crop_h;
-  dopt.crop_w = o.crop_w;
-  dopt.augment = o.augment;
-  dopt.seed = o.seed;
-  std::optional<train::TrainingData> data_holder;
-  std::vector<std::vector<BenchmarkPair>> val_pairs(o.val.size());
-  OnAllRanks(group.get(), "the training data", [&] {
-    data_holder.emplace(dopt);
-    if (rank0)
-      for (size_t i = 0; i < o.val.size(); ++i) val_pairs[i] = ValidationPairs(o.val[i], o.val_max_pairs, out / ".val-scratch");
-  });
-  const train::TrainingData& data = *data_holder;
-
-  torch::manual_seed(o.seed);
-  std::shared_ptr<nets::FlowNet> net;
-  std::optional<nets::AdamW> opt;
-  bool freeze = false;
-  int64_t start = 0, skipped_total = 0;
-  std::vector<nlohmann::json> keep_log;
-  const int64_t schedule_total = o.steps + 100;  // as the official fetch_optimizer
-  OnAllRanks(group.get(), "the model", [&] {
-    try {
-      net = nets::MakeFlowNet(o.model);
-    } catch (const std::invalid_argument& ex) {
-      throw OptionError("model", ": " + FirstLine(ex.what()));
-    }
-    freeze = FreezeBn(o, *net);
-    nets::AdamWOptions ao;
-    ao.weight_decay = o.wd;
-    ao.eps = o.epsilon;
-    opt.emplace(net->UniqueParameters(), ao);
-    const auto cps = o.resume ? ListCheckpoints(ckpt_dir) : std::vector<CheckpointRef>{};
-    if (!cps.empty()) {  // the checkpoint has everything: --init is not read again
-      const nlohmann::json st = ReadCheckpoint(cps.back(), *net, *opt);
-      start = st["step"].get<int64_t>();
-      skipped_total = st.value("skipped", int64_t{0});
-    } else if (!o.init.empty()) {
-      try {
-        nets::LoadWeights(*net, o.init);
-      } catch (const std::exception& ex) {
-        throw Error(OneLine(ex.what()));
+  // Everything before the first step, in an order where any rank's failure reaches all of them:
+  // the rendezvous, the run folder, threads, data and validation lists, the model (resumed or
+  // initialised), agreement on the start, the run files.
+  void Setup() {
+    if (env_.world_size > 1) group_ = std::make_unique<DataParallelGroup>(env_);
+    OnAllRanks(group_.get(), "the run folder", [&] {
+      if (rank0_) folder_.emplace(o_.out, o_.resume);
+    });
+    threads_ = o_.threads > 0 ? o_.threads
+                              : std::max(1, static_cast<int>(std::thread::hardware_concurrency()) / env_.local_world_size);
+    torch::set_num_threads(threads_);
+    SetupData();
+    SetupModel();
+    if (group_) {
+      AgreeOnStart(*group_, start_, train::RunCheckpointDir(o_.out));
+      if (start_ == 0) {
+        std::vector<torch::Tensor> ts;
+        for (const auto& e : nets::ModuleStateDict(*net_).entries) ts.push_back(e.second);
+        BroadcastInitialWeights(*group_, std::move(ts));
       }
     }
-    net->train();
-    if (freeze) net->FreezeBn();
-    if (o.resume && rank0) {
-      std::error_code ec;
-      if (fs::exists(train::RunLogPath(o.out), ec))
-        for (const auto& l : ReadJsonLines(train::RunLogPath(o.out), JsonLinesMode::kLenient))
-          if (l.value.value("step", int64_t{0}) <= start) keep_log.push_back(l.value);
-    }
-  });
-  nets::AdamW& optimizer = *opt;
-  if (group) {
-    // Every rank must start from the same step (a checkpoint folder every rank can read).
-    torch::Tensor steps = torch::tensor({static_cast<double>(start)}, torch::kDouble);
-    group->AllreduceSum(steps);
-    if (steps.item<double>() != static_cast<double>(start) * env.world_size)
-      throw Error("the processes found different checkpoints in " + ckpt_dir.string() +
-                  " (this one: step " + std::to_string(start) + "); the run folder must be shared by all machines");
-    if (start == 0) {  // the same initial weights everywhere (they are already: same seed; made sure)
-      torch::NoGradGuard ng;
-      std::vector<torch::Tensor> ts;
-      for (const auto& e : nets::ModuleStateDict(*net).entries) ts.push_back(e.second);
-      group->Broadcast(ts);
-    }
+    if (o_.resume) Info("resuming " + o_.out + " at step " + std::to_string(start_) + " of " + std::to_string(o_.steps));
+    OnAllRanks(group_.get(), "the run files", [&] {
+      if (!rank0_) return;
+      folder_->WriteConfig(o_);
+      log_.emplace(train::RunLogPath(o_.out), keep_log_);
+      if (start_ == 0) folder_->WriteInitialWeights(*net_);  // for before/after comparisons
+    });
+    DescribeRun();
+    lo_.gamma = o_.gamma;
+    lo_.max_flow = o_.max_flow;
+    fo_.iters = o_.iters;
+    step_ = start_;
+    t_run_ = std::chrono::steady_clock::now();
   }
-  if (o.resume) info("resuming " + o.out + " at step " + std::to_string(start) + " of " + std::to_string(o.steps));
 
-  std::optional<JsonLinesFile> log;
-  OnAllRanks(group.get(), "the run files", [&] {
-    if (!rank0) return;
-    const std::string cfg = ToJson(o).dump(2) + "\n";
-    const std::string cfg_path = train::RunConfigPath(o.out), tmp = cfg_path + ".partial";
-    WriteFileBytes(tmp, cfg.data(), cfg.size());
-    std::error_code ec;
-    fs::rename(tmp, cfg_path, ec);
-    if (ec) throw FileError(cfg_path, "cannot write (" + ec.message() + ")");
-    log.emplace(train::RunLogPath(o.out), keep_log);
-    if (start == 0) {  // the weights the run starts from (random init or --init), for before/after comparisons
-      const std::string init_path = (out / "initial.pth").string(), init_tmp = init_path + ".partial.pth";
-      nets::SaveWeights(*net, init_tmp);
-      fs::rename(init_tmp, init_path, ec);
-      if (ec) throw FileError(init_path, "cannot write (" + ec.message() + ")");
-    }
-  });
+  train::BatchLoader MakeLoader() const {
+    return train::BatchLoader(*data_, start_, o_.batch, env_.rank * per_rank_, per_rank_, o_.workers, 2);
+  }
 
-  const int per_rank = o.batch / env.world_size;
-  info("training " + net->Name() + " (" + std::to_string(net->ParameterCount()) + " parameters) on " +
-       data.Describe() + "; batch " + std::to_string(o.batch) +
-       (env.world_size > 1 ? " over " + std::to_string(env.world_size) + " processes" : "") + ", crop " +
-       std::to_string(o.crop_h) + "x" + std::to_string(o.crop_w) + ", " + std::to_string(threads) + " threads, BatchNorm " +
-       (freeze ? "frozen" : "training"));
-  for (const std::string& note : data.Notes()) info("warning: " + note);
-  for (size_t i = 0; i < o.val.size(); ++i)
-    info("validation set " + o.val[i].kind + ":" + o.val[i].path + ": " + std::to_string(val_pairs[i].size()) + " pairs");
-
-  nets::LossOptions lo;
-  lo.gamma = o.gamma;
-  lo.max_flow = o.max_flow;
-  nets::ForwardOptions fo;
-  fo.iters = o.iters;
-  const std::vector<torch::Tensor>& params = optimizer.params();
-
-  auto checkpoint = [&](int64_t step) {
-    if (!rank0) return;
-    const nlohmann::json state = {{"format", kCheckpointFormat},
-                                  {"step", step},
-                                  {"model", o.model},
-                                  {"lr_next", nets::OneCycleLr(step, schedule_total, o.lr)},
-                                  {"schedule_total", schedule_total},
-                                  {"samples_seen", step * o.batch},
-                                  {"skipped", skipped_total},
-                                  {"world_size", env.world_size},
-                                  {"rng", "counter-based: sample k of the run is drawn and augmented from (seed, k); "
-                                          "the data position is step * batch"}};
-    WriteCheckpoint(ckpt_dir, step, *net, optimizer, state);
-    auto cps = ListCheckpoints(ckpt_dir);
-    std::error_code ec;
-    for (size_t i = 0; i + static_cast<size_t>(o.keep_checkpoints) < cps.size(); ++i) fs::remove_all(cps[i].dir, ec);
-  };
-  auto validate = [&](int64_t step) {
-    if (!rank0 || o.val.empty()) return;
-    for (size_t i = 0; i < o.val.size(); ++i) {
-      nlohmann::json line = Validate(*net, o.val[i], val_pairs[i], o.val_iters);
-      line["kind"] = "val";
-      line["step"] = step;
-      log->Append(line);
-      info("step " + std::to_string(step) + " validation " + line["set"].get<std::string>() + ": EPE " +
-           std::to_string(line["epe"].get<double>()));
-    }
-    net->train();
-    if (freeze) net->FreezeBn();
-  };
-
-  train::BatchLoader loader(data, start, o.batch, env.rank * per_rank, per_rank, o.workers, 2);
-  const auto t_run = std::chrono::steady_clock::now();
-  int64_t step = start, nonfinite_in_a_row = 0;
-  bool stopped = false;
-  while (step < o.steps) {
-    const auto t0 = std::chrono::steady_clock::now();
-    const train::Batch batch = loader.Next();
-    const double lr = nets::OneCycleLr(step, schedule_total, o.lr);
-    double loss = 0, grad_norm = 0;
-    nets::LossMetrics m;
-    int64_t skipped = static_cast<int64_t>(batch.skipped.size());
-    bool stop = cb.stop_requested && cb.stop_requested();
+  // Forward, sequence loss, backward, (data-parallel) gradient averaging, clipping, and the update
+  // at the OneCycle rate, unless the loss or gradient is not finite: then the update is skipped on
+  // every rank (they reduced the same figures), and 20 such steps in a row are an error.
+  StepResult Step(const train::Batch& batch, bool stop_requested) {
+    StepResult r;
+    r.lr = nets::OneCycleLr(step_, schedule_total_, o_.lr);
+    r.figures.skipped = static_cast<int64_t>(batch.skipped.size());
+    r.figures.stop = stop_requested;
+    const std::vector<torch::Tensor>& params = opt_->params();
     try {
       const BatchTensors bt = ToTensors(batch);
-      optimizer.ZeroGrad();
-      nets::SequenceLoss l = nets::ComputeSequenceLoss(*net, net->Forward(bt.image1, bt.image2, fo), bt.flow, bt.valid, lo);
+      opt_->ZeroGrad();
+      nets::SequenceLoss l = nets::ComputeSequenceLoss(*net_, net_->Forward(bt.image1, bt.image2, fo_), bt.flow, bt.valid, lo_);
       l.loss.backward();
-      loss = l.loss.item<double>();
-      m = l.metrics;
-      if (group) {
-        // One collective per step: every gradient and the step's figures in one buffer.
-        torch::NoGradGuard ng;
-        std::vector<torch::Tensor> parts;
-        for (const auto& p : params)
-          parts.push_back(p.grad().defined() ? p.grad().reshape(-1) : torch::zeros({p.numel()}));
-        parts.push_back(torch::tensor({loss, m.epe, m.px1, m.px3, m.px5, static_cast<double>(skipped), stop ? 1.0 : 0.0},
-                                      torch::kDouble)
-                            .to(torch::kFloat));
-        torch::Tensor flat = torch::cat(parts);
-        group->AllreduceSum(flat);
-        const int64_t ngrad = flat.numel() - 7;
-        flat.narrow(0, 0, ngrad).div_(env.world_size);
-        int64_t off = 0;
-        for (const auto& p : params) {
-          const int64_t n = p.numel();
-          // (A parameter without a gradient on this rank gets the average: none do in these models.)
-          if (!p.grad().defined()) p.mutable_grad() = torch::zeros_like(p);
-          p.mutable_grad().copy_(flat.narrow(0, off, n).view_as(p));
-          off += n;
-        }
-        const auto stats = flat.narrow(0, ngrad, 7).to(torch::kDouble);
-        const double w = env.world_size;
-        loss = stats[0].item<double>() / w;
-        m = {stats[1].item<double>() / w, stats[2].item<double>() / w, stats[3].item<double>() / w,
-             stats[4].item<double>() / w};
-        skipped = static_cast<int64_t>(stats[5].item<double>() + 0.5);
-        stop = stats[6].item<double>() > 0;
-      }
-      grad_norm = o.clip > 0 ? nets::ClipGradNorm(params, o.clip) : nets::ClipGradNorm(params, 1e30);
+      r.figures.loss = l.loss.item<double>();
+      r.figures.epe = l.metrics.epe;
+      r.figures.px1 = l.metrics.px1;
+      r.figures.px3 = l.metrics.px3;
+      r.figures.px5 = l.metrics.px5;
+      if (group_) r.figures = AverageGradients(*group_, params, r.figures);
+      r.grad_norm = nets::ClipGradNorm(params, o_.clip > 0 ? o_.clip : 1e30);
     } catch (const c10::Error& ex) {
-      throw Error("step " + std::to_string(step + 1) + " (" + std::to_string(per_rank) + " samples of " +
-                  std::to_string(o.crop_h) + "x" + std::to_string(o.crop_w) + "): " + FirstLine(ex.what()));
+      throw Error("step " + std::to_string(step_ + 1) + " (" + std::to_string(per_rank_) + " samples of " +
+                  std::to_string(o_.crop_h) + "x" + std::to_string(o_.crop_w) + "): " + FirstLine(ex.what()));
     }
-    // A NaN/inf loss or gradient (e.g. a batch without one valid pixel) would poison the weights:
-    // the step is skipped (all ranks agree: the figures were reduced), and a run of them is an error.
-    const bool finite = std::isfinite(loss) && std::isfinite(grad_norm);
-    if (finite) {
-      optimizer.Step(lr);
-      nonfinite_in_a_row = 0;
-    } else if (++nonfinite_in_a_row >= 20) {
-      throw Error("step " + std::to_string(step + 1) + ": 20 steps in a row had a non-finite loss or gradient");
+    r.finite = std::isfinite(r.figures.loss) && std::isfinite(r.grad_norm);
+    if (r.finite) {
+      opt_->Step(r.lr);
+      nonfinite_in_a_row_ = 0;
+    } else if (++nonfinite_in_a_row_ >= 20) {
+      throw Error("step " + std::to_string(step_ + 1) + ": 20 steps in a row had a non-finite loss or gradient");
     }
-    ++step;
-    skipped_total += skipped;
-    const double dt = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    if (rank0) {
-      for (const auto& s : batch.skipped) info("skipped: " + s);
-      if (!finite) info("step " + std::to_string(step) + ": non-finite loss or gradient; the update was skipped");
-      if (step % o.log_every == 0 || step == o.steps || !finite) {
-        nlohmann::json line = {{"kind", "train"},
-                               {"step", step},
-                               {"loss", loss},
-                               {"epe", m.epe},
-                               {"1px", m.px1},
-                               {"3px", m.px3},
-                               {"5px", m.px5},
-                               {"lr", lr},
-                               {"grad_norm", grad_norm},
-                               {"s_per_step", dt},
-                               {"samples_per_s", o.batch / dt},
-                               {"skipped", skipped_total},
-                               {"time", std::chrono::duration<double>(std::chrono::steady_clock::now() - t_run).count()}};
-        if (!finite) line["update_skipped"] = true;
-        log->Append(line);
+    ++step_;
+    skipped_total_ += r.figures.skipped;
+    return r;
+  }
+
+  // Rank 0: messages, a train line of log.jsonl every --log-every steps (and the last and any
+  // skipped update), the progress callback. `seconds`: the step's wall time, data wait included.
+  void Log(const StepResult& r, const train::Batch& batch, double seconds) {
+    if (!rank0_) return;
+    for (const auto& s : batch.skipped) Info("skipped: " + s);
+    if (!r.finite) Info("step " + std::to_string(step_) + ": non-finite loss or gradient; the update was skipped");
+    if (step_ % o_.log_every == 0 || step_ == o_.steps || !r.finite) {
+      train::TrainLogLine line;
+      line.step = step_;
+      line.loss = r.figures.loss;
+      line.epe = r.figures.epe;
+      line.px1 = r.figures.px1;
+      line.px3 = r.figures.px3;
+      line.px5 = r.figures.px5;
+      line.lr = r.lr;
+      line.grad_norm = r.grad_norm;
+      line.s_per_step = seconds;
+      line.samples_per_s = o_.batch / seconds;
+      line.skipped = static_cast<double>(skipped_total_);
+      line.time = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_run_).count();
+      line.update_skipped = !r.finite;
+      log_->Append(line.ToJson());
+    }
+    if (cb_.on_step) cb_.on_step({step_, o_.steps, start_, r.figures.loss, seconds});
+  }
+
+  // Validation every --val-every steps and at the end. It comes before the checkpoint: a kill in
+  // between repeats both after --resume (the log is cut back to the checkpoint's step), never
+  // leaves a checkpointed step without its validation.
+  void MaybeValidate() {
+    if ((o_.val_every <= 0 || step_ % o_.val_every != 0) && step_ != o_.steps) return;
+    if (!rank0_ || o_.val.empty()) return;
+    for (size_t i = 0; i < o_.val.size(); ++i) {
+      train::ValLogLine line = Validate(*net_, o_.val[i], val_pairs_[i], o_.val_iters);
+      line.step = step_;
+      log_->Append(line.ToJson());
+      Info("step " + std::to_string(step_) + " validation " + line.set + ": EPE " + std::to_string(line.epe));
+    }
+    net_->train();
+    if (freeze_) net_->FreezeBn();
+  }
+
+  void MaybeCheckpoint(bool stop) {
+    if (step_ % o_.checkpoint_every != 0 && step_ != o_.steps && !stop) return;
+    if (!rank0_) return;
+    train::CheckpointState state;
+    state.step = step_;
+    state.model = o_.model;
+    state.lr_next = nets::OneCycleLr(step_, schedule_total_, o_.lr);
+    state.schedule_total = schedule_total_;
+    state.samples_seen = step_ * o_.batch;
+    state.skipped = skipped_total_;
+    state.world_size = env_.world_size;
+    folder_->WriteCheckpoint(state, *net_, *opt_, o_.keep_checkpoints);
+  }
+
+  // The final weights (not when stopped early: --resume goes on from the checkpoint), then all
+  // ranks leave together.
+  void Finish(bool stopped, train::TrainResult* result) {
+    result->steps_done = step_;
+    result->stopped = stopped;
+    if (stopped) Info("stopped at step " + std::to_string(step_) + "; continue with --resume --out " + o_.out);
+    if (!stopped && rank0_) result->final_weights = folder_->WriteFinalWeights(*net_);
+    if (group_) group_->Barrier();
+  }
+
+ private:
+  void Info(const std::string& s) const {
+    if (rank0_ && cb_.info) cb_.info(s);
+  }
+
+  // Data and validation sets first: a bad spec or folder fails before the model is built.
+  void SetupData() {
+    train::TrainingDataOptions dopt;
+    dopt.spec = o_.data;
+    dopt.crop_h = o_.crop_h;
+    dopt.crop_w = o_.crop_w;
+    dopt.augment = o_.augment;
+    dopt.seed = o_.seed;
+    val_pairs_.resize(o_.val.size());
+    OnAllRanks(group_.get(), "the training data", [&] {
+      data_.emplace(dopt);
+      if (rank0_)
+        for (size_t i = 0; i < o_.val.size(); ++i)
+          val_pairs_[i] = ValidationPairs(o_.val[i], o_.val_max_pairs, fs::path(o_.out) / ".val-scratch");
+    });
+  }
+
+  // The model from the seed, then the newest checkpoint (resume: it has everything, --init is not
+  // read again) or --init.
+  void SetupModel() {
+    torch::manual_seed(o_.seed);
+    OnAllRanks(group_.get(), "the model", [&] {
+      try {
+        net_ = nets::MakeFlowNet(o_.model);
+      } catch (const std::invalid_argument& ex) {
+        throw OptionError("model", ": " + FirstLine(ex.what()));
       }
-      if (cb.on_step) cb.on_step({step, o.steps, start, loss, dt});
-    }
-    // Validation before the checkpoint: a kill in between repeats both after --resume (the log is cut
-    // back to the checkpoint's step), never leaves a checkpointed step without its validation.
-    if ((o.val_every > 0 && step % o.val_every == 0) || step == o.steps) validate(step);
-    if (step % o.checkpoint_every == 0 || step == o.steps || stop) checkpoint(step);
-    if (stop && step < o.steps) {
+      freeze_ = FreezeBn(o_, *net_);
+      nets::AdamWOptions ao;
+      ao.weight_decay = o_.wd;
+      ao.eps = o_.epsilon;
+      opt_.emplace(net_->UniqueParameters(), ao);
+      const auto cps = o_.resume ? ListCheckpoints(train::RunCheckpointDir(o_.out)) : std::vector<CheckpointRef>{};
+      if (!cps.empty()) {
+        const train::CheckpointState st = ReadCheckpoint(cps.back(), *net_, *opt_);
+        start_ = st.step;
+        skipped_total_ = st.skipped;
+      } else if (!o_.init.empty()) {
+        try {
+          nets::LoadWeights(*net_, o_.init);
+        } catch (const std::exception& ex) {
+          throw Error(OneLine(ex.what()));
+        }
+      }
+      net_->train();
+      if (freeze_) net_->FreezeBn();
+      if (o_.resume && rank0_) keep_log_ = folder_->LogUpTo(start_);
+    });
+  }
+
+  void DescribeRun() const {
+    Info("training " + net_->Name() + " (" + std::to_string(net_->ParameterCount()) + " parameters) on " +
+         data_->Describe() + "; batch " + std::to_string(o_.batch) +
+         (env_.world_size > 1 ? " over " + std::to_string(env_.world_size) + " processes" : "") + ", crop " +
+         std::to_string(o_.crop_h) + "x" + std::to_string(o_.crop_w) + ", " + std::to_string(threads_) +
+         " threads, BatchNorm " + (freeze_ ? "frozen" : "training"));
+    for (const std::string& note : data_->Notes()) Info("warning: " + note);
+    for (size_t i = 0; i < o_.val.size(); ++i)
+      Info("validation set " + o_.val[i].kind + ":" + o_.val[i].path + ": " + std::to_string(val_pairs_[i].size()) +
+           " pairs");
+  }
+
+  TrainOptions o_;
+  const DistributedEnv env_;
+  const train::TrainCallbacks& cb_;
+  const bool rank0_;
+  int per_rank_ = 0, threads_ = 1;
+  int64_t schedule_total_ = 0;
+  std::unique_ptr<DataParallelGroup> group_;
+  std::optional<RunFolder> folder_;  // rank 0
+  std::optional<train::TrainingData> data_;
+  std::vector<std::vector<BenchmarkPair>> val_pairs_;
+  std::shared_ptr<nets::FlowNet> net_;
+  std::optional<nets::AdamW> opt_;
+  bool freeze_ = false;
+  int64_t start_ = 0, step_ = 0, skipped_total_ = 0, nonfinite_in_a_row_ = 0;
+  std::vector<nlohmann::json> keep_log_;
+  std::optional<JsonLinesFile> log_;  // rank 0
+  nets::LossOptions lo_;
+  nets::ForwardOptions fo_;
+  std::chrono::steady_clock::time_point t_run_;
+};
+
+void Run(const TrainOptions& given, const train::TrainCallbacks& cb, train::TrainResult* result) {
+  Trainer trainer(given, cb);
+  trainer.Setup();
+  train::BatchLoader loader = trainer.MakeLoader();
+  bool stopped = false;
+  while (trainer.step() < trainer.options().steps) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const train::Batch batch = loader.Next();
+    const Trainer::StepResult r = trainer.Step(batch, cb.stop_requested && cb.stop_requested());
+    trainer.Log(r, batch, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    trainer.MaybeValidate();
+    trainer.MaybeCheckpoint(r.figures.stop);
+    if (r.figures.stop && trainer.step() < trainer.options().steps) {
       stopped = true;
-      info("stopped at step " + std::to_string(step) + "; continue with --resume --out " + o.out);
       break;
     }
   }
-  result->steps_done = step;
-  result->stopped = stopped;
-  if (!stopped && rank0) {
-    const std::string final_path = train::RunFinalWeightsPath(o.out, o.model), tmp = final_path + ".partial.pth";
-    nets::SaveWeights(*net, tmp);
-    std::error_code ec;
-    fs::rename(tmp, final_path, ec);
-    if (ec) throw FileError(final_path, "cannot write (" + ec.message() + ")");
-    result->final_weights = final_path;
-  }
-  if (group) group->Barrier();
+  trainer.Finish(stopped, result);
 }
 
 }  // namespace

@@ -254,9 +254,5 @@ ValidationSet ParseValidationSet(const std::string& text) {
   return {"generated", text};
 }
 
-std::string RunConfigPath(const std::string& run_dir) { return run_dir + "/config.json"; }
-std::string RunLogPath(const std::string& run_dir) { return run_dir + "/log.jsonl"; }
-std::string RunCheckpointDir(const std::string& run_dir) { return run_dir + "/checkpoints"; }
-std::string RunFinalWeightsPath(const std::string& run_dir, const std::string&) { return run_dir + "/final.pth"; }
 
 }  // namespace fa::train

@@ -73,10 +73,4 @@ void FromJson(const nlohmann::json& j, TrainOptions* o);
 // "sintel:/data/Sintel" -> {sintel, /data/Sintel}; a bare path is a generated dataset.
 ValidationSet ParseValidationSet(const std::string& text);
 
-// Files of a run folder.
-std::string RunConfigPath(const std::string& run_dir);            // RUN/config.json
-std::string RunLogPath(const std::string& run_dir);               // RUN/log.jsonl
-std::string RunCheckpointDir(const std::string& run_dir);         // RUN/checkpoints
-std::string RunFinalWeightsPath(const std::string& run_dir, const std::string& model);  // RUN/final.pth
-
 }  // namespace fa::train

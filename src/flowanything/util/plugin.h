@@ -12,4 +12,29 @@ namespace fa {
 // program was compiled in. Each plugin is opened at most once per process.
 void* OpenPluginSymbol(const std::string& file, const std::string& symbol, const char* env_dir, std::string* why);
 
+// A plugin's API table: `symbol` is `extern "C" const Api* symbol()` and Api's first member is
+// `int version`. Returns nullptr with *why set when the plugin or symbol is missing or the table is
+// of another version (a plugin left from another build).
+template <typename Api>
+const Api* OpenPluginTable(const std::string& file, const std::string& symbol, int version, std::string* why) {
+  std::string reason;
+  using Entry = const Api* (*)();
+  auto entry = reinterpret_cast<Entry>(OpenPluginSymbol(file, symbol, "FLOWANYTHING_PLUGIN_DIR", &reason));
+  const Api* api = entry ? entry() : nullptr;
+  if (api && api->version != version) {
+    reason = file + " is of another FlowAnything version (rebuild it)";
+    api = nullptr;
+  }
+  if (!api && why) *why = reason;
+  return api;
+}
+
+// The LibTorch plugin (torch/plugin.cc exports its tables; their doors are models/torch_plugin.h,
+// estimation/flow_network.h and train/run_training.h), and the sentence for when it is missing.
+inline constexpr const char* kTorchPluginFile = "libflowanything_torch.so";
+inline std::string TorchPluginMissing(const std::string& reason) {
+  return "LibTorch is not available: " + reason +
+         " (build with LibTorch: Debian package libtorch-dev, cmake -DFLOWANYTHING_WITH_TORCH=ON)";
+}
+
 }  // namespace fa
