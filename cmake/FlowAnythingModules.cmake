@@ -5,15 +5,36 @@
 set(FA_SRC ${PROJECT_SOURCE_DIR}/src/flowanything)
 set_property(GLOBAL PROPERTY FA_MODULES "")
 
+# The one set of warnings for every target built from our sources (pbrt's pbrt_warnings), linked
+# PRIVATE so that it never reaches a consumer's flags. -Wshadow: a local that hides a member or an
+# outer variable reads like the same thing and is not; LibTorch's and OpenCV's headers come in
+# as -isystem and stay quiet.
+add_library(fa_warnings INTERFACE)
+target_compile_options(fa_warnings INTERFACE -Wall -Wextra -Wshadow)
+
 function(fa_module name)
   cmake_parse_arguments(ARG "" "" "PUBLIC;PRIVATE" ${ARGN})
   file(GLOB sources CONFIGURE_DEPENDS ${FA_SRC}/${name}/*.cc)
   list(FILTER sources EXCLUDE REGEX "_test[.]cc$")
   add_library(fa_${name} STATIC ${sources})
   target_include_directories(fa_${name} PUBLIC ${PROJECT_SOURCE_DIR}/src)
-  target_compile_options(fa_${name} PRIVATE -Wall -Wextra)
-  target_link_libraries(fa_${name} PUBLIC ${ARG_PUBLIC} PRIVATE ${ARG_PRIVATE})
+  target_link_libraries(fa_${name} PUBLIC ${ARG_PUBLIC} PRIVATE ${ARG_PRIVATE} fa_warnings)
   set_property(GLOBAL APPEND PROPERTY FA_MODULES ${name})
+  set_property(GLOBAL PROPERTY FA_DEPS_${name} ${ARG_PUBLIC} ${ARG_PRIVATE})
+endfunction()
+
+# Headers a module or plugin folder may include without linking their module: the torch-free
+# interface headers of a plugin door or of fa_nets (fa_header_deps(estimation fa_nets)). The
+# include check (fa_layer_checks) allows them; the link check is unaffected.
+function(fa_header_deps name)
+  set_property(GLOBAL APPEND PROPERTY FA_DEPS_${name} ${ARGN})
+endfunction()
+
+# A plugin's source folder and the modules it links (or includes the doors of), for the include
+# check: fa_plugin_folder(torch fa_nets fa_train ...).
+function(fa_plugin_folder folder)
+  set_property(GLOBAL APPEND PROPERTY FA_PLUGIN_FOLDERS ${folder})
+  set_property(GLOBAL PROPERTY FA_DEPS_${folder} ${ARGN})
 endfunction()
 
 # A GoogleTest binary run as one test process, or two: with SPLIT "PATTERN" LABEL, the tests
@@ -21,8 +42,7 @@ endfunction()
 function(fa_test_binary target)
   cmake_parse_arguments(ARG "" "" "SOURCES;DEPS;LABELS;SPLIT" ${ARGN})
   add_executable(${target} ${ARG_SOURCES})
-  target_link_libraries(${target} PRIVATE ${ARG_DEPS} fa_testing GTest::gtest GTest::gtest_main opencv_imgcodecs)
-  target_compile_options(${target} PRIVATE -Wall -Wextra)
+  target_link_libraries(${target} PRIVATE ${ARG_DEPS} fa_testing GTest::gtest GTest::gtest_main opencv_imgcodecs fa_warnings)
   target_compile_definitions(${target} PRIVATE FA_SOURCE_DIR="${PROJECT_SOURCE_DIR}" FA_CLI_PATH="$<TARGET_FILE:flowanything>")
   add_dependencies(${target} flowanything)
   if(TARGET flowanything_torch)
@@ -68,6 +88,41 @@ function(fa_layer_checks)
     target_link_options(fa_${m}_layercheck PRIVATE -Wl,--no-undefined)
     set_target_properties(fa_${m}_layercheck PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/layercheck)
   endforeach()
+  # The include check: every file of a module (or plugin folder) includes only headers of itself
+  # and of what it declares, transitively, and names no namespace of another module (a forward
+  # declaration of train:: types in models/ would hide a wrong-way call through a plugin door).
+  get_property(plugin_folders GLOBAL PROPERTY FA_PLUGIN_FOLDERS)
+  set(table "set(FA_FOLDERS ${modules} ${plugin_folders})\n")
+  foreach(m ${modules} ${plugin_folders})
+    set(todo ${m})
+    set(seen "")
+    while(todo)
+      list(POP_FRONT todo cur)
+      get_property(deps GLOBAL PROPERTY FA_DEPS_${cur})
+      foreach(d ${deps})
+        if(d MATCHES "^fa_(.+)$")
+          set(dn ${CMAKE_MATCH_1})
+          if(NOT dn IN_LIST seen)
+            list(APPEND seen ${dn})
+            list(APPEND todo ${dn})
+          endif()
+        endif()
+      endforeach()
+    endwhile()
+    string(APPEND table "set(FA_ALLOWED_${m} ${seen})\n")
+  endforeach()
+  file(WRITE ${CMAKE_BINARY_DIR}/layercheck/includes.cmake "${table}")
+  add_test(NAME layering_includes
+           COMMAND ${CMAKE_COMMAND} -DTABLE=${CMAKE_BINARY_DIR}/layercheck/includes.cmake -DSRC=${FA_SRC}
+                   -P ${PROJECT_SOURCE_DIR}/cmake/CheckIncludes.cmake)
+  # ...and is tested: a models header that forward-declares train's types (the plugin door as it
+  # once was) must fail it.
+  add_test(NAME layering_door_violation
+           COMMAND ${CMAKE_COMMAND} -DTABLE=${CMAKE_BINARY_DIR}/layercheck/includes.cmake -DSRC=${FA_SRC}
+                   -DFILE=${FA_SRC}/testing/layering/models_door_violation.h -DAS=models
+                   -P ${PROJECT_SOURCE_DIR}/cmake/CheckIncludes.cmake)
+  set_tests_properties(layering_includes layering_door_violation PROPERTIES LABELS fast)
+  set_tests_properties(layering_door_violation PROPERTIES WILL_FAIL TRUE)
   # The check itself is tested: io calling into dataset must fail to link; io calling io must link.
   foreach(kind violation control)
     add_library(fa_layer_${kind} SHARED EXCLUDE_FROM_ALL ${FA_SRC}/testing/layering/io_${kind}.cc)

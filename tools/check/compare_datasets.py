@@ -5,11 +5,17 @@ given volatile fields). Used to prove a change keeps outputs identical. Usage:
   /usr/bin/python3 tools/check/compare_datasets.py A B   -> exits 1 on any difference"""
 import io, json, os, sys, tarfile
 import numpy as np
-import cv2
+try:
+    import cv2
+except ImportError:  # Debian's python3-opencv absent: PIL decodes PNG/JPEG (16-bit too) as well
+    cv2 = None
+    from PIL import Image
 
 def decode(name, data):
     if name.endswith(".png") or name.endswith(".jpg"):
-        return cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
+        if cv2 is not None:
+            return cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
+        return np.array(Image.open(io.BytesIO(data)))
     if name.endswith(".json") or name.endswith(".jsonl"):
         lines = [json.loads(l) for l in data.decode().splitlines() if l.strip()]
         # lines arrive in completion order with several workers: compare as a set, by id

@@ -86,12 +86,11 @@ int RunDatasetBench(const BenchArgs& a) {
     o.objects.pick.max_objects = a.objects;
     o.inpainter = a.inpaint;
     const Intrinsics k = Intrinsics::FromHorizontalFov(w, h, 60);
+    SceneInputs inputs;
+    inputs.depth_kind = DepthKind::kDepth;
+    inputs.intrinsics = k;
     const SceneLoader loader = [&](const InputItem& it) {
-      auto png = std::make_shared<std::vector<unsigned char>>();
-      cv::Mat3b img = ReadPhoto(it.image, nullptr, png.get());
-      SceneDepth depth = MakeSceneDepth(ReadDepthFile(it.depth), DepthKind::kDepth, 1.0, it.depth);
-      return LoadedScene{it.image, it.depth, it.stem, "depth", a.planes,
-                         std::make_unique<ImageScene>(std::move(img), std::move(depth), k, o), std::move(png)};
+      return LoadScene({it.image, it.depth, it.mask, it.stem}, inputs, o, ModelSet{});
     };
     for (int t : a.threads) {
       SetNumThreads(t);
@@ -231,7 +230,7 @@ int RunBench(const BenchArgs& a) {
       }
       const double m = Median(mpi), rn = Median(render), ip = Median(inpaint), wr = Median(write);
       double mean_holes = 0;
-      for (double h : holes) mean_holes += h / holes.size();
+      for (double percent : holes) mean_holes += percent / holes.size();
       std::printf("%-9s %7d %6d %9.2f %9.2f %10.2f %9.2f %9.2f %7.2f\n", s.c_str(), t, a.planes, m, rn, ip, wr,
                   m + rn + ip + wr, mean_holes);
       std::fflush(stdout);

@@ -8,6 +8,7 @@
 #include "flowanything/cli/commands.h"
 #include "flowanything/estimation/flow_inputs.h"
 #include "flowanything/estimation/flow_method.h"
+#include "flowanything/io/file.h"
 #include "flowanything/io/flow_formats.h"
 #include "flowanything/io/flow_io.h"
 #include "flowanything/io/image_io.h"
@@ -29,20 +30,18 @@ struct FlowArgs {
   double max_flow = 0;
 };
 
-// Writes through a temporary file in the same folder, renamed into place: never half a file.
+// Writes through io/file.h's temporary NAME.partial, renamed into place: never half a file.
 template <typename F>
 void WriteAtomically(const fs::path& path, F write) {
-  const fs::path tmp = path.parent_path() / (".partial-" + path.filename().string());
-  try {
-    write(tmp.string());
-  } catch (...) {
-    std::error_code ec;
-    fs::remove(tmp, ec);
-    throw;
-  }
-  std::error_code ec;
-  fs::rename(tmp, path, ec);
-  if (ec) throw FileError(path.string(), "cannot write (" + ec.message() + ")");
+  AtomicFile f(path.string());
+  f.WriteWith(write);
+  f.Commit();
+}
+
+// A flow file in the format of its final name's extension (the temporary's is ".partial").
+void WriteFlowAtomically(const fs::path& path, const cv::Mat2f& flow) {
+  const FlowFileFormat format = FlowFormatOf(path.string());
+  WriteAtomically(path, [&](const std::string& p) { WriteFlowFile(p, format, flow); });
 }
 
 struct Outputs {
@@ -57,12 +56,12 @@ Outputs OutputsFor(const fs::path& flow) {
 
 void EstimateOne(const FlowMethod& method, const cv::Mat3b& img1, const cv::Mat3b& img2, const Outputs& o, const FlowArgs& a) {
   const FlowEstimate f = method.Estimate(img1, img2);
-  WriteAtomically(o.flow, [&](const std::string& p) { WriteFlowFile(p, f.flow); });
+  WriteFlowAtomically(o.flow, f.flow);
   if (a.viz) WriteAtomically(o.viz, [&](const std::string& p) { WritePng(p, FlowToColour(f.flow, a.max_flow)); });
   if (!f.info.empty()) WriteAtomically(o.uncertainty, [&](const std::string& p) { WritePfm(p, UncertaintyFromInfo(f.info)); });
   if (a.backward) {
     const FlowEstimate b = method.Estimate(img2, img1);
-    WriteAtomically(o.backward, [&](const std::string& p) { WriteFlowFile(p, b.flow); });
+    WriteFlowAtomically(o.backward, b.flow);
     const cv::Mat1b occ = ForwardBackwardOcclusion(f.flow, b.flow);
     WriteAtomically(o.occ, [&](const std::string& p) { WritePng(p, occ * 255); });
   }

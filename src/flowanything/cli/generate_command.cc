@@ -19,9 +19,6 @@
 #include "flowanything/controllers/runner.h"
 #include "flowanything/dataset/sample_writer.h"
 #include "flowanything/inpaint/inpainter.h"
-#include "flowanything/io/image_io.h"
-#include "flowanything/render/crack_closing.h"
-#include "flowanything/scene/demo_scene.h"
 #include "flowanything/util/error.h"
 #include "flowanything/util/parallel.h"
 #include "flowanything/util/progress.h"
@@ -59,47 +56,14 @@ struct GenerateArgs {
   bool resume = false, overwrite = false;
   long max_failures = -1;
   double max_megapixels = 40;
-  ModelFlags models;
+  ModelSpec models;
 };
 
-std::string Num(double v) {
-  std::ostringstream s;
-  s << v;
-  return s.str();
-}
-
-// Every numeric flag, checked where parsed: a bad value names the flag and its allowed range.
-void CheckNumbers(const GenerateArgs& a) {
-  auto finite_range = [](const char* flag, double v, double lo, double hi, bool lo_open, bool hi_open, const std::string& range) {
-    const bool ok = std::isfinite(v) && (lo_open ? v > lo : v >= lo) && (hi_open ? v < hi : v <= hi);
-    if (!ok) throw Error(std::string(flag) + ": must be " + range + ", got " + Num(v));
-  };
-  const double inf = std::numeric_limits<double>::infinity();
-  finite_range("--fov", a.fov, 0, 180, true, true, "a finite angle in degrees with 0 < fov < 180");
-  finite_range("--depth-scale", a.depth_scale, 0, inf, true, true, "finite and > 0");
-  finite_range("--object-scale", a.object_scale, 0, 1e3, false, false, "finite, in 0..1000");
-  finite_range("--min-object-area", a.min_object_area, 0, 1, false, false, "in 0..1 (a share of the image)");
-  finite_range("--max-fill", a.max_fill, 0, inf, true, true, "finite and > 0 (>= 1 turns the budget off)");
-  finite_range("--close-gap", a.close_gap, 0, 1024, false, false, "in 0..1024 plane steps");
-  finite_range("--max-megapixels", a.max_megapixels, 0, 1e4, false, false, "in 0..10000 (0: no limit)");
-  if (a.crack_radius < 0 || a.crack_radius > 8) throw Error("--crack-radius: must be in 0..8 px, got " + std::to_string(a.crack_radius));
-  if (a.planes < 2 || a.planes > 1024) throw Error("--planes: must be in 2..1024, got " + std::to_string(a.planes));
-  if (a.pairs_per_image < 1 || a.pairs_per_image > 1000000)
-    throw Error("--pairs-per-image: must be in 1..1000000, got " + std::to_string(a.pairs_per_image));
-  if (a.shard_size < 1) throw Error("--shard-size: must be >= 1, got " + std::to_string(a.shard_size));
-  if (a.shard_count < 0) throw Error("--shard-count: must be >= 0, got " + std::to_string(a.shard_count));
-  if (a.threads < 0 || a.threads > 4096) throw Error("--threads: must be in 0..4096 (0: all cores), got " + std::to_string(a.threads));
-  if (a.workers < 0 || a.workers > 4096) throw Error("--workers: must be in 0..4096 (0: one per thread), got " + std::to_string(a.workers));
-  if (a.max_failures < -1) throw Error("--max-failures: must be >= -1 (-1: never stop), got " + std::to_string(a.max_failures));
-  if (a.models.model_threads < 0 || a.models.model_threads > 4096)
-    throw Error("--model-threads: must be in 0..4096 (0: the run's --threads), got " + std::to_string(a.models.model_threads));
-  finite_range("--seg-score", a.models.seg_score_threshold, 0, 1, false, false, "in 0..1");
-  finite_range("--seg-min-area", a.models.seg_min_area, 0, 1, false, false, "in 0..1 (a share of the image)");
-}
-
-Intrinsics IntrinsicsFor(const GenerateArgs& a, int width, int height) {
-  if (a.intrinsics.empty()) return Intrinsics::FromHorizontalFov(width, height, a.fov);
-  return ParseIntrinsicsText(a.intrinsics, "--intrinsics");
+// What only the command has: threads and the shard count from the environment.
+void CheckCommandNumbers(const GenerateArgs& a) {
+  if (a.shard_count < 0) throw OptionError("shard_count", ": must be >= 0, got " + std::to_string(a.shard_count));
+  if (a.threads < 0 || a.threads > 4096)
+    throw OptionError("threads", ": must be in 0..4096 (0: all cores), got " + std::to_string(a.threads));
 }
 
 GeneratorOptions OptionsFor(const GenerateArgs& a) {
@@ -116,7 +80,6 @@ GeneratorOptions OptionsFor(const GenerateArgs& a) {
     o.ranges.Override(r.substr(0, colon), v[0], v[1]);
   }
   if (!a.motion.empty()) o.motion = ParseRigidMotion(a.motion, "--motion");
-  if (a.objects < 0 || a.objects > 254) throw Error("--objects: must be in 0..254");
   o.objects.pick.max_objects = a.objects;
   o.objects.pick.min_area_fraction = a.min_object_area;
   if (a.object_order != "largest" && a.object_order != "random")
@@ -133,65 +96,38 @@ GeneratorOptions OptionsFor(const GenerateArgs& a) {
     if (colon == std::string::npos || k < 1) throw Error("--object-motion: expected K:tx,ty,tz,ax,ay,az (K from 1), got '" + m + "'");
     o.objects.explicit_own[k] = ParseRigidMotion(m.substr(colon + 1), "--object-motion");
   }
-  if (!o.objects.explicit_own.empty() && a.objects == 0) throw Error("--object-motion needs --objects K");
   o.inpainter = a.inpaint;
-  MakeInpainter(a.inpaint);  // an unknown name fails now, before anything is loaded
   o.budget.max_fill = a.max_fill;
-  if (a.close_gap < 0) throw Error("--close-gap: must be >= 0");
   o.close_gap = a.close_gap;
   o.crack_radius = a.crack_radius;
-  CrackClosingOptions{a.crack_radius, 0, 0.5f}.Check();
   o.missing_depth = ParseMissingDepth(a.missing_depth);
-  o.budget.Check();
+  o.Check();  // every generator field, before any model loads
   return o;
 }
 
-LoadedScene Load(const InputItem& item, const GenerateArgs& a, const GeneratorOptions& o, const Models& models,
-                 bool quiet) {
-  std::string note;
-  auto png = std::make_shared<std::vector<unsigned char>>();
-  cv::Mat3b image = ReadPhoto(item.image, &note, png.get(), a.max_megapixels);
-  if (!note.empty() && !quiet) std::cerr << "flowanything: note: " << note << "\n";
-  SceneDepth depth;
-  std::string depth_source = item.depth;
-  if (item.depth_missing) throw FileError(item.image, "no depth file with its stem in the --depths folder");
-  if (!item.depth.empty()) {
-    const cv::Mat1f raw = ReadDepthFile(item.depth, ParseDepthKind(a.depth_kind));
-    if (raw.size() != image.size())
-      throw FileError(item.depth, "depth is " + std::to_string(raw.cols) + "x" + std::to_string(raw.rows) +
-                                      " but the image " + item.image + " is " + std::to_string(image.cols) + "x" +
-                                      std::to_string(image.rows));
-    depth = MakeSceneDepth(raw, ParseDepthKind(a.depth_kind), a.depth_scale, item.depth);
-  } else if (models.depth) {
-    depth = models.depth->Estimate(image, item.image);
-    depth_source = "model:" + models.depth->Name();
-  } else {
-    throw FileError(item.image, "no depth file and no depth model");
-  }
-  const Intrinsics k = IntrinsicsFor(a, image.cols, image.rows);
-  cv::Mat1i instances;
-  if (o.objects.pick.max_objects > 0) {
-    if (!item.mask.empty()) {
-      instances = ReadInstanceMask(item.mask, image.size());
-    } else if (models.segments) {
-      instances = models.segments->Segment(image, item.image);
-    }
-  }
-  return {item.image, depth_source, item.stem, item.depth.empty() ? (depth.metric ? "depth" : "inverse") : a.depth_kind, a.planes,
-          std::make_unique<ImageScene>(std::move(image), std::move(depth), k, o, instances), std::move(png)};
+SceneInputs InputsFor(const GenerateArgs& a) {
+  SceneInputs in;
+  in.depth_kind = ParseDepthKind(a.depth_kind);
+  in.depth_scale = a.depth_scale;
+  if (!a.intrinsics.empty()) in.intrinsics = ParseIntrinsicsText(a.intrinsics, "--intrinsics");
+  in.fov_deg = a.fov;
+  in.max_megapixels = a.max_megapixels;
+  in.Check();
+  return in;
 }
 
-LoadedScene LoadDemo(const GeneratorOptions& o, int planes) {
-  DemoScene demo = MakeDemoScene();
-  SceneDepth depth = MakeSceneDepth(demo.depth, DepthKind::kDepth, 1.0, "built-in demo scene");
-  return {"builtin:demo", "builtin:demo", "demo", "depth", planes,
-          std::make_unique<ImageScene>(demo.image, std::move(depth), demo.intrinsics, o, demo.instances), nullptr};
+LoadedScene Load(const InputItem& item, const SceneInputs& in, const GeneratorOptions& o, const ModelSet& models,
+                 bool quiet) {
+  if (item.depth_missing) throw FileError(item.image, "no depth file with its stem in the --depths folder");
+  LoadedScene s = LoadScene({item.image, item.depth, item.mask, item.stem}, in, o, models);
+  if (!quiet)
+    for (const std::string& note : s.notes) std::cerr << "flowanything: note: " << note << "\n";
+  return s;
 }
 
 RunOptions RunOptionsFor(const GenerateArgs& a) {
   RunOptions ro;
   ro.writer = {ParseFlowFormat(a.format), ParseLayout(a.layout), a.save_depth, a.preview};
-  if (a.planes < 2 || a.planes > 1024) throw Error("--planes: must be in 2..1024");
   ro.workers = a.workers;
   ro.pairs_per_image = a.pairs_per_image;
   ro.seed = a.seed;
@@ -205,17 +141,18 @@ RunOptions RunOptionsFor(const GenerateArgs& a) {
 }
 
 int RunGenerate(const GenerateArgs& a) {
-  CheckNumbers(a);
-  if (!a.intrinsics.empty()) IntrinsicsFor(a, 2, 2);  // checked now, not per photo
+  CheckCommandNumbers(a);
+  const SceneInputs inputs = InputsFor(a);  // --intrinsics and --depth-kind checked now, not per photo
   SetNumThreads(a.threads);
   // Every option is checked before any model loads or anything is written.
   const RunOptions ro = RunOptionsFor(a);
   GeneratorOptions options = OptionsFor(a);
-  const Models models = LoadModels(a.models, NumThreads());
+  a.models.Check();
+  const ModelSet models = LoadModels(a.models, NumThreads());
   options.inpainter_model = models.inpainter;
   options.mpi_model = models.mpi;
 
-  if (!a.quiet && models.depth && models.depth->Name() == "geometric-prior" && a.depth.empty() && a.depths.empty() &&
+  if (!a.quiet && models.depth_is_prior && a.depth.empty() && a.depths.empty() &&
       (!a.image.empty() || !a.images.empty() || !a.list.empty()))
     std::cerr << "flowanything: note: no depth file or --depth-model: using the weight-free geometric depth prior; "
                  "real datasets should use a depth model (docs/models.md)\n";
@@ -226,14 +163,14 @@ int RunGenerate(const GenerateArgs& a) {
   if (!a.image.empty() || !a.depth.empty()) {
     if (a.image.empty()) throw Error("--depth needs --image");
     items.push_back({a.image, a.depth, a.mask, SampleStem(a.image)});
-    first = Load(items[0], a, options, models, a.quiet);
+    first = Load(items[0], inputs, options, models, a.quiet);
   } else if (!a.images.empty() || !a.list.empty()) {
     if (!a.images.empty() && !a.list.empty()) throw Error("--images and --list: give one of them");
     items = a.list.empty() ? ListInputs(a.images, a.depths, a.masks) : ListInputsFromFile(a.list, a.depths, a.masks);
   } else {
     if (!a.quiet) std::cerr << "flowanything: no --image given: using the built-in RGB-D demo scene (640x480)\n";
     items.push_back({"builtin:demo", "builtin:demo", "", "demo"});
-    first = LoadDemo(options, a.planes);
+    first = LoadDemoScene(options);
   }
   std::mutex model_mutex;  // the model providers serve one call at a time
   const SceneLoader loader = [&](const InputItem& item) -> LoadedScene {
@@ -243,7 +180,7 @@ int RunGenerate(const GenerateArgs& a) {
       return s;
     }
     std::lock_guard<std::mutex> lock(model_mutex);
-    return Load(item, a, options, models, a.quiet);
+    return Load(item, inputs, options, models, a.quiet);
   };
   InstallStopHandlers();
   std::unique_ptr<ProgressBar> progress;

@@ -7,7 +7,9 @@
 #include <memory>
 #include <optional>
 #include <set>
+#include <variant>
 
+#include "flowanything/cli/cli.h"
 #include "flowanything/cli/commands.h"
 #include "flowanything/cli/stop_signal.h"
 #include "flowanything/io/file.h"
@@ -53,32 +55,11 @@ train::TrainOptions Resolve(TrainArgs& a, CLI::App& c, std::string* model_note) 
       std::replace(n.begin(), n.end(), '-', '_');
       given_fields.insert(n);
     }
-  auto given = [&](const char* flag) { return c.count(flag) > 0; };
-  const train::TrainOptions& f = a.o;
-  if (given("--model")) o.model = f.model;
-  if (given("--init")) o.init = f.init;
-  if (given("--data")) o.data = f.data;
-  if (given("--out")) o.out = f.out;
-  if (given("--steps")) o.steps = f.steps;
-  if (given("--batch")) o.batch = f.batch;
-  if (given("--lr")) o.lr = f.lr;
-  if (given("--wd")) o.wd = f.wd;
-  if (given("--clip")) o.clip = f.clip;
-  if (given("--gamma")) o.gamma = f.gamma;
-  if (given("--max-flow")) o.max_flow = f.max_flow;
-  if (given("--iters")) o.iters = f.iters;
-  if (given("--freeze-bn")) o.freeze_bn = f.freeze_bn;
-  if (given("--seed")) o.seed = f.seed;
-  if (given("--threads")) o.threads = f.threads;
-  if (given("--workers")) o.workers = f.workers;
-  if (given("--checkpoint-every")) o.checkpoint_every = f.checkpoint_every;
-  if (given("--keep-checkpoints")) o.keep_checkpoints = f.keep_checkpoints;
-  if (given("--val-every")) o.val_every = f.val_every;
-  if (given("--val-max-pairs")) o.val_max_pairs = f.val_max_pairs;
-  if (given("--val-iters")) o.val_iters = f.val_iters;
-  if (given("--log-every")) o.log_every = f.log_every;
+  auto given = [&](const std::string& flag) { return c.count(flag) > 0; };
+  for (const train::TrainField& field : train::TrainFields())  // flags win over --config
+    if (given(FlagForField(field.name))) std::visit([&](auto m) { o.*m = a.o.*m; }, field.member);
   if (a.no_augment) o.augment = false;
-  o.resume = f.resume;
+  o.resume = a.o.resume;
   if (given("--crop")) {
     const size_t comma = a.crop.find(',');
     try {
@@ -155,38 +136,13 @@ std::function<int()> AddTrainCommand(CLI::App& app) {
       "Train or fine-tune RAFT / SEA-RAFT (the official losses, AdamW + OneCycle, clipping, augmentation) on generated\n"
       "datasets and the standard benchmarks; checkpoints, --resume, validation, log.jsonl (see `plot`), and data-parallel\n"
       "runs over several processes or machines (torchrun / Slurm variables). docs/training.md has every flag and recipes.");
-  c->add_option("--model", o.model, "raft | raft-small | sea-raft-s | sea-raft-m | sea-raft-l | SEA-RAFT CONFIG.json (its gamma, lr, wdecay,\n"
-                "image_size, batch_size, num_steps, iters, clip and epsilon are the defaults of those flags)")->capture_default_str();
-  c->add_option("--init", o.init, "Start from this checkpoint (.pth / .safetensors, e.g. the released weights); default: random init");
-  c->add_option("--data", o.data,
-                "Data spec: [KIND:]PATH[*WEIGHT] joined by '+', e.g. fa:out/set*2+kitti:/data/kitti. Kinds: fa (a generated\n"
-                "dataset, any layout; the default for a bare path), chairs, things, things-clean, sintel, sintel-clean, sintel-final,\n"
-                "kitti, hd1k, spring");
-  c->add_option("--out", o.out, "Run folder: config.json, log.jsonl, checkpoints/, final.pth");
+  for (const train::TrainField& field : train::TrainFields())
+    std::visit([&](auto m) { c->add_option(FlagForField(field.name), o.*m, field.help)->capture_default_str(); }, field.member);
   c->add_option("--config", a.config, "JSON file with the same fields (model, data, steps, batch, crop: [H, W], lr, wd, ...); flags win");
   c->add_flag("--resume", o.resume, "Continue the run in --out from its newest checkpoint (its config.json is used)");
-  c->add_option("--steps", o.steps, "Optimizer steps")->capture_default_str();
-  c->add_option("--batch", o.batch, "Global batch (over all processes)")->capture_default_str();
   c->add_option("--crop", a.crop, "Training crop H,W (>= 128; multiples of 8 for RAFT; default 368,496, a SEA-RAFT config's image_size)");
-  c->add_option("--lr", o.lr, "OneCycle maximum learning rate")->capture_default_str();
-  c->add_option("--wd", o.wd, "AdamW weight decay")->capture_default_str();
-  c->add_option("--clip", o.clip, "Gradient-norm clip (0: off)")->capture_default_str();
-  c->add_option("--gamma", o.gamma, "Sequence-loss decay (default: RAFT 0.8; SEA-RAFT 0.85 or its config's)")->capture_default_str();
-  c->add_option("--max-flow", o.max_flow, "GT flow longer than this is left out of the loss")->capture_default_str();
-  c->add_option("--iters", o.iters, "Refinement iterations per forward (0: the model's, RAFT 12, SEA-RAFT 4)")->capture_default_str();
-  c->add_option("--freeze-bn", o.freeze_bn, "auto (RAFT: frozen when fine-tuning from --init; SEA-RAFT: never) | yes | no")->capture_default_str();
-  c->add_option("--seed", o.seed, "Seed of the data order, augmentation and random init")->capture_default_str();
-  c->add_option("--threads", o.threads, "LibTorch threads per process (0: cores / local processes)")->capture_default_str();
-  c->add_option("--workers", o.workers, "Data-loading threads")->capture_default_str();
-  c->add_flag("--no-augment", a.no_augment, "No augmentation (centre crops only), for checks");
-  c->add_option("--checkpoint-every", o.checkpoint_every, "Steps between checkpoints")->capture_default_str();
-  c->add_option("--keep-checkpoints", o.keep_checkpoints, "Newest checkpoints kept")->capture_default_str();
   c->add_option("--val", a.val, "Validation folder KIND:PATH (sintel, kitti, middlebury, generated); repeatable");
-  c->add_option("--val-every", o.val_every, "Steps between validations (0: at the end only)")->capture_default_str();
-  c->add_option("--val-max-pairs", o.val_max_pairs, "At most this many pairs per validation set (0: all)")->capture_default_str();
-  c->add_option("--val-iters", o.val_iters, "Iterations at validation (0: the official protocol's: RAFT sintel 32, others 24; SEA-RAFT its config's)")
-      ->capture_default_str();
-  c->add_option("--log-every", o.log_every, "Steps between lines of log.jsonl")->capture_default_str();
+  c->add_flag("--no-augment", a.no_augment, "No augmentation (centre crops only), for checks");
   c->add_flag("--quiet,-q", a.quiet, "No progress bar or messages");
   return [args, c] { return RunTrain(*args, *c); };
 }

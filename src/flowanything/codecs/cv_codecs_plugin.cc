@@ -6,7 +6,9 @@
 #include <opencv2/videoio.hpp>
 #include <opencv2/ximgproc/segmentation.hpp>
 
+#include "flowanything/estimation/cv_flow.h"
 #include "flowanything/io/image_codec.h"
+#include "flowanything/scene/graph_segmentation.h"
 
 namespace {
 
@@ -74,13 +76,32 @@ bool GraphSegmentation(const cv::Mat& image, double sigma, float k, int min_size
 
 }  // namespace
 
-extern "C" __attribute__((visibility("default"))) const fa::CvCodecsPluginApi* fa_cvcodecs_plugin_api() {
+// The plugin's exports, one table per door; the only extern "C" here.
+#define FA_PLUGIN_EXPORT extern "C" __attribute__((visibility("default")))
+
+FA_PLUGIN_EXPORT const fa::CvCodecsPluginApi* fa_cvcodecs_plugin_api() {
   static const fa::CvCodecsPluginApi api = [] {
     fa::CvCodecsPluginApi a;
     a.decode = &Decode;
     a.encode = &Encode;
+    return a;
+  }();
+  return &api;
+}
+
+FA_PLUGIN_EXPORT const fa::CvFlowPluginApi* fa_cv_flow_api() {
+  static const fa::CvFlowPluginApi api = [] {
+    fa::CvFlowPluginApi a;
     a.read_video = &ReadVideo;
     a.deepflow = &DeepFlow;
+    return a;
+  }();
+  return &api;
+}
+
+FA_PLUGIN_EXPORT const fa::GraphSegmentationPluginApi* fa_cv_segmentation_api() {
+  static const fa::GraphSegmentationPluginApi api = [] {
+    fa::GraphSegmentationPluginApi a;
     a.graph_segmentation = &GraphSegmentation;
     return a;
   }();

@@ -7,17 +7,12 @@
 #include "flowanything/dataset/layout.h"
 #include "flowanything/io/file.h"
 #include "flowanything/util/error.h"
+#include "flowanything/util/path.h"
 
 namespace fs = std::filesystem;
 
 namespace fa {
 namespace {
-
-std::string LowerExt(const std::string& path) {
-  std::string e = fs::path(path).extension().string();
-  std::transform(e.begin(), e.end(), e.begin(), ::tolower);
-  return e;
-}
 
 std::vector<std::string> SortedFiles(const std::string& dir, bool (*keep)(const std::string&)) {
   std::error_code ec;
@@ -59,17 +54,7 @@ void CheckUniqueStems(const std::vector<InputItem>& items, bool webdataset_keys)
   }
 }
 
-bool IsImageFile(const std::string& path) {
-  static const char* exts[] = {".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".ppm"};
-  const std::string e = LowerExt(path);
-  return std::any_of(std::begin(exts), std::end(exts), [&](const char* x) { return e == x; });
-}
-
-bool IsDepthFile(const std::string& path) {
-  static const char* exts[] = {".png", ".pfm", ".tif", ".tiff", ".exr"};
-  const std::string e = LowerExt(path);
-  return std::any_of(std::begin(exts), std::end(exts), [&](const char* x) { return e == x; });
-}
+bool IsDepthFile(const std::string& path) { return HasExtension(path, {".png", ".pfm", ".tif", ".tiff", ".exr"}); }
 
 namespace {
 
@@ -81,7 +66,7 @@ std::vector<InputItem> MatchInputs(std::vector<InputItem> items, const std::stri
 std::vector<InputItem> ListInputs(const std::string& images_dir, const std::string& depths_dir,
                                   const std::string& masks_dir) {
   std::vector<InputItem> items;
-  for (const std::string& p : SortedFiles(images_dir, IsImageFile))
+  for (const std::string& p : SortedFiles(images_dir, IsImagePath))
     items.push_back({p, "", "", SampleStem(p)});
   if (items.empty()) throw FileError(images_dir, "no images (png, jpg, jpeg, bmp, tif, tiff, webp, ppm)");
   return MatchInputs(std::move(items), depths_dir, masks_dir);
@@ -113,7 +98,7 @@ std::vector<InputItem> MatchInputs(std::vector<InputItem> items, const std::stri
   CheckUniqueStems(items);
   if (!masks_dir.empty()) {
     std::map<std::string, std::string> masks;
-    for (const std::string& p : SortedFiles(masks_dir, IsImageFile)) masks.emplace(SampleStem(p), p);
+    for (const std::string& p : SortedFiles(masks_dir, IsImagePath)) masks.emplace(SampleStem(p), p);
     for (InputItem& it : items) {
       const auto f = masks.find(it.stem);
       if (f != masks.end()) it.mask = f->second;

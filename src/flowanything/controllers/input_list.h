@@ -13,10 +13,10 @@ struct InputItem {
   bool depth_missing = false;  // a depth folder was given but holds no file of this stem
 };
 
-bool IsImageFile(const std::string& path);
 // Throws fa::Error naming both files when two inputs have the same stem (their sample ids would
 // collide) or, with `webdataset_keys`, the same webdataset key (DatasetLayout::WebDatasetKey).
 void CheckUniqueStems(const std::vector<InputItem>& items, bool webdataset_keys = false);
+// Depth maps by extension (photos: IsImagePath of util/path.h).
 bool IsDepthFile(const std::string& path);
 
 // Images of `images_dir` (not recursive, sorted by name) with the depth file of the same stem in

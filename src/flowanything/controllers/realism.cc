@@ -465,8 +465,8 @@ RealismReport PoolReports(const std::vector<RealismReport>& reports, const std::
 
 nlohmann::json RealismReport::Json() const {
   auto num = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
-  nlohmann::json rows = nlohmann::json::array();
-  for (const RealismRow& r : this->rows) {
+  nlohmann::json row_list = nlohmann::json::array();
+  for (const RealismRow& r : rows) {
     nlohmann::json j{{"method", r.method}, {"ms", r.ms}, {"filled_fraction", r.filled_fraction}};
     for (int k = 0; k < kRegionCount; ++k) {
       const RegionScore& s = r.regions[k];
@@ -474,10 +474,10 @@ nlohmann::json RealismReport::Json() const {
       if (s.marked >= 0) j[RealismRegionName(k)]["fill_mask_recall"] = num(s.MarkedFraction());
     }
     if (r.marked >= 0) j["fill_mask_precision"] = num(r.Precision());
-    rows.push_back(j);
+    row_list.push_back(j);
   }
   return {{"source", source}, {"width", width}, {"height", height}, {"pairs", pairs},
-          {"regions_from", true_geometry ? "true geometry" : "forward splat"}, {"rows", rows}};
+          {"regions_from", true_geometry ? "true geometry" : "forward splat"}, {"rows", row_list}};
 }
 
 std::string RealismReport::Table() const {

@@ -109,10 +109,7 @@ RefineSummary RefineDataset(const std::string& dataset, const RefinePassOptions&
                   std::to_string(result.rows) + ", img2 is " + std::to_string(j.img2.cols) + "x" + std::to_string(j.img2.rows));
     cv::Mat3b refined = j.img2.clone();
     result.copyTo(refined, j.hole);  // only fill pixels change
-    const std::vector<unsigned char> png = EncodePng(refined);
-    const std::string tmp = j.img2_path + ".inpaint-partial";
-    WriteFileBytes(tmp, png);
-    fs::rename(tmp, j.img2_path);
+    WriteFileAtomically(j.img2_path, EncodePng(refined));
     std::fprintf(record, "%s\n", j.id.c_str());
     std::fflush(record);
     ++summary.refined;

@@ -6,6 +6,7 @@
 #include <filesystem>
 
 #include "flowanything/dataset/jsonl.h"
+#include "flowanything/io/file.h"
 #include "flowanything/util/error.h"
 #include "flowanything/util/rng.h"
 
@@ -58,7 +59,7 @@ bool IsRunTar(const std::string& prefix, const std::string& name) {
   for (size_t i = prefix.size(); i < prefix.size() + 6; ++i)
     if (!std::isdigit(static_cast<unsigned char>(name[i]))) return false;
   const std::string rest = name.substr(prefix.size() + 6);
-  return rest == ".tar" || rest == ".tar.partial";
+  return rest == ".tar" || rest == PartialPath(".tar");
 }
 
 RunPlan MakeRunPlan(const std::vector<InputItem>& inputs, const PlanOptions& o, const DiskState& disk) {
@@ -76,7 +77,7 @@ RunPlan MakeRunPlan(const std::vector<InputItem>& inputs, const PlanOptions& o, 
     const std::string name = fs::path(e.path).filename().string();
     if (tar && IsRunTar(plan.tar_prefix, name)) {
       // A fresh start removes this shard's old tars; a resume only unfinished ones.
-      if (!o.resume || name.ends_with(".partial"))
+      if (!o.resume || IsPartialName(name))
         plan.debris.push_back(e.path);
       else if (e.path == name)
         complete_tars.insert(name);
@@ -93,7 +94,7 @@ RunPlan MakeRunPlan(const std::vector<InputItem>& inputs, const PlanOptions& o, 
       for (const std::string& d : removed_dirs) inside_removed |= e.path.starts_with(d + "/");
       if (inside_removed) continue;
       const std::string name = fs::path(e.path).filename().string();
-      const bool partial = name.size() > 8 && name.ends_with(".partial");
+      const bool partial = IsPartialName(name);
       const std::string id = DatasetLayout::SampleIdOfName(name);
       if (mine.count(id) && (partial || !disk.done_ids.count(id))) {
         plan.debris.push_back(e.path);

@@ -63,8 +63,10 @@ std::string OutOfMemory(const InputItem& it, const std::string& stage) {
 }  // namespace
 
 void RunOptions::Check() const {
-  if (workers < 0) throw OptionError("workers", ": must be >= 0 (0: one per core), got " + std::to_string(workers));
-  if (pairs_per_image < 1) throw OptionError("pairs_per_image", ": must be >= 1, got " + std::to_string(pairs_per_image));
+  if (workers < 0 || workers > 4096)
+    throw OptionError("workers", ": must be in 0..4096 (0: one per thread), got " + std::to_string(workers));
+  if (pairs_per_image < 1 || pairs_per_image > 1000000)
+    throw OptionError("pairs_per_image", ": must be in 1..1000000, got " + std::to_string(pairs_per_image));
   if (max_failures < -1) throw OptionError("max_failures", ": must be >= -1 (-1: never stop), got " + std::to_string(max_failures));
   if (tar_shard_size < 1) throw OptionError("shard_size", ": must be >= 1, got " + std::to_string(tar_shard_size));
   if (resume && overwrite) throw OptionError("resume", ": cannot be combined with overwrite");
@@ -198,12 +200,12 @@ RunSummary RunDataset(const std::vector<InputItem>& inputs, const SceneLoader& l
         std::lock_guard<std::mutex> l(in.mutex);
         if (--in.remaining == 0) in.scene.reset();  // its last pair: free the scene
       }
-      std::lock_guard<std::mutex> lock(mutex);
+      std::lock_guard<std::mutex> l(mutex);  // (`lock` is the folder's)
       summary.load_ms += load_ms;
       summary.render_ms += render_ms;
       summary.write_ms += write_ms;
     } catch (...) {  // a programming error or a broken output folder: stop all
-      std::lock_guard<std::mutex> lock(mutex);
+      std::lock_guard<std::mutex> l(mutex);
       if (!fatal) fatal = std::current_exception();
       abort = true;
     }

@@ -12,16 +12,10 @@
 #include "flowanything/controllers/run_plan.h"
 #include "flowanything/dataset/sample_writer.h"
 #include "flowanything/generator/pair_generator.h"
+#include "flowanything/generator/scene_loader.h"
 
 namespace fa {
 
-// One image loaded and ready: the scene (MPIs built) and what the manifest says about it.
-struct LoadedScene {
-  std::string image_path, depth_source, stem, depth_kind;
-  int planes = 64;
-  std::unique_ptr<ImageScene> scene;
-  std::shared_ptr<const std::vector<unsigned char>> img1_png;  // the photo's PNG bytes, if reusable
-};
 // Loads one input; throws fa::Error for bad input (recorded as a failure, the run goes on). Any
 // other exception is a programming error and stops the run.
 using SceneLoader = std::function<LoadedScene(const InputItem&)>;

@@ -1,15 +1,13 @@
 #include "flowanything/controllers/sample_sink.h"
 
 #include <algorithm>
-#include <filesystem>
 
 #include "flowanything/dataset/jsonl.h"
 #include "flowanything/dataset/layout.h"
+#include "flowanything/io/file.h"
 #include "flowanything/io/tar_reader.h"
 #include "flowanything/io/tar_writer.h"
 #include "flowanything/util/error.h"
-
-namespace fs = std::filesystem;
 
 namespace fa {
 
@@ -95,7 +93,7 @@ void TarShardSink::Accounted(long ordinal, std::optional<EncodedSample> sample) 
 void TarShardSink::Write(long t, State& s, long ordinal, EncodedSample& sample) {
   const std::string json = JsonLineText(sample.line);
   const std::string json_name = DatasetLayout::WebDatasetKey(sample.id) + ".json";
-  if (!s.writer) s.writer = std::make_unique<TarWriter>(dir_ + "/" + plan_.TarName(t) + ".partial");
+  if (!s.writer) s.writer = std::make_unique<TarWriter>(PartialPath(dir_ + "/" + plan_.TarName(t)));
   for (const EncodedFile& f : sample.files) s.writer->Add(f.rel_path, f.bytes);
   s.writer->Add(json_name, std::vector<unsigned char>(json.begin(), json.end() - 1));  // no newline
   s.lines.emplace_back(ordinal, std::move(sample.line));
@@ -108,7 +106,7 @@ void TarShardSink::Finalize(long t, State& s) {
   std::vector<nlohmann::json>& lines = finished_[t];  // empty for a tar not renamed
   if (done->writer && !done->broken) {
     done->writer->Finish();
-    fs::rename(dir_ + "/" + plan_.TarName(t) + ".partial", dir_ + "/" + plan_.TarName(t));
+    CommitPartial(dir_ + "/" + plan_.TarName(t));  // not an AtomicFile: a broken tar stays as debris
     std::sort(done->lines.begin(), done->lines.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
     for (auto& [o, line] : done->lines) lines.push_back(std::move(line));
   }

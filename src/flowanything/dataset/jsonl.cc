@@ -133,17 +133,14 @@ std::string JsonLineText(const nlohmann::json& j) {
 }
 
 JsonLinesFile::JsonLinesFile(std::string path, const std::vector<nlohmann::json>& keep, bool lazy) : path_(std::move(path)) {
-  std::error_code ec;
   if (lazy && keep.empty()) {
+    std::error_code ec;
     std::filesystem::remove(path_, ec);
     return;
   }
   std::string text;
   for (const nlohmann::json& j : keep) text += JsonLineText(j);
-  const std::string tmp = path_ + ".partial";
-  WriteFileBytes(tmp, text.data(), text.size());
-  std::filesystem::rename(tmp, path_, ec);
-  if (ec) throw FileError(path_, "cannot write (" + ec.message() + ")");
+  WriteFileAtomically(path_, text);
   lines_ = static_cast<long>(keep.size());
 }
 

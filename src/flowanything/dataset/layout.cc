@@ -6,32 +6,26 @@
 #include <filesystem>
 
 #include "flowanything/dataset/jsonl.h"
+#include "flowanything/io/file.h"
+#include "flowanything/util/enum_names.h"
 #include "flowanything/util/error.h"
 
 namespace fa {
 
-Layout ParseLayout(const std::string& s) {
-  if (s == "samples") return Layout::kSamples;
-  if (s == "flat") return Layout::kFlat;
-  if (s == "webdataset") return Layout::kWebDataset;
-  throw OptionError("layout", ": unknown layout '" + s + "' (samples, flat, webdataset)");
-}
+namespace {
 
-const char* LayoutName(Layout layout) {
-  switch (layout) {
-    case Layout::kSamples: return "samples";
-    case Layout::kFlat: return "flat";
-    case Layout::kWebDataset: return "webdataset";
-  }
-  return "?";
-}
+constexpr EnumName<Layout> kLayoutNames[] = {
+    {Layout::kSamples, "samples"}, {Layout::kFlat, "flat"}, {Layout::kWebDataset, "webdataset"}};
+constexpr EnumName<FlowFormat> kFlowFormatNames[] = {
+    {FlowFormat::kFlo, "flo"}, {FlowFormat::kKitti, "kitti"}, {FlowFormat::kBoth, "both"}};
 
-FlowFormat ParseFlowFormat(const std::string& s) {
-  if (s == "flo") return FlowFormat::kFlo;
-  if (s == "kitti") return FlowFormat::kKitti;
-  if (s == "both") return FlowFormat::kBoth;
-  throw OptionError("format", ": unknown format '" + s + "' (flo, kitti, both)");
-}
+}  // namespace
+
+Layout ParseLayout(const std::string& s) { return EnumFromName(kLayoutNames, s, "layout", "layout"); }
+
+const char* LayoutName(Layout layout) { return EnumToName(kLayoutNames, layout); }
+
+FlowFormat ParseFlowFormat(const std::string& s) { return EnumFromName(kFlowFormatNames, s, "format", "format"); }
 
 std::string SampleId(const std::string& stem, int pair) {
   char id[16];
@@ -65,7 +59,8 @@ std::string DatasetLayout::RelPath(const std::string& id, const std::string& rol
 }
 
 std::string DatasetLayout::SampleIdOfName(std::string name) {
-  for (const char* ext : {".partial", ".png", ".flo", ".pfm"}) {
+  if (IsPartialName(name)) name.resize(name.size() - kPartialSuffix.size());  // io/file.h's temporaries
+  for (const char* ext : {".png", ".flo", ".pfm"}) {
     const size_t n = std::strlen(ext);
     if (name.size() > n && name.compare(name.size() - n, n, ext) == 0) name.resize(name.size() - n);
   }

@@ -35,7 +35,8 @@ class DatasetLayout {
   // The webdataset key of an id: dots become '_' (the webdataset library splits keys at the first dot).
   static std::string WebDatasetKey(const std::string& id);
   // The sample id that a file or folder name of the samples/flat layouts belongs to: the name less
-  // ".partial" and a file extension ("a_000.partial" -> "a_000", "a_000.png" -> "a_000").
+  // ".partial" (io/file.h's temporary names) and a file extension ("a_000.partial" -> "a_000",
+  // "a_000.png" -> "a_000").
   static std::string SampleIdOfName(std::string name);
 
  private:

@@ -123,42 +123,34 @@ void SampleWriter::WriteFiles(const EncodedSample& sample) const {
   const bool flat = options_.layout == Layout::kFlat;
   const std::vector<EncodedFile>& files = sample.files;
 
-  // Write under temporary names, then rename into place: a crash leaves only ".partial" debris.
-  const std::string partial = flat ? "" : out_dir_ + "/" + sample.id + ".partial";
-  std::vector<std::pair<std::string, std::string>> renames;  // tmp -> final
+  // Written under io/file.h's temporary names, then renamed into place: a crash leaves only
+  // ".partial" debris (samples layout: the folder ID.partial/, renamed whole).
+  std::vector<std::string> written;  // flat: final paths of this sample's files, removed again on an error
   std::error_code ec;
   try {
-    if (!flat) {
-      fs::remove_all(partial, ec);
-      fs::create_directories(partial);
-    }
-    for (const EncodedFile& f : files) {
-      const std::string final_path = out_dir_ + "/" + f.rel_path;
-      if (flat) {
-        fs::create_directories(fs::path(final_path).parent_path());
-        const std::string tmp = final_path + ".partial";
-        WriteFileBytes(tmp, f.bytes);
-        renames.emplace_back(tmp, final_path);
-      } else {
-        WriteFileBytes(partial + "/" + fs::path(f.rel_path).filename().string(), f.bytes);
-      }
-    }
     if (flat) {
-      for (const auto& [tmp, dst] : renames) fs::rename(tmp, dst);
+      std::vector<AtomicFile> temps;
+      temps.reserve(files.size());
+      for (const EncodedFile& f : files) {
+        const std::string final_path = out_dir_ + "/" + f.rel_path;
+        fs::create_directories(fs::path(final_path).parent_path());
+        temps.emplace_back(final_path).Write(f.bytes);
+        written.push_back(final_path);
+      }
+      for (AtomicFile& t : temps) t.Commit();  // only when every file is written
     } else {
-      const std::string dst = out_dir_ + "/" + sample.id;
-      fs::remove_all(dst, ec);
-      fs::rename(partial, dst);
+      AtomicFile dir(out_dir_ + "/" + sample.id);
+      fs::remove_all(dir.temp_path(), ec);
+      fs::create_directories(dir.temp_path());
+      for (const EncodedFile& f : files)
+        WriteFileBytes(dir.temp_path() + "/" + fs::path(f.rel_path).filename().string(), f.bytes);
+      fs::remove_all(dir.path(), ec);
+      dir.Commit();
     }
-  } catch (const std::exception& e) {
-    if (!flat) fs::remove_all(partial, ec);
-    for (const auto& [tmp, dst] : renames) {
-      fs::remove(tmp, ec);
-      fs::remove(dst, ec);
-    }
+  } catch (const std::exception& e) {  // the guards have removed the temporaries
+    for (const std::string& dst : written) fs::remove(dst, ec);
     throw Error(std::string("writing sample ") + sample.id + " failed: " + e.what());
   }
-
 }
 
 nlohmann::json SampleWriter::Write(const Pair& pair, const SampleInfo& info, Manifest* manifest) {

@@ -3,38 +3,32 @@
 #include <algorithm>
 #include <climits>
 #include <cmath>
-#include <filesystem>
 #include <limits>
 #include <vector>
 
 
 #include "flowanything/io/flow_io.h"
 #include "flowanything/io/image_io.h"
+#include "flowanything/util/enum_names.h"
 #include "flowanything/util/error.h"
+#include "flowanything/util/path.h"
 
 namespace fa {
 
-DepthKind ParseDepthKind(const std::string& name) {
-  if (name == "depth") return DepthKind::kDepth;
-  if (name == "disparity") return DepthKind::kDisparity;
-  if (name == "inverse") return DepthKind::kInverse;
-  throw OptionError("depth_kind", ": unknown kind '" + name + "' (depth, disparity, inverse)");
-}
+namespace {
 
-const char* DepthKindName(DepthKind kind) {
-  switch (kind) {
-    case DepthKind::kDepth: return "depth";
-    case DepthKind::kDisparity: return "disparity";
-    case DepthKind::kInverse: return "inverse";
-  }
-  return "?";
-}
+constexpr EnumName<DepthKind> kDepthKindNames[] = {
+    {DepthKind::kDepth, "depth"}, {DepthKind::kDisparity, "disparity"}, {DepthKind::kInverse, "inverse"}};
+
+}  // namespace
+
+DepthKind ParseDepthKind(const std::string& name) { return EnumFromName(kDepthKindNames, name, "depth_kind", "kind"); }
+
+const char* DepthKindName(DepthKind kind) { return EnumToName(kDepthKindNames, kind); }
 
 cv::Mat1f ReadDepthFile(const std::string& path, DepthKind kind) {
-  std::string ext = std::filesystem::path(path).extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(), ::tolower);
   cv::Mat m;
-  if (ext == ".pfm") {
+  if (LowerExtension(path) == ".pfm") {
     m = ReadPfm(path);
   } else {
     m = DecodeImageFile(path);

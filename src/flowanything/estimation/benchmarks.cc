@@ -10,6 +10,7 @@
 #include "flowanything/io/dir_list.h"
 #include "flowanything/io/file.h"
 #include "flowanything/io/tar_reader.h"
+#include "flowanything/util/enum_names.h"
 #include "flowanything/util/error.h"
 
 namespace fs = std::filesystem;
@@ -100,11 +101,11 @@ std::vector<BenchmarkPair> Generated(const std::string& root, const std::string&
 }  // namespace
 
 BenchmarkKind ParseBenchmarkKind(const std::string& name) {
-  if (name == "sintel") return BenchmarkKind::kSintel;
-  if (name == "kitti") return BenchmarkKind::kKitti;
-  if (name == "middlebury") return BenchmarkKind::kMiddlebury;
-  if (name == "generated") return BenchmarkKind::kGenerated;
-  throw OptionError("benchmark", ": unknown benchmark '" + name + "' (sintel, kitti, middlebury, generated)");
+  static constexpr EnumName<BenchmarkKind> kNames[] = {{BenchmarkKind::kSintel, "sintel"},
+                                                       {BenchmarkKind::kKitti, "kitti"},
+                                                       {BenchmarkKind::kMiddlebury, "middlebury"},
+                                                       {BenchmarkKind::kGenerated, "generated"}};
+  return EnumFromName(kNames, name, "benchmark", "benchmark");
 }
 
 std::vector<BenchmarkPair> ListBenchmark(BenchmarkKind kind, const std::string& root, const std::string& pass,

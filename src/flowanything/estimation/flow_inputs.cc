@@ -7,26 +7,21 @@
 #include <map>
 #include <sstream>
 
-#include "flowanything/io/image_codec.h"
+#include "flowanything/estimation/cv_flow.h"
 #include "flowanything/util/error.h"
+#include "flowanything/util/path.h"
 
 namespace fs = std::filesystem;
 
 namespace fa {
 namespace {
 
-bool IsImage(const fs::path& p) {
-  std::string e = p.extension().string();
-  std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) { return std::tolower(c); });
-  return e == ".png" || e == ".jpg" || e == ".jpeg" || e == ".bmp" || e == ".tif" || e == ".tiff" || e == ".ppm" || e == ".webp";
-}
-
 std::vector<fs::path> Images(const std::string& dir) {
   std::error_code ec;
   if (!fs::is_directory(dir, ec)) throw FileError(dir, "not a folder");
   std::vector<fs::path> v;
   for (const auto& e : fs::directory_iterator(dir, ec))
-    if (e.is_regular_file(ec) && IsImage(e.path())) v.push_back(e.path());
+    if (e.is_regular_file(ec) && IsImagePath(e.path().string())) v.push_back(e.path());
   std::sort(v.begin(), v.end());
   return v;
 }
@@ -79,7 +74,7 @@ std::vector<FlowPairInput> PairsFromVideo(const std::string& path, std::vector<c
   std::error_code ec;
   if (!fs::is_regular_file(path, ec)) throw FileError(path, "no such video file");
   std::string why, error;
-  const CvCodecsPluginApi* api = CvCodecsPlugin(&why);
+  const CvFlowPluginApi* api = CvFlowPlugin(&why);
   if (!api) throw FileError(path, "reading videos needs OpenCV's videoio: " + why);
   frames->clear();
   if (!api->read_video(path, frames, 100000, &error)) throw FileError(path, FirstLine(error));

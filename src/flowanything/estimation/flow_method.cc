@@ -5,7 +5,7 @@
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
 
-#include "flowanything/io/image_codec.h"
+#include "flowanything/estimation/cv_flow.h"
 #include "flowanything/estimation/flow_network.h"
 #include "flowanything/util/error.h"
 
@@ -49,7 +49,7 @@ class ClassicalMethod : public FlowMethod {
       cv::calcOpticalFlowFarneback(g1, g2, flow, 0.5, 5, 15, 3, 5, 1.2, 0);
     } else {
       std::string why, error;
-      const CvCodecsPluginApi* api = CvCodecsPlugin(&why);
+      const CvFlowPluginApi* api = CvFlowPlugin(&why);
       if (!api) throw OptionError("model", " deepflow: needs OpenCV's optflow through " + why);
       if (!api->deepflow(g1, g2, &flow, &error)) throw Error("deepflow failed (" + FirstLine(error) + ")");
     }

@@ -1,7 +1,5 @@
 #include "flowanything/eval/flow_eval.h"
 
-#include <algorithm>
-#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -11,18 +9,12 @@
 #include "flowanything/io/flow_formats.h"
 #include "flowanything/util/error.h"
 #include "flowanything/util/parallel.h"
+#include "flowanything/util/path.h"
 
 namespace fs = std::filesystem;
 
 namespace fa {
 namespace {
-
-bool IsImageFileName(const std::string& path) {
-  std::string e = fs::path(path).extension().string();
-  std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) { return std::tolower(c); });
-  return e == ".png" || e == ".jpg" || e == ".jpeg" || e == ".bmp" || e == ".tif" || e == ".tiff" || e == ".pgm" ||
-         e == ".ppm";
-}
 
 // Relative path without extension -> file, over a folder tree.
 std::map<std::string, std::string> ListByStem(const std::string& dir, bool (*accept)(const std::string&)) {
@@ -90,8 +82,8 @@ std::vector<EvalItem> MatchEvalInputs(const std::string& pred, const std::string
   const auto preds = ListByStem(pred, &IsFlowFileName);
   if (gts.empty()) throw FileError(gt, "no flow files (.flo, .png, .pfm, .npy, .flo5) in this folder");
   std::map<std::string, std::string> valids, occs;
-  if (!valid.empty()) valids = ListByStem(valid, &IsImageFileName);
-  if (!occ.empty()) occs = ListByStem(occ, &IsImageFileName);
+  if (!valid.empty()) valids = ListByStem(valid, &IsImagePath);
+  if (!occ.empty()) occs = ListByStem(occ, &IsImagePath);
   std::vector<EvalItem> items;
   for (const auto& [key, gt_path] : gts) {
     EvalItem it{key, "", gt_path, "", ""};

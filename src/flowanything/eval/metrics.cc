@@ -3,6 +3,8 @@
 #include <cmath>
 #include <limits>
 
+#include "flowanything/util/check.h"
+
 namespace fa {
 
 void FlowCounts::Add(const FlowCounts& o) {
@@ -15,7 +17,7 @@ void FlowCounts::Add(const FlowCounts& o) {
 }
 
 FlowCounts CountFlowErrors(const cv::Mat2f& pred, const cv::Mat2f& gt, const cv::Mat1b& mask) {
-  CV_Assert(pred.size() == gt.size() && mask.size() == gt.size());
+  FA_CHECK(pred.size() == gt.size() && mask.size() == gt.size());  // callers check files' sizes
   FlowCounts c;
   for (int y = 0; y < gt.rows; ++y) {
     const cv::Vec2f* p = pred[y];

@@ -2,6 +2,8 @@
 
 #include <chrono>
 #include <cmath>
+#include <sstream>
+#include <string>
 
 #include "flowanything/mpi/rgbd_mpi.h"
 #include "flowanything/render/composite.h"
@@ -10,6 +12,7 @@
 #include "flowanything/render/frame_mask.h"
 #include "flowanything/render/renderer.h"
 #include "flowanything/scene/object_proposals.h"
+#include "flowanything/util/enum_names.h"
 #include "flowanything/util/error.h"
 
 namespace fa {
@@ -27,10 +30,45 @@ Rigid3 SegmentMotion(const Rigid3& camera, const Rigid3& own, const cv::Vec3d& c
 }  // namespace
 
 MissingDepth ParseMissingDepth(const std::string& name) {
-  if (name == "complete") return MissingDepth::kComplete;
-  if (name == "fill") return MissingDepth::kFill;
-  if (name == "farthest") return MissingDepth::kFarthest;
-  throw OptionError("missing_depth", ": unknown value '" + name + "' (complete, fill, farthest)");
+  static constexpr EnumName<MissingDepth> kNames[] = {
+      {MissingDepth::kComplete, "complete"}, {MissingDepth::kFill, "fill"}, {MissingDepth::kFarthest, "farthest"}};
+  return EnumFromName(kNames, name, "missing_depth", "value");
+}
+
+namespace {
+
+std::string Num(double v) {
+  std::ostringstream s;
+  s << v;
+  return s.str();
+}
+
+// `v` finite and in [lo, hi]; else OptionError(field, ": must be RANGE, got V").
+void InRange(const char* field, double v, double lo, double hi, const char* range) {
+  if (!(std::isfinite(v) && v >= lo && v <= hi)) throw OptionError(field, std::string(": must be ") + range + ", got " + Num(v));
+}
+
+}  // namespace
+
+void GeneratorOptions::Check() const {
+  InRange("planes", planes, 2, 1024, "in 2..1024");
+  InRange("objects", objects.pick.max_objects, 0, 254, "in 0..254");
+  InRange("min_object_area", objects.pick.min_area_fraction, 0, 1, "in 0..1 (a share of the image)");
+  InRange("object_scale", objects.motion_scale, 0, 1e3, "finite, in 0..1000");
+  if (!objects.explicit_own.empty() && objects.pick.max_objects == 0)
+    throw OptionError("object_motion", " needs moving objects (objects > 0)");
+  for (const auto& [k, m] : objects.explicit_own)
+    if (k < 1 || k > objects.pick.max_objects)
+      throw OptionError("object_motion", " " + std::to_string(k) + ": only objects 1.." +
+                                             std::to_string(objects.pick.max_objects) + " are asked for");
+  if (!inpainter_model) MakeInpainter(inpainter);  // an unknown name or bad parameter fails here
+  InRange("hole_coverage", hole_coverage, 1e-6, 1, "in (0, 1]");
+  InRange("max_magnification", max_magnification, 1, 1e6, "at least 1");
+  InRange("completion_radius", completion_radius, 0, 64, "in 0..64 px");
+  InRange("close_gap", close_gap, 0, 1024, "in 0..1024 plane steps");
+  InRange("crack_radius", crack_radius, 0, 8, "in 0..8 px");
+  CrackClosingOptions{crack_radius, 0, 0.5f}.Check();
+  budget.Check();
 }
 
 ImageScene::ImageScene(cv::Mat3b image, SceneDepth depth, const Intrinsics& intrinsics, const GeneratorOptions& options,
@@ -38,9 +76,9 @@ ImageScene::ImageScene(cv::Mat3b image, SceneDepth depth, const Intrinsics& intr
     : image_(std::move(image)), depth_(std::move(depth)), intrinsics_(intrinsics), options_(options),
       inpainter_(options.inpainter_model ? options.inpainter_model
                                          : std::shared_ptr<const Inpainter>(MakeInpainter(options.inpainter))) {
+  options_.Check();
   if (image_.size() != depth_.disparity.size()) throw Error("image and depth sizes differ");
   if (options_.missing_depth == MissingDepth::kComplete) depth_ = CompleteDepthByColour(image_, depth_, options_.completion_radius);
-  options_.budget.Check();
   cv::divide(1.0, depth_.disparity, source_depth_);
   if (options_.objects.pick.max_objects > 0) {
     ObjectProposalOptions po;

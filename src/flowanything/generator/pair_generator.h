@@ -59,6 +59,11 @@ struct GeneratorOptions {
   int crack_radius = 1;        // and of each rendered segment, px (CrackClosingOptions; same gap)
   FillBudget budget;           // --max-fill: redraw / scale motions that would fill too much
   std::optional<Intrinsics> second_intrinsics;  // img2's camera when it differs from img1's (realism against stereo pairs)
+
+  // Every field in range, the filler's name known; throws fa::OptionError naming the field
+  // ("planes", "objects", "min_object_area", "object_scale", "object_motion", "inpaint", "max_fill",
+  // "close_gap", "crack_radius", ...). ImageScene calls it; callers may call it before loading.
+  void Check() const;
 };
 
 // What one sample moves: the camera and each chosen object's own motion (rotation about the

@@ -7,6 +7,7 @@
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <memory>
 
 #include "flowanything/util/error.h"
@@ -85,6 +86,39 @@ void WriteFileBytes(const std::string& path, const void* data, size_t size) {
   if (std::fflush(f.get()) != 0) throw FileError(path, "write failed (disk full?)");
   FILE* raw = f.release();
   if (std::fclose(raw) != 0) throw FileError(path, "write failed (disk full?)");
+}
+
+void CommitPartial(const std::string& final_path) {
+  std::error_code ec;
+  std::filesystem::rename(PartialPath(final_path), final_path, ec);
+  if (ec) throw FileError(final_path, "cannot write (" + ec.message() + ")");
+}
+
+AtomicFile::~AtomicFile() {
+  if (!pending_) return;
+  std::error_code ec;
+  std::filesystem::remove_all(temp_, ec);  // a folder guarded this way goes whole
+}
+
+void AtomicFile::Write(const void* data, size_t size) {
+  WriteWith([&](const std::string& temp) { WriteFileBytes(temp, data, size); });
+}
+
+void AtomicFile::RethrowNamingPath(const Error& e) const {
+  // The user asked for path_; the temporary's name would only puzzle them.
+  const std::string what = e.what(), prefix = temp_ + ": ";
+  throw FileError(path_, what.rfind(prefix, 0) == 0 ? what.substr(prefix.size()) : what);
+}
+
+void AtomicFile::Commit() {
+  CommitPartial(path_);
+  pending_ = false;
+}
+
+void WriteFileAtomically(const std::string& path, const void* data, size_t size) {
+  AtomicFile f(path);
+  f.Write(data, size);
+  f.Commit();
 }
 
 }  // namespace fa

@@ -15,16 +15,11 @@
 #include "flowanything/io/flow_io.h"
 #include "flowanything/io/image_io.h"
 #include "flowanything/util/error.h"
+#include "flowanything/util/path.h"
 #include "flowanything/util/plugin.h"
 
 namespace fa {
 namespace {
-
-std::string LowerExtension(const std::string& path) {
-  std::string e = std::filesystem::path(path).extension().string();
-  std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) { return std::tolower(c); });
-  return e;
-}
 
 // The same bound as the .flo and PFM readers: refuse before allocating.
 bool AbsurdSize(int64_t w, int64_t h) {
@@ -73,7 +68,11 @@ FlowField ReadFlowFile(const std::string& path) {
 }
 
 void WriteFlowFile(const std::string& path, const cv::Mat2f& flow, const cv::Mat1b& valid) {
-  switch (FlowFormatOf(path)) {
+  WriteFlowFile(path, FlowFormatOf(path), flow, valid);
+}
+
+void WriteFlowFile(const std::string& path, FlowFileFormat format, const cv::Mat2f& flow, const cv::Mat1b& valid) {
+  switch (format) {
     case FlowFileFormat::kFlo: WriteFileBytes(path, EncodeFlo(flow, valid)); return;
     case FlowFileFormat::kKittiPng:
       WriteFileBytes(path, EncodeKittiFlow(flow, valid.empty() ? cv::Mat1b(flow.size(), uchar(1)) : valid));

@@ -34,6 +34,8 @@ struct FlowField {
 FlowField ReadFlowFile(const std::string& path);
 // Writes by extension; pixels with valid == 0 get the format's "unknown" (1e10, B = 0, NaN).
 void WriteFlowFile(const std::string& path, const cv::Mat2f& flow, const cv::Mat1b& valid = cv::Mat1b());
+// Writes in `format` whatever the path's extension (a temporary NAME.partial of io/file.h).
+void WriteFlowFile(const std::string& path, FlowFileFormat format, const cv::Mat2f& flow, const cv::Mat1b& valid = cv::Mat1b());
 
 // A mask image (PNG or any 8/16-bit image OpenCV reads): 1 where any channel is non-zero.
 cv::Mat1b ReadMaskFile(const std::string& path);

@@ -230,15 +230,7 @@ cv::Mat DecodeJpeg(const std::vector<unsigned char>& bytes, const std::string& w
 }  // namespace
 
 const CvCodecsPluginApi* CvCodecsPlugin(std::string* why) {
-  using Entry = const CvCodecsPluginApi* (*)();
-  auto entry = reinterpret_cast<Entry>(
-      OpenPluginSymbol("libflowanything_cvcodecs.so", "fa_cvcodecs_plugin_api", "FLOWANYTHING_PLUGIN_DIR", why));
-  const CvCodecsPluginApi* api = entry ? entry() : nullptr;
-  if (api && api->version != kCvCodecsPluginVersion) {
-    if (why) *why = "libflowanything_cvcodecs.so is of another FlowAnything version";
-    return nullptr;
-  }
-  return api;
+  return OpenPluginTable<CvCodecsPluginApi>(kCvCodecsPluginFile, "fa_cvcodecs_plugin_api", kCvCodecsPluginVersion, why);
 }
 
 namespace {

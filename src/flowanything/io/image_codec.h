@@ -1,6 +1,4 @@
 #pragma once
-// The plugin also carries the other OpenCV parts that link imgcodecs: videoio, optflow (DeepFlow),
-// ximgproc (graph segmentation).
 // Image codecs without OpenCV's imgcodecs (which links GDAL and a hundred libraries, ~0.3 s per
 // process): PNG decoding through libdeflate (8-bit grey/RGB/RGBA) or libspng (every other PNG),
 // PNG encoding through our own deflate (io/deflate.h), JPEG through libjpeg-turbo, all faster. Other formats
@@ -45,19 +43,16 @@ std::vector<unsigned char> EncodeJpegBytes(const cv::Mat& image, int quality);
 // `ext` (".tif", ".exr", ...). Throws fa::Error when the plugin is missing or encoding fails.
 std::vector<unsigned char> EncodeWithPlugin(const cv::Mat& image, const std::string& ext);
 
-// The plugin's table: `extern "C" const CvCodecsPluginApi* fa_cvcodecs_plugin_api()`.
-inline constexpr int kCvCodecsPluginVersion = 3;
+// The plugin's codec table: `extern "C" const CvCodecsPluginApi* fa_cvcodecs_plugin_api()`. The
+// same plugin carries the other OpenCV parts that link imgcodecs, behind their own doors:
+// estimation/cv_flow.h (videoio, DeepFlow) and scene/graph_segmentation.h (ximgproc).
+inline constexpr const char* kCvCodecsPluginFile = "libflowanything_cvcodecs.so";
+inline constexpr int kCvCodecsPluginVersion = 4;
 struct CvCodecsPluginApi {
   int version = kCvCodecsPluginVersion;
   // Returns false (and leaves *out empty) when OpenCV cannot decode the bytes; *error gets its message.
   bool (*decode)(const std::vector<unsigned char>& bytes, cv::Mat* out, std::string* error) = nullptr;
   bool (*encode)(const std::string& ext, const cv::Mat& image, std::vector<unsigned char>* out, std::string* error) = nullptr;
-  // The other GDAL-linked OpenCV parts: video files (videoio) and DeepFlow (optflow, contrib).
-  // Every frame of a video as 8-bit BGR; false with *error when it cannot be opened.
-  bool (*read_video)(const std::string& path, std::vector<cv::Mat>* frames, size_t max_frames, std::string* error) = nullptr;
-  bool (*deepflow)(const cv::Mat& grey1, const cv::Mat& grey2, cv::Mat* flow, std::string* error) = nullptr;
-  // ximgproc's graph segmentation (Felzenszwalb) of a float image: CV_32S labels.
-  bool (*graph_segmentation)(const cv::Mat& image, double sigma, float k, int min_size, cv::Mat* labels, std::string* error) = nullptr;
 };
 
 // The plugin's table, or nullptr with *why set.

@@ -6,6 +6,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "flowanything/models/network_models.h"
+#include "flowanything/util/check.h"
 
 namespace fa {
 namespace {
@@ -25,7 +26,7 @@ void RecursivePass(float* j, const float* d, int n, int stride, float a) {
 }  // namespace
 
 cv::Mat1f DomainTransformFilter(const cv::Mat1f& map, const cv::Mat3b& guide, double sigma_s, double sigma_r) {
-  CV_Assert(map.size() == guide.size());
+  FA_CHECK(map.size() == guide.size());
   const int w = map.cols, h = map.rows;
   // Domain distances between neighbours: 1 + sigma_s / sigma_r * sum_c |dI_c| (I in 0..1).
   const float k = static_cast<float>(sigma_s / sigma_r / 255.0);

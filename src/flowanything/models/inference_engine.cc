@@ -1,13 +1,13 @@
 #include "flowanything/models/inference_engine.h"
 
 #include <algorithm>
-#include <cctype>
 #include <cmath>
 #include <filesystem>
 
 #include <opencv2/imgproc.hpp>
 
 #include "flowanything/util/error.h"
+#include "flowanything/util/path.h"
 
 namespace fa {
 
@@ -15,8 +15,7 @@ namespace fa {
 const char* EngineKindName(EngineKind kind) { return kind == EngineKind::kOnnx ? "onnx" : "torchscript"; }
 
 EngineKind EngineKindForPath(const std::string& path) {
-  std::string ext = std::filesystem::path(path).extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  const std::string ext = LowerExtension(path);
   if (ext == ".onnx") return EngineKind::kOnnx;
   if (ext == ".pt" || ext == ".pth" || ext == ".ptl" || ext == ".pts" || ext == ".jit" || ext == ".torchscript")
     return EngineKind::kTorchScript;

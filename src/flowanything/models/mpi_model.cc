@@ -65,10 +65,10 @@ Mpi NetworkMpi::Build(const cv::Mat3b& image, const SceneDepth& depth, const std
     if (static_cast<int64_t>(d.values.size()) != np) throw FileError(model, describe());
     depths.resize(np);
     for (int64_t i = 0; i < np; ++i) {
-      const float disparity = d.values[i] * p_max;
-      if (!(disparity > 0) || (i > 0 && !(d.values[i] < d.values[i - 1])))
+      const float plane_disparity = d.values[i] * p_max;
+      if (!(plane_disparity > 0) || (i > 0 && !(d.values[i] < d.values[i - 1])))
         throw FileError(model, "MPI model plane disparities must be positive and decrease front to back");
-      depths[i] = 1.f / disparity;
+      depths[i] = 1.f / plane_disparity;
     }
   } else if (np != n) {
     throw FileError(model, describe());

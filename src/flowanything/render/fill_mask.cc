@@ -60,9 +60,9 @@ cv::Mat1b FillReasons(const FillMaskInput& in, const FillMaskOptions& o) {
   constexpr float kSome = 1.f / 16;  // a bilinear tap with less weight than this does not count
   constexpr uchar kFaithful = static_cast<uchar>(FillReason::kFaithful), kUncovered = static_cast<uchar>(FillReason::kUncovered),
                   kOutOfFrame = static_cast<uchar>(FillReason::kOutOfFrame), kHidden = static_cast<uchar>(FillReason::kHidden);
-  ParallelFor(h, 16, [&](int y0, int y1) {
+  ParallelFor(h, 16, [&](int row_begin, int row_end) {  // y0, y1 below are a tap's rows
     std::vector<cv::Vec3f> base(segments);
-    for (int y = y0; y < y1; ++y) {
+    for (int y = row_begin; y < row_end; ++y) {
       for (int k = 0; k < segments; ++k) base[k] = back[k].RowBase(y);
       const float* cov = v.coverage[y];
       const float* dep = v.depth[y];

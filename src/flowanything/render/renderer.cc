@@ -191,7 +191,7 @@ TargetView RenderTarget(const Mpi& mpi, const ViewPair& views) {
           // pixel whether it samples the plane (in front of the camera and inside the plane) and
           // its taps' top-left (floor for v > -1: truncation, and -1 below zero), and the box of
           // all the row's taps.
-          const int n = bx1 - bx;
+          const int row_width = bx1 - bx;  // of this block (n is the plane)
           float ws[kBlock], xss[kBlock], yss[kBlock];
           int ixs[kBlock], iys[kBlock];
           int in_plane[kBlock];  // 0 or 1 (ints: the loop vectorises 8 wide)
@@ -203,7 +203,7 @@ TargetView RenderTarget(const Mpi& mpi, const ViewPair& views) {
             ws[j] = w;
             xss[j] = xs;
             yss[j] = ys;
-            const bool in = (j < n) & (w > 1e-12f) & (xs > -1.f) & (ys > -1.f) & (xs < width) & (ys < height);
+            const bool in = (j < row_width) & (w > 1e-12f) & (xs > -1.f) & (ys > -1.f) & (xs < width) & (ys < height);
             const float cx = in ? xs : 0.f, cy = in ? ys : 0.f;  // converted only where in range
             const int ix = cx < 0 ? -1 : static_cast<int>(cx), iy = cy < 0 ? -1 : static_cast<int>(cy);
             ixs[j] = ix;

@@ -2,12 +2,8 @@
 
 #include <cmath>
 #include <cstdio>
-#include <filesystem>
 
 #include "flowanything/io/file.h"
-#include "flowanything/util/error.h"
-
-namespace fs = std::filesystem;
 
 namespace fa {
 
@@ -45,34 +41,10 @@ svg{background:#fff;border:1px solid #ddd}.ct{font-size:13px;font-weight:600}.cl
 )";
 
 void WriteFilesAtomically(const std::vector<std::pair<std::string, std::string>>& files) {
-  std::vector<fs::path> temps;
-  auto remove_temps = [&] {
-    std::error_code ec;
-    for (const fs::path& t : temps) fs::remove(t, ec);
-  };
-  try {
-    for (const auto& [path, bytes] : files) {
-      const fs::path p(path);
-      const fs::path tmp = p.parent_path() / (".partial-" + p.filename().string());
-      temps.push_back(tmp);
-      try {
-        WriteFileBytes(tmp.string(), bytes.data(), bytes.size());
-      } catch (const Error& e) {
-        // Name the file the user asked for, not the temporary one.
-        const std::string what = e.what();
-        const std::string prefix = tmp.string() + ": ";
-        throw FileError(path, what.rfind(prefix, 0) == 0 ? what.substr(prefix.size()) : what);
-      }
-    }
-    for (size_t i = 0; i < files.size(); ++i) {
-      std::error_code ec;
-      fs::rename(temps[i], files[i].first, ec);
-      if (ec) throw FileError(files[i].first, "cannot write (" + ec.message() + ")");
-    }
-  } catch (...) {
-    remove_temps();
-    throw;
-  }
+  std::vector<AtomicFile> temps;  // an error on the way removes the temporaries not yet renamed
+  temps.reserve(files.size());
+  for (const auto& [path, bytes] : files) temps.emplace_back(path).Write(bytes);
+  for (AtomicFile& t : temps) t.Commit();
 }
 
 }  // namespace fa

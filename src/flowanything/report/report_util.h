@@ -17,8 +17,8 @@ std::string FormatFixed(double v, int decimals);
 // classes .ct (title) and .cl (labels), .path, .charts, .note, .bad).
 extern const char* const kReportBaseStyle;
 
-// Writes every (path, bytes) file whole or not at all: each goes to ".partial-NAME" in its own
-// folder first, and only when all are written are they renamed into place. On an error the
+// Writes every (path, bytes) file whole or not at all: each goes to its temporary NAME.partial
+// (io/file.h's AtomicFile) first, and only when all are written are they renamed into place. On an error the
 // temporary files are removed and fa::Error naming the file is thrown; files already in place
 // before the call are untouched unless every write succeeded.
 void WriteFilesAtomically(const std::vector<std::pair<std::string, std::string>>& files);

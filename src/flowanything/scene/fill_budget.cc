@@ -1,5 +1,7 @@
 #include "flowanything/scene/fill_budget.h"
 
+#include <cmath>
+
 #include <opencv2/calib3d.hpp>
 
 #include "flowanything/util/error.h"
@@ -8,10 +10,11 @@
 namespace fa {
 
 void FillBudget::Check() const {
-  if (!(max_fill > 0)) throw Error("--max-fill: must be > 0 (>= 1 turns the budget off)");
-  if (max_redraws < 0 || max_redraws > 100) throw Error("--max-fill: redraws must be in 0..100");
-  if (!(scale_step > 0 && scale_step < 1)) throw Error("--max-fill: scale step must be in (0, 1)");
-  if (max_scale_steps < 0 || max_scale_steps > 100) throw Error("--max-fill: scale steps must be in 0..100");
+  if (!(max_fill > 0) || !std::isfinite(max_fill))
+    throw OptionError("max_fill", ": must be finite and > 0 (>= 1 turns the budget off)");
+  if (max_redraws < 0 || max_redraws > 100) throw OptionError("max_fill", ": redraws must be in 0..100");
+  if (!(scale_step > 0 && scale_step < 1)) throw OptionError("max_fill", ": scale step must be in (0, 1)");
+  if (max_scale_steps < 0 || max_scale_steps > 100) throw OptionError("max_fill", ": scale steps must be in 0..100");
 }
 
 uint64_t RedrawSeed(uint64_t pair_seed, int k) {

@@ -14,7 +14,7 @@ struct FillBudget {
   int max_redraws = 4;      // fresh draws after the first before scaling
   double scale_step = 0.7;  // each scaling step multiplies translations and rotation angles by this
   int max_scale_steps = 12; // then the smallest motion is kept, whatever its fill
-  void Check() const;       // throws fa::Error naming --max-fill on a bad value
+  void Check() const;       // throws fa::OptionError("max_fill", ...) on a bad value
 };
 
 // What the budget did to a sample (recorded in the manifest).

@@ -8,7 +8,7 @@
 
 #include <opencv2/imgproc.hpp>
 
-#include "flowanything/io/image_codec.h"
+#include "flowanything/scene/graph_segmentation.h"
 #include "flowanything/scene/segments.h"
 #include "flowanything/util/error.h"
 
@@ -170,7 +170,7 @@ cv::Mat1i ProposeObjects(const cv::Mat3b& image, const cv::Mat1f& disparity, dou
     const int min_size = std::max(4, static_cast<int>(o.min_area * ws.area() * 0.5));
     cv::Mat labels_any;
     std::string why, error;
-    const CvCodecsPluginApi* api = CvCodecsPlugin(&why);
+    const GraphSegmentationPluginApi* api = GraphSegmentationPlugin(&why);
     if (!api) throw Error("object proposals need OpenCV's ximgproc: " + why);
     if (!api->graph_segmentation(input, o.graph_sigma, static_cast<float>(o.graph_k), min_size, &labels_any, &error))
       throw Error("graph segmentation failed (" + FirstLine(error) + ")");

@@ -515,7 +515,9 @@ TEST(TrainingDocs, EveryTrainingCommandRunsForTwoSteps) {
     EXPECT_EQ(RunCliBinary(run, &err), 0) << run << "\n" << err;
     if (args[0] == "train") {
       EXPECT_EQ(err.find("warning"), std::string::npos) << err;  // e.g. chairs without its split file
-      if (named.count("--out")) EXPECT_TRUE(fs::exists(dir + "/" + named["--out"] + "/final.pth")) << named["--out"];
+      if (named.count("--out")) {  // braces: EXPECT_* expands to an if-else
+        EXPECT_TRUE(fs::exists(dir + "/" + named["--out"] + "/final.pth")) << named["--out"];
+      }
     }
   }
   // The page has the quick start (2), the paper's SEA-RAFT (4), RAFT on KITTI (1) and RAFT's stages (4).

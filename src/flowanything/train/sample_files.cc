@@ -1,9 +1,6 @@
 #include "flowanything/train/sample_files.h"
 
-#include <algorithm>
-#include <cctype>
 #include <cstring>
-#include <filesystem>
 
 #include <opencv2/imgproc.hpp>
 
@@ -14,17 +11,14 @@
 #include "flowanything/train/pnm.h"
 #include "flowanything/io/tar_reader.h"
 #include "flowanything/util/error.h"
+#include "flowanything/util/path.h"
 
 namespace fa::train {
 namespace {
 
 constexpr uint64_t kMaxFlowBytes = uint64_t{1} << 30;
 
-std::string Extension(const FileRef& ref) {
-  std::string e = std::filesystem::path(ref.offset >= 0 ? ref.member : ref.path).extension().string();
-  std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-  return e;
-}
+std::string Extension(const FileRef& ref) { return LowerExtension(ref.offset >= 0 ? ref.member : ref.path); }
 
 bool StartsWith(const std::vector<unsigned char>& b, const char* sig, size_t n) {
   return b.size() >= n && std::memcmp(b.data(), sig, n) == 0;

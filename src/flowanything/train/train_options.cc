@@ -140,36 +140,76 @@ void TrainOptions::Check() const {
   }
 }
 
+const std::vector<TrainField>& TrainFields() {
+  using O = TrainOptions;
+  static const std::vector<TrainField> f = {
+      {"model", "raft | raft-small | sea-raft-s | sea-raft-m | sea-raft-l | SEA-RAFT CONFIG.json (its gamma, lr, wdecay,\n"
+                "image_size, batch_size, num_steps, iters, clip and epsilon are the defaults of those fields)", &O::model},
+      {"init", "Start from this checkpoint (.pth / .safetensors, e.g. the released weights); default: random init", &O::init},
+      {"data", "Data spec: [KIND:]PATH[*WEIGHT] joined by '+', e.g. fa:out/set*2+kitti:/data/kitti. Kinds: fa (a generated\n"
+               "dataset, any layout; the default for a bare path), chairs, things, things-clean, sintel, sintel-clean, sintel-final,\n"
+               "kitti, hd1k, spring", &O::data},
+      {"out", "Run folder: config.json, log.jsonl, checkpoints/, final.pth", &O::out},
+      {"steps", "Optimizer steps", &O::steps},
+      {"batch", "Global batch (over all processes)", &O::batch},
+      {"lr", "OneCycle maximum learning rate", &O::lr},
+      {"wd", "AdamW weight decay", &O::wd},
+      {"epsilon", "AdamW epsilon", &O::epsilon},
+      {"clip", "Gradient-norm clip (0: off)", &O::clip},
+      {"gamma", "Sequence-loss decay (default: RAFT 0.8; SEA-RAFT 0.85 or its config's)", &O::gamma},
+      {"max_flow", "GT flow longer than this is left out of the loss", &O::max_flow},
+      {"iters", "Refinement iterations per forward (0: the model's, RAFT 12, SEA-RAFT 4)", &O::iters},
+      {"freeze_bn", "auto (RAFT: frozen when fine-tuning from an init checkpoint; SEA-RAFT: never) | yes | no", &O::freeze_bn},
+      {"seed", "Seed of the data order, augmentation and random init", &O::seed},
+      {"threads", "LibTorch threads per process (0: cores / local processes)", &O::threads},
+      {"workers", "Data-loading threads", &O::workers},
+      {"checkpoint_every", "Steps between checkpoints", &O::checkpoint_every},
+      {"keep_checkpoints", "Newest checkpoints kept", &O::keep_checkpoints},
+      {"val_every", "Steps between validations (0: at the end only)", &O::val_every},
+      {"val_max_pairs", "At most this many pairs per validation set (0: all)", &O::val_max_pairs},
+      {"val_iters", "Iterations at validation (0: the official protocol's: RAFT sintel 32, others 24; SEA-RAFT its config's)",
+       &O::val_iters},
+      {"log_every", "Steps between lines of log.jsonl", &O::log_every},
+  };
+  return f;
+}
+
 nlohmann::json ToJson(const TrainOptions& o) {
+  nlohmann::json j;
+  for (const TrainField& f : TrainFields()) std::visit([&](auto m) { j[f.name] = o.*m; }, f.member);
+  j["crop"] = {o.crop_h, o.crop_w};
+  j["augment"] = o.augment;
   nlohmann::json val = nlohmann::json::array();
   for (const auto& v : o.val) val.push_back(v.kind + ":" + v.path);
-  return {{"model", o.model},
-          {"init", o.init},
-          {"data", o.data},
-          {"out", o.out},
-          {"steps", o.steps},
-          {"batch", o.batch},
-          {"crop", {o.crop_h, o.crop_w}},
-          {"lr", o.lr},
-          {"wd", o.wd},
-          {"epsilon", o.epsilon},
-          {"clip", o.clip},
-          {"gamma", o.gamma},
-          {"max_flow", o.max_flow},
-          {"iters", o.iters},
-          {"freeze_bn", o.freeze_bn},
-          {"seed", o.seed},
-          {"threads", o.threads},
-          {"workers", o.workers},
-          {"augment", o.augment},
-          {"checkpoint_every", o.checkpoint_every},
-          {"keep_checkpoints", o.keep_checkpoints},
-          {"val_every", o.val_every},
-          {"val", val},
-          {"val_max_pairs", o.val_max_pairs},
-          {"val_iters", o.val_iters},
-          {"log_every", o.log_every}};
+  j["val"] = val;
+  return j;
 }
+
+namespace {
+
+// `v` into *dst, or OptionError("config", ...) naming field `k` and what it must be.
+void ReadJsonValue(const std::string& k, const nlohmann::json& v, std::string* dst) {
+  if (!v.is_string()) throw OptionError("config", ": field '" + k + "' must be a string");
+  *dst = v.get<std::string>();
+}
+void ReadJsonValue(const std::string& k, const nlohmann::json& v, double* dst) {
+  if (!v.is_number()) throw OptionError("config", ": field '" + k + "' must be a number");
+  *dst = v.get<double>();
+}
+template <typename T>
+void ReadJsonValue(const std::string& k, const nlohmann::json& v, T* dst) {
+  if (!v.is_number_integer() && !v.is_number_unsigned()) throw OptionError("config", ": field '" + k + "' must be an integer");
+  // No silent wrap-around: the value must fit the field.
+  const bool fits = v.is_number_unsigned()
+                        ? v.get<uint64_t>() <= static_cast<uint64_t>(std::numeric_limits<T>::max())
+                        : (std::is_signed_v<T> ? v.get<int64_t>() >= static_cast<int64_t>(std::numeric_limits<T>::min()) &&
+                                                     v.get<int64_t>() <= static_cast<int64_t>(std::numeric_limits<T>::max())
+                                               : v.get<int64_t>() >= 0);
+  if (!fits) throw OptionError("config", ": field '" + k + "' must be an integer in range");
+  *dst = v.get<T>();
+}
+
+}  // namespace
 
 void FromJson(const nlohmann::json& j, TrainOptions* o) {
   if (!j.is_object()) throw OptionError("config", ": is not a JSON object");
@@ -177,65 +217,27 @@ void FromJson(const nlohmann::json& j, TrainOptions* o) {
     const std::string& k = it.key();
     const nlohmann::json& v = it.value();
     auto bad = [&](const char* want) { return OptionError("config", ": field '" + k + "' must be " + want); };
-    auto str = [&](std::string* dst) {
-      if (!v.is_string()) throw bad("a string");
-      *dst = v.get<std::string>();
-    };
-    auto integer = [&](auto* dst) {
-      using T = std::remove_pointer_t<decltype(dst)>;
-      if (!v.is_number_integer() && !v.is_number_unsigned()) throw bad("an integer");
-      // No silent wrap-around: the value must fit the field.
-      const bool fits = v.is_number_unsigned()
-                            ? v.get<uint64_t>() <= static_cast<uint64_t>(std::numeric_limits<T>::max())
-                            : (std::is_signed_v<T> ? v.get<int64_t>() >= static_cast<int64_t>(std::numeric_limits<T>::min()) &&
-                                                         v.get<int64_t>() <= static_cast<int64_t>(std::numeric_limits<T>::max())
-                                                   : v.get<int64_t>() >= 0);
-      if (!fits) throw bad("an integer in range");
-      *dst = v.get<T>();
-    };
-    auto number = [&](double* dst) {
-      if (!v.is_number()) throw bad("a number");
-      *dst = v.get<double>();
-    };
-    if (k == "model") str(&o->model);
-    else if (k == "init") str(&o->init);
-    else if (k == "data") str(&o->data);
-    else if (k == "out") str(&o->out);
-    else if (k == "steps") integer(&o->steps);
-    else if (k == "batch") integer(&o->batch);
-    else if (k == "crop") {
+    const auto field = std::find_if(TrainFields().begin(), TrainFields().end(), [&](const TrainField& f) { return k == f.name; });
+    if (field != TrainFields().end()) {
+      std::visit([&](auto m) { ReadJsonValue(k, v, &(o->*m)); }, field->member);
+    } else if (k == "crop") {
       if (!v.is_array() || v.size() != 2 || !v[0].is_number_integer() || !v[1].is_number_integer())
         throw bad("[height, width]");
       o->crop_h = v[0].get<int>();
       o->crop_w = v[1].get<int>();
-    } else if (k == "lr") number(&o->lr);
-    else if (k == "wd") number(&o->wd);
-    else if (k == "epsilon") number(&o->epsilon);
-    else if (k == "clip") number(&o->clip);
-    else if (k == "gamma") number(&o->gamma);
-    else if (k == "max_flow") number(&o->max_flow);
-    else if (k == "iters") integer(&o->iters);
-    else if (k == "freeze_bn") str(&o->freeze_bn);
-    else if (k == "seed") integer(&o->seed);
-    else if (k == "threads") integer(&o->threads);
-    else if (k == "workers") integer(&o->workers);
-    else if (k == "augment") {
+    } else if (k == "augment") {
       if (!v.is_boolean()) throw bad("true or false");
       o->augment = v.get<bool>();
-    } else if (k == "checkpoint_every") integer(&o->checkpoint_every);
-    else if (k == "keep_checkpoints") integer(&o->keep_checkpoints);
-    else if (k == "val_every") integer(&o->val_every);
-    else if (k == "val") {
+    } else if (k == "val") {
       if (!v.is_array()) throw bad("a list of \"KIND:PATH\" strings");
       o->val.clear();
       for (const auto& s : v) {
         if (!s.is_string()) throw bad("a list of \"KIND:PATH\" strings");
         o->val.push_back(ParseValidationSet(s.get<std::string>()));
       }
-    } else if (k == "val_max_pairs") integer(&o->val_max_pairs);
-    else if (k == "val_iters") integer(&o->val_iters);
-    else if (k == "log_every") integer(&o->log_every);
-    else throw OptionError("config", ": unknown field '" + k + "'");
+    } else {
+      throw OptionError("config", ": unknown field '" + k + "'");
+    }
   }
 }
 

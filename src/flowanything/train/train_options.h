@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <set>
 #include <string>
+#include <variant>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -65,6 +66,20 @@ struct TrainOptions {
 std::string ApplyModelDefaults(const std::set<std::string>& given, TrainOptions* o);
 // True for the SEA-RAFT models: sea-raft-s|m|l (any case, '_' for '-') and config .json files.
 bool IsSeaRaftModel(const std::string& model);
+
+// One row per scalar field of TrainOptions: its JSON name (the flag is the name with '-' for '_'),
+// its help text and the member. This one table drives ToJson / FromJson, the flags of `train` and
+// which flags override --config (cli/train_command.cc). Fields with their own syntax are not in it:
+// crop ([H, W]; the flag "H,W"), val (a list of "KIND:PATH"), augment (the flag --no-augment) and
+// resume (a flag only, never in a config).
+struct TrainField {
+  using Member = std::variant<std::string TrainOptions::*, int TrainOptions::*, int64_t TrainOptions::*,
+                              uint64_t TrainOptions::*, double TrainOptions::*>;
+  const char* name;
+  const char* help;
+  Member member;
+};
+const std::vector<TrainField>& TrainFields();
 
 nlohmann::json ToJson(const TrainOptions& o);
 // Fields absent from `j` keep the value already in *o; an unknown field or a field of the wrong

@@ -7,11 +7,12 @@
 
 #include "flowanything/viz/colour_wheel.h"
 #include "flowanything/eval/metrics.h"
+#include "flowanything/util/check.h"
 
 namespace fa {
 
 cv::Mat3b FlowErrorColour(const cv::Mat2f& pred, const cv::Mat2f& gt, const cv::Mat1b& valid, const cv::Mat1b& occ) {
-  CV_Assert(pred.size() == gt.size() && valid.size() == gt.size() && (occ.empty() || occ.size() == gt.size()));
+  FA_CHECK(pred.size() == gt.size() && valid.size() == gt.size() && (occ.empty() || occ.size() == gt.size()));
   cv::Mat3b out(gt.size(), cv::Vec3b(0, 0, 0));
   for (int y = 0; y < gt.rows; ++y)
     for (int x = 0; x < gt.cols; ++x) {
@@ -45,7 +46,7 @@ void LabelTile(cv::Mat3b& tile, const std::string& text) {
 cv::Mat3b SampleGrid(const cv::Mat3b& img1, const cv::Mat3b& img2, const cv::Mat2f& flow, const cv::Mat1b& valid,
                      const cv::Mat1b& occ, const cv::Mat1b& hole, double max_flow) {
   const cv::Size s = img1.size();
-  CV_Assert(img2.size() == s && flow.size() == s && valid.size() == s && occ.size() == s && hole.size() == s);
+  FA_CHECK(img2.size() == s && flow.size() == s && valid.size() == s && occ.size() == s && hole.size() == s);
   auto mask = [](const cv::Mat1b& m) {
     cv::Mat1b m255 = (m != 0);
     cv::Mat3b c;
