@@ -11,6 +11,12 @@ set_property(GLOBAL PROPERTY FA_MODULES "")
 # as -isystem and stay quiet.
 add_library(fa_warnings INTERFACE)
 target_compile_options(fa_warnings INTERFACE -Wall -Wextra -Wshadow)
+# CI builds with warnings as errors (.ci/run), so that none creeps in; off by default, so that a
+# newer compiler's new warning does not stop someone's build.
+option(FLOWANYTHING_WERROR "Treat warnings in FlowAnything's own code as errors" OFF)
+if(FLOWANYTHING_WERROR)
+  target_compile_options(fa_warnings INTERFACE -Werror)
+endif()
 
 function(fa_module name)
   cmake_parse_arguments(ARG "" "" "PUBLIC;PRIVATE" ${ARGN})

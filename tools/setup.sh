@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
 # Installs the build dependencies (Debian 12 packages) and builds FlowAnything into ./build.
+# Arguments go to CMake (.ci/run: -DFLOWANYTHING_WERROR=ON).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 SUDO=""
@@ -15,5 +16,5 @@ $SUDO apt-get install -y -qq --no-install-recommends \
   libopencv-dev libcli11-dev nlohmann-json3-dev \
   libgtest-dev libbenchmark-dev libhdf5-dev chromium libspng-dev libdeflate-dev zlib1g-dev libturbojpeg0-dev ccache \
   libtorch-dev libgloo-dev libopenblas0-openmp python3-torch python3-torchvision xz-utils >/dev/null
-cmake -S . -B build -DCMAKE_BUILD_TYPE=Release >/dev/null
+cmake -S . -B build -DCMAKE_BUILD_TYPE=Release "$@" >/dev/null  # extra arguments: CMake options
 cmake --build build -j "$(nproc)"

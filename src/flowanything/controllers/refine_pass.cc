@@ -39,7 +39,7 @@ std::string Replace(std::string s, const std::string& key, const std::string& va
 void RunShell(const std::string& cmd, const std::string& what) {
   const int status = std::system(cmd.c_str());
   if (status == -1 || !WIFEXITED(status) || WEXITSTATUS(status) != 0)
-    throw Error("--inpaint-command failed for " + what + " (exit status " +
+    throw Error("the inpaint command failed for " + what + " (exit status " +
                 std::to_string(WIFEXITED(status) ? WEXITSTATUS(status) : -1) + "): " + cmd);
 }
 
@@ -53,15 +53,15 @@ struct Job {
 }  // namespace
 
 void RefinePassOptions::Check() const {
-  if (command.empty() == !model) throw Error("inpaint: give exactly one of --inpaint-command and --inpaint-model");
+  if (command.empty() == !model) throw OptionError("inpaint_command", ": give exactly one of it and an inpaint model (inpaint_model)");
   if (!command.empty()) {
     const bool list = command.find("{list}") != std::string::npos;
     if (!list && (command.find("{image}") == std::string::npos || command.find("{mask}") == std::string::npos ||
                   command.find("{out}") == std::string::npos))
-      throw Error("--inpaint-command: needs {image}, {mask} and {out} (or {list} for batches), got '" + command + "'");
+      throw OptionError("inpaint_command", ": needs {image}, {mask} and {out} (or {list} for batches), got '" + command + "'");
   }
-  if (batch < 1) throw Error("--batch: must be at least 1");
-  if (exchange_ext != "png" && exchange_ext != "ppm") throw Error("--exchange-format: png or ppm");
+  if (batch < 1) throw OptionError("batch", ": must be at least 1");
+  if (exchange_ext != "png" && exchange_ext != "ppm") throw OptionError("exchange_format", ": png or ppm");
 }
 
 std::string RefineRecordPath(const std::string& dataset) { return dataset + "/inpaint-done.txt"; }
@@ -128,7 +128,7 @@ RefineSummary RefineDataset(const std::string& dataset, const RefinePassOptions&
         RunShell(Replace(Replace(Replace(o.command, "{image}", ShellQuote(j.image)), "{mask}", ShellQuote(j.mask)), "{out}",
                          ShellQuote(j.out)),
                  "sample " + j.id);
-      if (!fs::exists(j.out)) throw Error("--inpaint-command wrote no " + j.out + " for sample " + j.id);
+      if (!fs::exists(j.out)) throw Error("the inpaint command wrote no " + j.out + " for sample " + j.id);
       const cv::Mat out = ReadPhoto(j.out);
       finish(j, out);
       fs::remove(j.image, ec);

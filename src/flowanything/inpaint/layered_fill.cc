@@ -31,13 +31,13 @@ LayeredFillOptions LayeredFillOptions::Parse(const std::string& spec) {
     if (end == std::string::npos) end = rest.size();
     const std::string item = rest.substr(pos, end - pos);
     const size_t eq = item.find('=');
-    if (eq == std::string::npos) throw Error("--inpaint " + spec + ": expected KEY=VALUE, got '" + item + "'");
+    if (eq == std::string::npos) throw OptionError("inpaint", " " + spec + ": expected KEY=VALUE, got '" + item + "'");
     const std::string k = item.substr(0, eq);
     double v = 0;
     try {
       v = std::stod(item.substr(eq + 1));
     } catch (const std::logic_error&) {
-      throw Error("--inpaint " + spec + ": '" + item + "' is not a number");
+      throw OptionError("inpaint", " " + spec + ": '" + item + "' is not a number");
     }
     if (k == "r") o.telea_radius = v;
     else if (k == "or") o.outside_radius = v;
@@ -50,7 +50,7 @@ LayeredFillOptions LayeredFillOptions::Parse(const std::string& spec) {
     else if (k == "sr") o.side_radius = static_cast<int>(v);
     else if (k == "is") o.inside_sigma = v;
     else if (k == "ohr") o.outside_half_res = v != 0;
-    else throw Error("--inpaint " + spec + ": unknown key '" + k + "' (r, or, ohr, b0, b1, ib0, ib1, is, ins, ons, sr)");
+    else throw OptionError("inpaint", " " + spec + ": unknown key '" + k + "' (r, or, ohr, b0, b1, ib0, ib1, is, ins, ons, sr)");
     pos = end + 1;
   }
   o.Check();

@@ -33,7 +33,7 @@ class XphotoInpainter : public Inpainter {
 
 std::unique_ptr<Inpainter> MakeXphotoInpainter(const std::string& name) {
   if (name == "fsr-fast") return std::make_unique<XphotoInpainter>(cv::xphoto::INPAINT_FSR_FAST, name);
-  throw Error("--inpaint: unknown xphoto method '" + name + "' (fsr-fast)");
+  throw OptionError("inpaint", ": unknown xphoto method '" + name + "' (fsr-fast)");
 }
 
 }  // namespace fa
