@@ -18,12 +18,12 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// The temporary name of a checkpoint folder while it is written (removed when a run starts).
-constexpr const char* kPartial = ".partial";
-
-// Writes a weights file under a temporary name, then renames it into place.
+// Writes a weights file under a temporary name, then renames it into place. The temporary is
+// NAME.partial.pth, not io/file.h's NAME.partial: SaveWeights picks the format by extension, and
+// the .pth zip records its file's stem as the archive name, so the bytes of initial.pth and
+// final.pth depend on this name (kept as it was).
 void SaveWeightsAtomically(nets::FlowNet& net, const std::string& path) {
-  const std::string tmp = path + kPartial + ".pth";  // SaveWeights picks the format by extension
+  const std::string tmp = PartialPath(path) + ".pth";
   nets::SaveWeights(net, tmp);
   std::error_code ec;
   fs::rename(tmp, path, ec);
@@ -66,16 +66,13 @@ RunFolder::RunFolder(const std::string& dir, bool resume) : dir_(dir) {
   if (!fs::is_directory(ckpt_dir, ec)) throw FileError(dir, "cannot create the run folder");
   lock_.emplace(dir, "flowanything train");
   for (const auto& e : fs::directory_iterator(ckpt_dir, ec))  // debris of a kill while writing
-    if (e.path().extension() == kPartial) fs::remove_all(e.path(), ec);
+    if (IsPartialName(e.path().filename().string())) fs::remove_all(e.path(), ec);
+  for (const auto& e : fs::directory_iterator(dir, ec))  // weights (NAME.partial.pth) and config
+    if (e.path().filename().string().find(kPartialSuffix) != std::string::npos) fs::remove_all(e.path(), ec);
 }
 
 void RunFolder::WriteConfig(const train::TrainOptions& o) const {
-  const std::string cfg = ToJson(o).dump(2) + "\n";
-  const std::string path = train::RunConfigPath(dir_), tmp = path + kPartial;
-  WriteFileBytes(tmp, cfg.data(), cfg.size());
-  std::error_code ec;
-  fs::rename(tmp, path, ec);
-  if (ec) throw FileError(path, "cannot write (" + ec.message() + ")");
+  WriteFileAtomically(train::RunConfigPath(dir_), ToJson(o).dump(2) + "\n");
 }
 
 void RunFolder::WriteInitialWeights(nets::FlowNet& net) const {
@@ -101,7 +98,8 @@ void RunFolder::WriteCheckpoint(const train::CheckpointState& state, nets::FlowN
                                 int keep) const {
   const fs::path dir = train::RunCheckpointDir(dir_);
   const fs::path final_dir = dir / train::CheckpointName(state.step);
-  const fs::path tmp = dir / (train::CheckpointName(state.step) + kPartial);
+  AtomicFile guard(final_dir.string());
+  const fs::path tmp = guard.temp_path();
   std::error_code ec;
   fs::remove_all(tmp, ec);
   fs::create_directories(tmp, ec);
@@ -118,15 +116,12 @@ void RunFolder::WriteCheckpoint(const train::CheckpointState& state, nets::FlowN
       sd.entries.push_back({"step." + names[i], torch::tensor(s.step, torch::kLong)});
     }
     nets::WritePth(sd, (tmp / "optimizer.pth").string());
-    const std::string text = state.ToJson().dump(2) + "\n";
-    WriteFileBytes((tmp / "state.json").string(), text.data(), text.size());
-  } catch (const std::exception& ex) {
-    fs::remove_all(tmp, ec);
+    WriteFileAtomically((tmp / "state.json").string(), state.ToJson().dump(2) + "\n");
+  } catch (const std::exception& ex) {  // the guard removes the folder
     throw Error("writing checkpoint " + final_dir.string() + ": " + FirstLine(ex.what()));
   }
   fs::remove_all(final_dir, ec);
-  fs::rename(tmp, final_dir, ec);
-  if (ec) throw FileError(final_dir.string(), "cannot rename the checkpoint into place (" + ec.message() + ")");
+  guard.Commit();
   const auto cps = ListCheckpoints(dir.string());
   for (size_t i = 0; i + static_cast<size_t>(keep) < cps.size(); ++i) fs::remove_all(cps[i].dir, ec);
 }
