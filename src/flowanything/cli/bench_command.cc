@@ -84,7 +84,7 @@ int RunDatasetBench(const BenchArgs& a) {
     o.planes = a.planes;
     o.ranges = MotionRanges::Preset(a.preset);
     o.objects.pick.max_objects = a.objects;
-    o.inpainter = a.inpaint;
+    o.inpainter = MakeInpainter(a.inpaint);
     const Intrinsics k = Intrinsics::FromHorizontalFov(w, h, 60);
     SceneInputs inputs;
     inputs.depth_kind = DepthKind::kDepth;
@@ -205,7 +205,7 @@ int RunBench(const BenchArgs& a) {
     o.planes = a.planes;
     o.ranges = MotionRanges::Preset(a.preset);
     o.objects.pick.max_objects = a.objects;
-    o.inpainter = a.inpaint;
+    o.inpainter = MakeInpainter(a.inpaint);
     for (int t : a.threads) {
       SetNumThreads(t);
       std::vector<double> mpi, render, inpaint, write, holes;

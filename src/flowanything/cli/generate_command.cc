@@ -96,7 +96,7 @@ GeneratorOptions OptionsFor(const GenerateArgs& a) {
     if (colon == std::string::npos || k < 1) throw Error("--object-motion: expected K:tx,ty,tz,ax,ay,az (K from 1), got '" + m + "'");
     o.objects.explicit_own[k] = ParseRigidMotion(m.substr(colon + 1), "--object-motion");
   }
-  o.inpainter = a.inpaint;
+  o.inpainter = MakeInpainter(a.inpaint);  // an unknown name or bad parameter fails here
   o.budget.max_fill = a.max_fill;
   o.close_gap = a.close_gap;
   o.crack_radius = a.crack_radius;
@@ -149,7 +149,7 @@ int RunGenerate(const GenerateArgs& a) {
   GeneratorOptions options = OptionsFor(a);
   a.models.Check();
   const ModelSet models = LoadModels(a.models, NumThreads());
-  options.inpainter_model = models.inpainter;
+  if (models.inpainter) options.inpainter = models.inpainter;
   options.mpi_model = models.mpi;
 
   if (!a.quiet && models.depth_is_prior && a.depth.empty() && a.depths.empty() &&

@@ -424,7 +424,7 @@ RealismReport EvaluateRealism(const RealismScene& scene, const std::vector<std::
     g.close_gap = o.close_gap;
     g.crack_radius = o.crack_radius;
     g.hole_coverage = o.hole_coverage;
-    g.inpainter = name;
+    g.inpainter = MakeInpainter(name);
     g.motion = views.motion;
     g.budget.max_fill = 1;
     g.second_intrinsics = views.target;

@@ -50,7 +50,7 @@ ImageScene MakeScene(const BoxScene& b, int objects, std::map<int, Rigid3> own =
   GeneratorOptions o;
   o.objects.pick.max_objects = objects;
   o.objects.explicit_own = std::move(own);
-  o.inpainter = inpaint;
+  o.inpainter = MakeInpainter(inpaint);
   return ImageScene(b.image, MakeSceneDepth(b.depth, DepthKind::kDepth, 1.0, "boxes"), kK, o, b.instances);
 }
 

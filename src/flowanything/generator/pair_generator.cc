@@ -61,7 +61,7 @@ void GeneratorOptions::Check() const {
     if (k < 1 || k > objects.pick.max_objects)
       throw OptionError("object_motion", " " + std::to_string(k) + ": only objects 1.." +
                                              std::to_string(objects.pick.max_objects) + " are asked for");
-  if (!inpainter_model) MakeInpainter(inpainter);  // an unknown name or bad parameter fails here
+  if (!inpainter) throw OptionError("inpaint", ": no filler given");
   InRange("hole_coverage", hole_coverage, 1e-6, 1, "in (0, 1]");
   InRange("max_magnification", max_magnification, 1, 1e6, "at least 1");
   InRange("completion_radius", completion_radius, 0, 64, "in 0..64 px");
@@ -74,8 +74,7 @@ void GeneratorOptions::Check() const {
 ImageScene::ImageScene(cv::Mat3b image, SceneDepth depth, const Intrinsics& intrinsics, const GeneratorOptions& options,
                        cv::Mat1i instances)
     : image_(std::move(image)), depth_(std::move(depth)), intrinsics_(intrinsics), options_(options),
-      inpainter_(options.inpainter_model ? options.inpainter_model
-                                         : std::shared_ptr<const Inpainter>(MakeInpainter(options.inpainter))) {
+      inpainter_(options.inpainter) {
   options_.Check();
   if (image_.size() != depth_.disparity.size()) throw Error("image and depth sizes differ");
   if (options_.missing_depth == MissingDepth::kComplete) depth_ = CompleteDepthByColour(image_, depth_, options_.completion_radius);

@@ -47,8 +47,8 @@ struct GeneratorOptions {
   // Fills every img2 pixel the photo does not show (disocclusions, out of frame, holes); see
   // MakeInpainter. The built-in MPI adds no background of its own behind depth edges: what is
   // filled is filled by this one policy and marked in the fill mask (hole.png).
-  std::string inpainter = kDefaultInpainter;
-  std::shared_ptr<const Inpainter> inpainter_model;  // a network inpainter; replaces `inpainter`
+  // MakeInpainter(name) or a network inpainter (models/model_set.h); never null.
+  std::shared_ptr<const Inpainter> inpainter = MakeInpainter(kDefaultInpainter);
   std::shared_ptr<const MpiProvider> mpi_model;      // a network MPI; replaces the built-in one
   float hole_coverage = 0.5f;  // target pixels covered less than this are filled
   double max_magnification = 2.0;  // and those the mapping stretches more than this (FillMaskOptions)
