@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "flowanything/util/error.h"
@@ -154,8 +155,19 @@ void FarthestContinuousRow(const float* __restrict above, const float* __restric
 
 }  // namespace
 
+void RgbdMpiOptions::Check() const {
+  if (planes < 2 || planes > 1024) throw OptionError("planes", ": must be in 2..1024, got " + std::to_string(planes));
+  if (background_band < 0 || background_band > 4096)
+    throw OptionError("background_band", ": must be in 0..4096 px, got " + std::to_string(background_band));
+  if (!(std::isfinite(parallax_per_disparity) && parallax_per_disparity >= 0))
+    throw OptionError("parallax_per_disparity", ": must be finite and >= 0");
+  if (!(std::isfinite(close_gap) && close_gap >= 0 && close_gap <= 1024))
+    throw OptionError("close_gap", ": must be in 0..1024 plane steps");
+}
+
 Mpi BuildRgbdMpi(const cv::Mat3b& image, const cv::Mat1f& disparity, double p_min, double p_max,
                  const RgbdMpiOptions& options, const cv::Mat1b& member) {
+  options.Check();
   if (image.size() != disparity.size()) throw Error("MPI: image and disparity sizes differ");
   if (!member.empty() && member.size() != image.size()) throw Error("MPI: segment mask size differs from the image");
   const int planes = options.planes;

@@ -23,6 +23,9 @@ struct RgbdMpiOptions {
   // stretches it. Invisible in the source view (behind the pixel's opaque back plane), so flow and
   // the source image are unchanged. 0 turns it off; larger gaps are depth edges.
   double close_gap = 0;
+
+  // Every field in range; throws fa::OptionError naming it. BuildRgbdMpi calls it.
+  void Check() const;
 };
 
 // A second surface behind the visible one: where the camera uncovers the far side of a depth
