@@ -210,17 +210,7 @@ RunSummary RunDataset(const std::vector<InputItem>& inputs, const SceneLoader& l
       abort = true;
     }
   };
-  std::vector<std::thread> pool;
-  pool.reserve(static_cast<size_t>(workers - 1));
-  for (int i = 1; i < workers; ++i) {
-    try {
-      pool.emplace_back(worker);
-    } catch (const std::exception&) {  // no thread to spare (address-space or process limit): fewer workers
-      break;
-    }
-  }
-  worker();
-  for (auto& th : pool) th.join();
+  RunWorkers(workers, worker);  // (util/parallel.h; fewer when no thread can be spared)
   if (fatal) {
     try {
       sink->Flush();  // the samples complete on disk keep their lines

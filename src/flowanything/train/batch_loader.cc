@@ -85,13 +85,7 @@ BatchLoader::BatchLoader(const TrainingData& data, int64_t first_step, int globa
   s.slot_begin = slot_begin;
   s.slots = slots;
   s.prefetch = prefetch;
-  for (int i = 0; i < workers; ++i) {
-    try {
-      s.threads.emplace_back([&s] { s.Work(); });
-    } catch (const std::exception&) {  // no thread to spare (address-space or process limit): fewer workers
-      break;
-    }
-  }
+  s.threads = StartThreads(workers, [&s] { s.Work(); });  // fewer when no thread can be spared
   if (s.threads.empty()) throw Error("BatchLoader: cannot start a data-loading thread (out of memory or threads)");
 }
 

@@ -38,6 +38,25 @@ void ConfigureAllocatorForThroughput() {
   mallopt(M_TRIM_THRESHOLD, std::numeric_limits<int>::max());
 }
 
+std::vector<std::thread> StartThreads(int n, const std::function<void()>& fn) {
+  std::vector<std::thread> threads;
+  threads.reserve(static_cast<size_t>(std::max(0, n)));
+  for (int i = 0; i < n; ++i) {
+    try {
+      threads.emplace_back(fn);
+    } catch (const std::exception&) {  // no thread to spare (address-space or process limit): fewer threads
+      break;
+    }
+  }
+  return threads;
+}
+
+void RunWorkers(int n, const std::function<void()>& worker) {
+  std::vector<std::thread> others = StartThreads(n - 1, worker);
+  worker();
+  for (auto& t : others) t.join();
+}
+
 void ParallelFor(int count, int chunk, const std::function<void(int, int)>& body) {
   if (count <= 0) return;
   chunk = std::max(1, chunk);
@@ -60,17 +79,7 @@ void ParallelFor(int count, int chunk, const std::function<void(int, int)>& body
       if (!error) error = std::current_exception();
     }
   };
-  std::vector<std::thread> pool;
-  pool.reserve(threads - 1);
-  for (int i = 1; i < threads; ++i) {
-    try {
-      pool.emplace_back(worker);
-    } catch (const std::exception&) {  // no thread to spare (address-space or process limit): fewer threads
-      break;
-    }
-  }
-  worker();
-  for (auto& t : pool) t.join();
+  RunWorkers(threads, worker);
   if (error) std::rethrow_exception(error);
 }
 

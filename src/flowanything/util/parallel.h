@@ -3,6 +3,8 @@
 // through an atomic counter, so results never depend on the thread count as long as each index
 // writes only its own output.
 #include <functional>
+#include <thread>
+#include <vector>
 
 namespace fa {
 
@@ -27,6 +29,14 @@ class ScopedThreadCount {
 // a pair allocates tens of MB of planes and images, and re-faulting those pages costs more than
 // the rendering itself (40% of a 640x480 pair on a 2-core VM). Call once at program start.
 void ConfigureAllocatorForThroughput();
+
+// Starts up to `n` threads running `fn` (fewer when the process has no thread to spare: address-
+// space or thread limits); the caller joins them. The one place threads are started.
+std::vector<std::thread> StartThreads(int n, const std::function<void()>& fn);
+
+// Runs `worker` on `n` threads, the calling thread being one of them (fewer when threads cannot be
+// started), and returns when all have returned. `worker` must not throw (catch inside).
+void RunWorkers(int n, const std::function<void()>& worker);
 
 // Calls body(begin, end) for consecutive chunks of [0, count), on up to NumThreads() threads.
 void ParallelFor(int count, int chunk, const std::function<void(int, int)>& body);
