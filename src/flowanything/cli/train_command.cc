@@ -116,7 +116,8 @@ int RunTrain(TrainArgs& a, CLI::App& c) {
   const train::TrainResult result = train::RunTraining(o, cb);
   if (bar) bar->Finish();
   if (result.stopped) {
-    std::fprintf(stderr, "flowanything: stopped at step %lld (checkpoint written)\n", static_cast<long long>(result.steps_done));
+    std::fprintf(stderr, "flowanything: stopped at step %lld (checkpoint written); continue with --resume --out %s\n",
+                 static_cast<long long>(result.steps_done), o.out.c_str());
     return 130;
   }
   if (!a.quiet)

@@ -169,7 +169,7 @@ TrainOptions ResolveResume(const TrainOptions& given) {
   const std::string path = train::RunConfigPath(given.out);
   std::error_code ec;
   if (!fs::exists(path, ec))
-    throw FileError(path, "not found: --resume needs a run folder written by `flowanything train`");
+    throw FileError(path, "not found: resuming needs a run folder written by `flowanything train`");
   TrainOptions o;
   try {
     const auto bytes = ReadFileBytes(path, 1 << 20);
@@ -351,7 +351,6 @@ class Trainer {
   void Finish(bool stopped, train::TrainResult* result) {
     result->steps_done = step_;
     result->stopped = stopped;
-    if (stopped) Info("stopped at step " + std::to_string(step_) + "; continue with --resume --out " + o_.out);
     if (!stopped && rank0_) result->final_weights = folder_->WriteFinalWeights(*net_);
     if (group_) group_->Barrier();
   }
