@@ -11,9 +11,12 @@
 #include <vector>
 
 
-#include "flowanything/dataset/manifest.h"
-#include "flowanything/io/file.h"
 #include "flowanything/dataset/dataset_reader.h"
+#include "flowanything/dataset/jsonl.h"
+#include "flowanything/dataset/layout.h"
+#include "flowanything/dataset/manifest.h"
+#include "flowanything/dataset/manifest_record.h"
+#include "flowanything/io/file.h"
 #include "flowanything/io/flow_formats.h"
 #include "flowanything/io/image_codec.h"
 #include "flowanything/io/image_io.h"
@@ -68,10 +71,11 @@ std::string RefineRecordPath(const std::string& dataset) { return dataset + "/in
 
 RefineSummary RefineDataset(const std::string& dataset, const RefinePassOptions& o) {
   o.Check();
-  const std::string manifest = dataset + "/manifest.jsonl";
+  const std::string manifest = dataset + "/" + ManifestFileName("");
   if (!fs::exists(manifest)) throw FileError(manifest, "missing: not a generated dataset (sharded runs: flowanything merge first)");
   const DirLock lock(dataset);  // one pass (or generate run) at a time in a folder
-  const std::vector<nlohmann::json> lines = ReadManifestFile(manifest);
+  // Leniently, as a resumed generate run reads it: a last line cut short by a kill is not a sample.
+  const std::vector<ManifestRecord> records = ReadManifestRecords(manifest, JsonLinesMode::kLenient);
   // Complete lines of the record only: a line cut short by a kill does not count.
   std::set<std::string> done;
   const std::string record_path = RefineRecordPath(dataset);
@@ -139,21 +143,21 @@ RefineSummary RefineDataset(const std::string& dataset, const RefinePassOptions&
   };
 
   try {
-    for (const nlohmann::json& line : lines) {
+    for (const ManifestRecord& r : records) {
       if (o.limit >= 0 && summary.refined + static_cast<long>(jobs.size()) >= o.limit) break;
-      const std::string id = line.at("id").get<std::string>();
-      if (line.contains("shard")) throw FileError(manifest, "webdataset layout: the inpaint pass needs --layout samples or flat");
+      const std::string& id = r.id;
+      // Its files are members of r.shard's tar, which this pass does not rewrite.
+      if (!r.shard.empty()) throw FileError(manifest, "webdataset layout: the inpaint pass needs --layout samples or flat");
       if (done.count(id)) {
         ++summary.skipped;
         continue;
       }
-      const nlohmann::json& files = line.at("files");
-      if (!files.contains("img2") || !files.contains("hole"))
-        throw FileError(manifest, "sample " + id + " lists no img2 or hole file");
+      const auto img2 = r.files.find("img2"), hole = r.files.find("hole");
+      if (img2 == r.files.end() || hole == r.files.end()) throw FileError(manifest, "sample " + id + " lists no img2 or hole file");
       Job j;
       j.id = id;
-      j.img2_path = ResolveInside(dataset, files["img2"].get<std::string>(), manifest + " (" + id + ")");
-      j.hole_path = ResolveInside(dataset, files["hole"].get<std::string>(), manifest + " (" + id + ")");
+      j.img2_path = ResolveInside(dataset, img2->second, manifest + " (" + id + ")");
+      j.hole_path = ResolveInside(dataset, hole->second, manifest + " (" + id + ")");
       j.img2 = ReadPhoto(j.img2_path);
       const cv::Mat1b h = ReadMaskFile(j.hole_path);
       if (h.size() != j.img2.size()) throw FileError(j.hole_path, "fill mask and img2 sizes differ");

@@ -109,5 +109,29 @@ TEST(InpaintPass, BadInputFailsCleanly) {
   EXPECT_NE(err.find("{image}"), std::string::npos) << err;
 }
 
+// Manifest lines are read as records (dataset/manifest.h): a webdataset dataset (its files are tar
+// members) and a line that is not a record are errors naming the manifest; nothing is changed.
+TEST(InpaintPass, WebDatasetAndBadManifestLinesAreClearErrors) {
+  const std::string dir = testing::MakeTempDir("inpaint-records");
+  std::string err;
+  ASSERT_EQ(testing::RunCliBinary("generate --pairs-per-image 1 --layout webdataset --out " + dir + "/wds -q", &err), 0) << err;
+  const auto before = FilesUnder(dir + "/wds");
+  EXPECT_EQ(testing::RunCliBinary("inpaint " + dir + "/wds --inpaint-command 'cp {image} {out}; true {mask}'", &err), 1);
+  EXPECT_NE(err.find(dir + "/wds/manifest.jsonl"), std::string::npos) << err;
+  EXPECT_NE(err.find("webdataset layout"), std::string::npos) << err;
+  auto after = FilesUnder(dir + "/wds");
+  after.erase("inpaint-done.txt");
+  EXPECT_EQ(before, after);
+
+  fs::create_directories(dir + "/bad");
+  {
+    std::ofstream f(dir + "/bad/manifest.jsonl");
+    f << "{\"id\": 7, \"files\": {}}\n";
+  }
+  EXPECT_EQ(testing::RunCliBinary("inpaint " + dir + "/bad --inpaint-command 'cp {image} {out}; true {mask}'", &err), 1);
+  EXPECT_NE(err.find(dir + "/bad/manifest.jsonl: line 1"), std::string::npos) << err;
+  EXPECT_NE(err.find("'id'"), std::string::npos) << err;
+}
+
 }  // namespace
 }  // namespace fa

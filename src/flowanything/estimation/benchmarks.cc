@@ -7,6 +7,7 @@
 
 #include "flowanything/dataset/dataset_reader.h"
 #include "flowanything/dataset/layout.h"
+#include "flowanything/datasets/benchmark_pairs.h"
 #include "flowanything/io/dir_list.h"
 #include "flowanything/io/file.h"
 #include "flowanything/io/tar_reader.h"
@@ -23,36 +24,18 @@ bool Exists(const fs::path& p) {
   return fs::exists(p, ec);
 }
 
-std::vector<BenchmarkPair> Sintel(const fs::path& root_in, const std::string& pass) {
+// Sintel and KITTI: the lister training uses too (datasets/benchmark_pairs.h).
+std::vector<BenchmarkPair> Sintel(const std::string& root, const std::string& pass) {
   if (pass != "clean" && pass != "final") throw OptionError("pass", ": '" + pass + "' (clean, final)");
-  const fs::path root = Exists(root_in / "training") ? root_in / "training" : root_in;
   std::vector<BenchmarkPair> out;
-  for (const fs::path& scene : SortedDirs(root / pass)) {
-    const std::vector<fs::path> frames = SortedFiles(scene, ".png");
-    for (size_t i = 0; i + 1 < frames.size(); ++i) {
-      const std::string s = scene.filename().string(), f = frames[i].stem().string();
-      const fs::path gt = root / "flow" / s / (f + ".flo");
-      if (!Exists(gt)) continue;  // the last frame of a scene has no flow
-      const fs::path occ = root / "occlusions" / s / (f + ".png");
-      out.push_back({s + "/" + f, frames[i].string(), frames[i + 1].string(), gt.string(), "",
-                     Exists(occ) ? occ.string() : "", ""});
-    }
-  }
+  for (const FlowPairFiles& p : ListSintelPairs(root, pass))
+    out.push_back({p.scene + "/" + p.frame, p.img1, p.img2, p.flow, "", p.occ, ""});
   return out;
 }
 
-std::vector<BenchmarkPair> Kitti(const fs::path& root_in) {
-  const fs::path root = Exists(root_in / "training") ? root_in / "training" : root_in;
+std::vector<BenchmarkPair> Kitti(const std::string& root) {
   std::vector<BenchmarkPair> out;
-  for (const fs::path& gt : SortedFiles(root / "flow_occ", ".png")) {
-    const std::string stem = gt.stem().string();  // NNNNNN_10
-    if (!stem.ends_with("_10")) continue;
-    const std::string id = stem.substr(0, stem.size() - 3);
-    const fs::path i1 = root / "image_2" / (id + "_10.png"), i2 = root / "image_2" / (id + "_11.png");
-    const fs::path noc = root / "flow_noc" / (id + "_10.png");
-    if (!Exists(i1) || !Exists(i2)) throw FileError(i1.string(), "missing (KITTI image_2 pair of " + gt.string() + ")");
-    out.push_back({stem, i1.string(), i2.string(), gt.string(), "", "", Exists(noc) ? noc.string() : ""});
-  }
+  for (const FlowPairFiles& p : ListKittiPairs(root)) out.push_back({p.frame, p.img1, p.img2, p.flow, "", "", p.noc});
   return out;
 }
 

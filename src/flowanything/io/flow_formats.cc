@@ -83,6 +83,38 @@ void WriteFlowFile(const std::string& path, FlowFileFormat format, const cv::Mat
   }
 }
 
+cv::Mat2f DecodeFlo(const std::vector<unsigned char>& b, const std::string& what) {
+  if (b.size() < 12) throw FileError(what, "truncated .flo (shorter than its 12-byte header)");
+  float tag;
+  int32_t w, h;
+  std::memcpy(&tag, b.data(), 4);
+  std::memcpy(&w, b.data() + 4, 4);
+  std::memcpy(&h, b.data() + 8, 4);
+  if (tag != kFloTag) throw FileError(what, "not a .flo file (wrong tag, expected PIEH)");
+  if (AbsurdSize(w, h)) throw FileError(what, "absurd .flo dimensions " + std::to_string(w) + "x" + std::to_string(h));
+  const size_t need = 12 + static_cast<size_t>(w) * h * 8;
+  if (b.size() < need)
+    throw FileError(what, "truncated .flo (" + std::to_string(b.size()) + " bytes, header says " + std::to_string(need) + ")");
+  cv::Mat2f flow(h, w);
+  std::memcpy(flow.data, b.data() + 12, need - 12);
+  return flow;
+}
+
+FlowField DecodeKittiFlow(const std::vector<unsigned char>& bytes, const std::string& what) {
+  const cv::Mat png = DecodeImageBytes(bytes, what);
+  if (png.type() != CV_16UC3) throw FileError(what, "not a KITTI flow PNG (need 16-bit, 3 channels)");
+  FlowField f;
+  f.flow.create(png.size());
+  f.valid.create(png.size());
+  for (int y = 0; y < png.rows; ++y)
+    for (int x = 0; x < png.cols; ++x) {
+      const cv::Vec3w p = png.at<cv::Vec3w>(y, x);  // OpenCV's BGR: B = valid, G = v, R = u
+      f.flow(y, x) = cv::Vec2f((p[2] - 32768.0f) / 64.0f, (p[1] - 32768.0f) / 64.0f);
+      f.valid(y, x) = p[0] > 0;
+    }
+  return f;
+}
+
 cv::Mat1b ReadMaskFile(const std::string& path) {
   const cv::Mat img = DecodeImageFile(path);
   std::vector<cv::Mat> channels;

@@ -37,6 +37,13 @@ void WriteFlowFile(const std::string& path, const cv::Mat2f& flow, const cv::Mat
 // Writes in `format` whatever the path's extension (a temporary NAME.partial of io/file.h).
 void WriteFlowFile(const std::string& path, FlowFileFormat format, const cv::Mat2f& flow, const cv::Mat1b& valid = cv::Mat1b());
 
+// The bytes of a file already read (a tar member), `what` naming them in errors, which are the
+// path readers' (these are what ReadFlo and ReadKittiFlow of flow_io.h decode with).
+// Middlebury .flo: the flow as stored (unknown pixels keep their 1e10; KnownFlowMask marks them).
+cv::Mat2f DecodeFlo(const std::vector<unsigned char>& bytes, const std::string& what);
+// KITTI 16-bit PNG, with io/image_io.h DecodeImageBytes's checks (truncated, absurd size); valid = B.
+FlowField DecodeKittiFlow(const std::vector<unsigned char>& bytes, const std::string& what);
+
 // A mask image (PNG or any 8/16-bit image OpenCV reads): 1 where any channel is non-zero.
 cv::Mat1b ReadMaskFile(const std::string& path);
 

@@ -7,9 +7,11 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <functional>
 
 #include "flowanything/io/file.h"
 #include "flowanything/io/flow_io.h"
+#include "flowanything/io/image_io.h"
 #include "flowanything/testing/test_data.h"
 #include "flowanything/util/error.h"
 #include "flowanything/util/rng.h"
@@ -169,6 +171,67 @@ TEST(FlowFormats, BadInputIsOneLineNamingTheFile) {
     WriteFileBytes(dir + "/trunc.flo5", h5.data(), h5.size() / 2);
     ExpectFileError(dir + "/trunc.flo5", [&] { ReadFlowFile(dir + "/trunc.flo5"); });
   }
+}
+
+// The bytes decoders (for tar members): the writers' bytes come back, and bad bytes are one-line
+// errors naming `what`.
+TEST(FlowFormats, BytesDecodersRoundTripAndNameWhat) {
+  cv::Mat2f f = RandomFlow(9, 5, 40, 6);
+  cv::Mat1b valid(f.size(), uchar(1));
+  valid(2, 3) = 0;
+  const cv::Mat2f flo = DecodeFlo(EncodeFlo(f, valid), "a.tar:x.flo");
+  ASSERT_EQ(flo.size(), f.size());
+  const cv::Mat1b known = KnownFlowMask(flo);
+  EXPECT_EQ(known(2, 3), 0);
+  EXPECT_EQ(cv::countNonZero(known), static_cast<int>(f.total()) - 1);
+  for (int y = 0; y < f.rows; ++y)
+    for (int x = 0; x < f.cols; ++x)
+      if (valid(y, x)) {
+        ASSERT_EQ(std::memcmp(&f(y, x), &flo(y, x), 8), 0);
+      }
+
+  cv::Mat2f q(f.size());  // KITTI holds 1/64 px steps
+  for (int y = 0; y < f.rows; ++y)
+    for (int x = 0; x < f.cols; ++x) q(y, x) = cv::Vec2f(std::round(f(y, x)[0] * 64) / 64, std::round(f(y, x)[1] * 64) / 64);
+  const FlowField kitti = DecodeKittiFlow(EncodeKittiFlow(q, valid), "a.tar:x.png");
+  ASSERT_EQ(kitti.flow.size(), q.size());
+  EXPECT_EQ(cv::norm(kitti.valid != valid, cv::NORM_INF), 0);
+  for (int y = 0; y < q.rows; ++y)
+    for (int x = 0; x < q.cols; ++x)
+      if (valid(y, x)) {
+        ASSERT_EQ(kitti.flow(y, x), q(y, x)) << y << "," << x;
+      }
+
+  // The same bytes through the path readers give the same fields.
+  const std::string dir = testing::MakeTempDir("formats-bytes");
+  WriteFlo(dir + "/a.flo", f, valid);
+  EXPECT_EQ(std::memcmp(ReadFlo(dir + "/a.flo").data, flo.data, f.total() * 8), 0);
+  WriteKittiFlow(dir + "/a.png", q, valid);
+  const FlowField from_file = ReadFlowFile(dir + "/a.png");
+  EXPECT_EQ(cv::norm(from_file.flow, kitti.flow, cv::NORM_INF), 0);
+
+  // Truncated, wrong tag, not a KITTI PNG: fa::Error naming `what`.
+  const std::vector<unsigned char> flo_bytes = EncodeFlo(f);
+  const std::vector<unsigned char> png_bytes = EncodeKittiFlow(q, valid);
+  const std::string what = "shard-000.tar:000007.flow.flo";
+  for (const size_t keep : {size_t(0), size_t(5), size_t(12), flo_bytes.size() - 1}) {
+    const std::vector<unsigned char> cut(flo_bytes.begin(), flo_bytes.begin() + keep);
+    ExpectFileError(what, [&] { DecodeFlo(cut, what); });
+  }
+  try {
+    DecodeFlo(std::vector<unsigned char>(flo_bytes.begin(), flo_bytes.end() - 8), what);
+    FAIL() << "truncated .flo decoded";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("truncated .flo"), std::string::npos) << e.what();
+  }
+  std::vector<unsigned char> tag = flo_bytes;
+  tag[0] = 'X';
+  ExpectFileError(what, [&] { DecodeFlo(tag, what); });
+  for (const size_t keep : {size_t(0), size_t(8), png_bytes.size() / 2, png_bytes.size() - 1}) {
+    const std::vector<unsigned char> cut(png_bytes.begin(), png_bytes.begin() + keep);
+    ExpectFileError(what, [&] { DecodeKittiFlow(cut, what); });
+  }
+  ExpectFileError(what, [&] { DecodeKittiFlow(EncodePng(cv::Mat3b(4, 4, cv::Vec3b(1, 2, 3))), what); });
 }
 
 // Random bytes, and valid files cut short or with bytes flipped, through every reader: each

@@ -7,13 +7,12 @@
 
 
 #include "flowanything/io/file.h"
+#include "flowanything/io/flow_formats.h"
 #include "flowanything/io/image_io.h"
 #include "flowanything/util/error.h"
 
 namespace fa {
 namespace {
-
-constexpr float kFloTag = 202021.25f;
 
 template <typename T>
 void Append(std::vector<unsigned char>& out, const T& v) {
@@ -54,24 +53,7 @@ void WriteFlo(const std::string& path, const cv::Mat2f& flow, const cv::Mat1b& v
   WriteFileBytes(path, EncodeFlo(flow, valid));
 }
 
-cv::Mat2f ReadFlo(const std::string& path) {
-  const std::vector<unsigned char> b = ReadFileBytes(path);
-  if (b.size() < 12) throw FileError(path, "truncated .flo (shorter than its 12-byte header)");
-  float tag;
-  int32_t w, h;
-  std::memcpy(&tag, b.data(), 4);
-  std::memcpy(&w, b.data() + 4, 4);
-  std::memcpy(&h, b.data() + 8, 4);
-  if (tag != kFloTag) throw FileError(path, "not a .flo file (wrong tag, expected PIEH)");
-  if (w <= 0 || h <= 0 || w > 100000 || h > 100000 || static_cast<int64_t>(w) * h > (int64_t{1} << 28))
-    throw FileError(path, "absurd .flo dimensions " + std::to_string(w) + "x" + std::to_string(h));
-  const size_t need = 12 + static_cast<size_t>(w) * h * 8;
-  if (b.size() < need)
-    throw FileError(path, "truncated .flo (" + std::to_string(b.size()) + " bytes, header says " + std::to_string(need) + ")");
-  cv::Mat2f flow(h, w);
-  std::memcpy(flow.data, b.data() + 12, static_cast<size_t>(w) * h * 8);
-  return flow;
-}
+cv::Mat2f ReadFlo(const std::string& path) { return DecodeFlo(ReadFileBytes(path), path); }
 
 cv::Mat1b KnownFlowMask(const cv::Mat2f& flow) {
   cv::Mat1b m(flow.size());
@@ -105,16 +87,9 @@ void WriteKittiFlow(const std::string& path, const cv::Mat2f& flow, const cv::Ma
 }
 
 void ReadKittiFlow(const std::string& path, cv::Mat2f* flow, cv::Mat1b* valid) {
-  cv::Mat png = DecodeImageFile(path);
-  if (png.type() != CV_16UC3) throw FileError(path, "not a KITTI flow PNG (need 16-bit, 3 channels)");
-  flow->create(png.size());
-  valid->create(png.size());
-  for (int y = 0; y < png.rows; ++y)
-    for (int x = 0; x < png.cols; ++x) {
-      const cv::Vec3w p = png.at<cv::Vec3w>(y, x);
-      (*flow)(y, x) = cv::Vec2f((p[2] - 32768.0f) / 64.0f, (p[1] - 32768.0f) / 64.0f);
-      (*valid)(y, x) = p[0] > 0;
-    }
+  FlowField f = DecodeKittiFlow(ReadFileBytes(path, kMaxImageFileBytes), path);
+  *flow = f.flow;
+  *valid = f.valid;
 }
 
 std::vector<unsigned char> EncodePfm(const cv::Mat& image) {

@@ -12,6 +12,7 @@
 
 #include "flowanything/io/deflate.h"
 #include "flowanything/io/image_io.h"
+#include "flowanything/io/pnm.h"
 #include "flowanything/util/error.h"
 #include "flowanything/util/plugin.h"
 
@@ -258,6 +259,11 @@ cv::Mat DecodeImage(const std::vector<unsigned char>& bytes, const std::string& 
   if (IsJpeg(bytes.data(), bytes.size())) {
     cv::Mat m = DecodeJpeg(bytes, what);
     if (!m.empty()) return m;
+  }
+  if (IsPnm(bytes)) {  // binary PPM / PGM without the plugin; P6 is RGB on disk
+    cv::Mat m = DecodePnm(bytes, what);
+    if (m.channels() == 3) cv::cvtColor(m, m, cv::COLOR_RGB2BGR);
+    return m;
   }
   std::string why;
   const CvCodecsPluginApi* api = CvCodecs(&why);

@@ -1,11 +1,12 @@
 #pragma once
 // Image codecs without OpenCV's imgcodecs (which links GDAL and a hundred libraries, ~0.3 s per
 // process): PNG decoding through libdeflate (8-bit grey/RGB/RGBA) or libspng (every other PNG),
-// PNG encoding through our own deflate (io/deflate.h), JPEG through libjpeg-turbo, all faster. Other formats
-// (TIFF, BMP, WebP, EXR, PNM...) go through a plugin opened on first use
-// (libflowanything_cvcodecs.so, OpenCV imgcodecs). Decoded pixels follow OpenCV's
-// IMREAD_UNCHANGED exactly: native channel count (grey 1; grey+alpha, or any image with a tRNS
-// transparency chunk, 4), BGR(A) order, 8 or 16 bits, no EXIF rotation, no gamma.
+// PNG encoding through our own deflate (io/deflate.h), JPEG through libjpeg-turbo, binary PPM / PGM
+// (P6 / P5) through io/pnm.h, all faster. Other formats (TIFF, BMP, WebP, EXR, ASCII PNM...) go
+// through a plugin opened on first use (libflowanything_cvcodecs.so, OpenCV imgcodecs). Decoded
+// pixels follow OpenCV's IMREAD_UNCHANGED exactly: native channel count (grey 1; grey+alpha, or any
+// image with a tRNS transparency chunk, 4), BGR(A) order, 8 or 16 bits, no EXIF rotation, no gamma
+// (PPM / PGM samples come as stored, which is OpenCV's reading for maxval 255 and 65535).
 #include <string>
 #include <vector>
 

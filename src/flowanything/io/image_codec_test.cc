@@ -94,6 +94,25 @@ TEST(ImageCodec, OtherFormatsThroughThePlugin) {
   }
 }
 
+// Binary PPM / PGM (io/pnm.h, no plugin) as OpenCV reads them: BGR, 8 and 16 bits.
+TEST(ImageCodec, PnmDecodesAsOpenCv) {
+  for (const int type : {CV_8UC3, CV_8UC1, CV_16UC3, CV_16UC1}) {
+    const cv::Mat m = Random(7, 9, type, 4 + type);
+    std::vector<unsigned char> pnm;
+    ASSERT_TRUE(cv::imencode(CV_MAT_CN(type) == 3 ? ".ppm" : ".pgm", m, pnm, {cv::IMWRITE_PXM_BINARY, 1}));
+    ExpectSame(DecodeImage(pnm, "a.ppm"), cv::imdecode(pnm, cv::IMREAD_UNCHANGED), "PNM type " + std::to_string(type));
+    ExpectSame(DecodeImage(pnm, "a.ppm"), m, "PNM round trip, type " + std::to_string(type));
+  }
+  const std::string truncated = "P6\n9 7\n255\n" + std::string(20, 'x');
+  try {
+    DecodeImage(std::vector<unsigned char>(truncated.begin(), truncated.end()), "cut.ppm");
+    FAIL() << "truncated PPM decoded";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("cut.ppm"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("truncated PPM"), std::string::npos) << e.what();
+  }
+}
+
 // Corrupt PNG data and a header claiming an absurd size are errors naming the file, before any
 // large allocation.
 TEST(ImageCodec, CorruptAndHugeHeadersAreErrors) {

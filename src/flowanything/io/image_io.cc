@@ -55,15 +55,20 @@ void CheckImageSize(const std::string& path, int64_t width, int64_t height, doub
 
 }  // namespace
 
-cv::Mat DecodeImageFile(const std::string& path, std::vector<unsigned char>* keep, double max_megapixels) {
-  std::vector<unsigned char> bytes = ReadFileBytes(path, kMaxImageFileBytes);
-  CheckComplete(path, bytes);
+cv::Mat DecodeImageBytes(const std::vector<unsigned char>& bytes, const std::string& what, double max_megapixels) {
+  CheckComplete(what, bytes);
   ImageHeader header;
   // From the header, before any pixel memory is allocated.
-  if (PeekImageHeader(bytes.data(), bytes.size(), &header)) CheckImageSize(path, header.width, header.height, max_megapixels);
-  cv::Mat img = DecodeImage(bytes, path);
-  CheckImageSize(path, img.cols, img.rows, max_megapixels);
-  if (img.cols < 2 || img.rows < 2) throw FileError(path, "image too small (" + std::to_string(img.cols) + "x" + std::to_string(img.rows) + ")");
+  if (PeekImageHeader(bytes.data(), bytes.size(), &header)) CheckImageSize(what, header.width, header.height, max_megapixels);
+  cv::Mat img = DecodeImage(bytes, what);
+  CheckImageSize(what, img.cols, img.rows, max_megapixels);
+  if (img.cols < 2 || img.rows < 2) throw FileError(what, "image too small (" + std::to_string(img.cols) + "x" + std::to_string(img.rows) + ")");
+  return img;
+}
+
+cv::Mat DecodeImageFile(const std::string& path, std::vector<unsigned char>* keep, double max_megapixels) {
+  std::vector<unsigned char> bytes = ReadFileBytes(path, kMaxImageFileBytes);
+  cv::Mat img = DecodeImageBytes(bytes, path, max_megapixels);
   if (keep) *keep = std::move(bytes);
   return img;
 }

@@ -4,6 +4,7 @@
 // reported through `note` so the CLI can say it once.
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include <opencv2/core.hpp>
 
@@ -15,6 +16,8 @@ namespace fa {
 // naming the file. With `max_megapixels` > 0, an image of more pixels is refused too (from the
 // header when it is PNG/JPEG, so memory for the pixels is never allocated).
 cv::Mat DecodeImageFile(const std::string& path, std::vector<unsigned char>* bytes = nullptr, double max_megapixels = 0);
+// The same checks and decoding for bytes already read (a tar member): `what` names them in errors.
+cv::Mat DecodeImageBytes(const std::vector<unsigned char>& bytes, const std::string& what, double max_megapixels = 0);
 
 // With `png`: when the file is a PNG that needed no conversion, its bytes, which encode exactly the
 // returned pixels (the generator then writes img1.png as a copy instead of encoding again).

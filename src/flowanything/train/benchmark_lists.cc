@@ -5,6 +5,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "flowanything/datasets/benchmark_pairs.h"
 #include "flowanything/io/dir_list.h"
 #include "flowanything/train/dataset_lists.h"
 #include "flowanything/util/error.h"
@@ -113,36 +114,22 @@ std::vector<SampleRef> ListThings(const std::string& root_in, bool clean, bool f
   return out;
 }
 
-std::vector<SampleRef> ListSintel(const std::string& root_in, bool clean, bool final_pass) {
-  const fs::path root = Sub(fs::path(root_in), "training");
+// Sintel and KITTI: the lister evaluation uses too (datasets/benchmark_pairs.h).
+std::vector<SampleRef> ListSintel(const std::string& root, bool clean, bool final_pass) {
   std::vector<SampleRef> out;
   std::vector<std::string> passes;
   if (clean) passes.push_back("clean");
   if (final_pass) passes.push_back("final");
   const std::string kind = clean && final_pass ? "sintel" : clean ? "sintel-clean" : "sintel-final";
   for (const std::string& pass : passes)
-    for (const fs::path& scene : SortedDirs(root / pass)) {
-      const std::vector<fs::path> frames = SortedFiles(scene, ".png");
-      const std::string s = scene.filename().string();
-      for (size_t i = 0; i + 1 < frames.size(); ++i) {
-        const fs::path gt = root / "flow" / s / (frames[i].stem().string() + ".flo");
-        if (!Exists(gt)) throw FileError(gt.string(), "missing (the flow of " + frames[i].string() + ")");
-        out.push_back(Sample("sintel/" + pass + "/" + s + "/" + frames[i].stem().string(), kind, frames[i], frames[i + 1], gt));
-      }
-    }
+    for (const FlowPairFiles& p : ListSintelPairs(root, pass))
+      out.push_back(Sample("sintel/" + pass + "/" + p.scene + "/" + p.frame, kind, p.img1, p.img2, p.flow));
   return out;
 }
 
-std::vector<SampleRef> ListKitti(const std::string& root_in) {
-  const fs::path root = Sub(fs::path(root_in), "training");
+std::vector<SampleRef> ListKitti(const std::string& root) {
   std::vector<SampleRef> out;
-  for (const fs::path& gt : SortedFiles(root / "flow_occ", "_10.png")) {
-    const std::string stem = gt.stem().string();
-    const std::string id = stem.substr(0, stem.size() - 3);
-    const fs::path i1 = root / "image_2" / (id + "_10.png"), i2 = root / "image_2" / (id + "_11.png");
-    if (!Exists(i1) || !Exists(i2)) throw FileError(i1.string(), "missing (the image_2 pair of " + gt.string() + ")");
-    out.push_back(Sample("kitti/" + stem, "kitti", i1, i2, gt, true));
-  }
+  for (const FlowPairFiles& p : ListKittiPairs(root)) out.push_back(Sample("kitti/" + p.frame, "kitti", p.img1, p.img2, p.flow, true));
   return out;
 }
 

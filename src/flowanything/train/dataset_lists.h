@@ -18,9 +18,11 @@ std::vector<SampleRef> ListChairs(const std::string& root, std::vector<std::stri
 // (img i -> i+1, flow i) then into_past (img i+1 -> i, flow i+1), for each pass in turn.
 std::vector<SampleRef> ListThings(const std::string& root, bool clean, bool final_pass);
 // MPI-Sintel training (ROOT or ROOT/training): PASS/SCENE/frame_NNNN.png pairs (i, i+1) with
-// flow/SCENE/frame_NNNN.flo; clean pass first.
+// flow/SCENE/frame_NNNN.flo; clean pass first. The pairs of datasets/benchmark_pairs.h, as
+// evaluation lists them.
 std::vector<SampleRef> ListSintel(const std::string& root, bool clean, bool final_pass);
-// KITTI 2015 (ROOT or ROOT/training): image_2/*_10.png, *_11.png, flow_occ/*_10.png; sparse.
+// KITTI 2015 (ROOT or ROOT/training): image_2/*_10.png, *_11.png, flow_occ/*_10.png; sparse. The
+// pairs of datasets/benchmark_pairs.h.
 std::vector<SampleRef> ListKitti(const std::string& root);
 // HD1K: per sequence s = 0, 1, ... until none: hd1k_flow_gt/flow_occ/%06d_*.png and
 // hd1k_input/image_2/%06d_*.png, pairs (i, i+1) with flow i for i < #flows - 1; sparse.

@@ -1,7 +1,7 @@
 // fa_fuzz: an in-process, deterministic fuzz loop over every reader of untrusted bytes (flow files
 // .flo .pfm .npy KITTI .png, manifest lines via ReadJsonLines + ManifestRecord::FromJson, tar
 // shards via ReadTar and via the in-place index IndexTar + ReadFileRange, binary
-// PPM/PGM via train::DecodePnm, and torch .pth checkpoints: the zip (nets/zip.h) and the unpickling
+// PPM/PGM via DecodePnm, and torch .pth checkpoints: the zip (nets/zip.h) and the unpickling
 // of data.pkl (nets/pickle.h), both torch-free, stored and deflate entries). Each iteration mutates
 // a valid seed file (bit flips, interesting bytes and 32-bit values, insertions, deletions,
 // truncation, block copies) and runs the reader. A reader may throw fa::Error (bad input, named);
@@ -33,7 +33,7 @@
 #include "flowanything/io/tar_writer.h"
 #include "flowanything/nets/pickle.h"
 #include "flowanything/nets/zip.h"
-#include "flowanything/train/pnm.h"
+#include "flowanything/io/pnm.h"
 #include "flowanything/util/error.h"
 
 namespace fa {
@@ -303,12 +303,12 @@ std::vector<Target> Targets(const std::string& dir) {
                  }});
   }
   {
-    // train/pnm.h (FlyingChairs frames): P6 8-bit with a comment, P5 16-bit.
+    // io/pnm.h (FlyingChairs frames): P6 8-bit with a comment, P5 16-bit.
     std::string ppm = "P6\n# a comment\n9 7\n255\n";
     for (int i = 0; i < 9 * 7 * 3; ++i) ppm.push_back(static_cast<char>(i * 7));
     std::string pgm = "P5 9 7 65535\n";
     for (int i = 0; i < 9 * 7 * 2; ++i) pgm.push_back(static_cast<char>(i * 13));
-    const auto decode = [](const std::string& p, const std::vector<unsigned char>& b) { train::DecodePnm(b, p); };
+    const auto decode = [](const std::string& p, const std::vector<unsigned char>& b) { DecodePnm(b, p); };
     t.push_back({"ppm", ".ppm", Bytes(ppm), decode});
     t.push_back({"pgm16", ".pgm", Bytes(pgm), decode});
   }

@@ -1,4 +1,4 @@
-#include "flowanything/train/pnm.h"
+#include "flowanything/io/pnm.h"
 
 #include <cctype>
 #include <cstring>
@@ -6,7 +6,7 @@
 #include "flowanything/io/image_io.h"
 #include "flowanything/util/error.h"
 
-namespace fa::train {
+namespace fa {
 
 bool IsPnm(const std::vector<unsigned char>& b) { return b.size() >= 2 && b[0] == 'P' && (b[1] == '5' || b[1] == '6'); }
 
@@ -57,4 +57,4 @@ cv::Mat DecodePnm(const std::vector<unsigned char>& b, const std::string& what) 
   return out;
 }
 
-}  // namespace fa::train
+}  // namespace fa
