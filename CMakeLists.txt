@@ -140,7 +140,7 @@ if(FLOWANYTHING_WITH_TORCH)
   # The networks (RAFT, SEA-RAFT) and their checkpoints: fa_nets, LibTorch only (src/flowanything/nets).
   add_subdirectory(src/flowanything/nets)
   if(TEST fa_nets_test)
-    set_tests_properties(fa_nets_test PROPERTIES LABELS torch TIMEOUT 1800)
+    set_tests_properties(fa_nets_test PROPERTIES LABELS torch TIMEOUT 1800 ENVIRONMENT OMP_WAIT_POLICY=PASSIVE)
   endif()
   # The one place LibTorch is linked into the program: a plugin opened on first use
   # (models/torch_plugin.h) with the TorchScript engine and the networks.

@@ -128,7 +128,8 @@ function(fa_layer_checks)
                    -DFILE=${FA_SRC}/testing/layering/models_door_violation.h -DAS=models
                    -P ${PROJECT_SOURCE_DIR}/cmake/CheckIncludes.cmake)
   set_tests_properties(layering_includes layering_door_violation PROPERTIES LABELS fast)
-  set_tests_properties(layering_door_violation PROPERTIES WILL_FAIL TRUE)
+  # It must fail for the right reason, not for any error of the script.
+  set_tests_properties(layering_door_violation PROPERTIES PASS_REGULAR_EXPRESSION "names[ \n]+namespace[ \n]+train")
   # The check itself is tested: io calling into dataset must fail to link; io calling io must link.
   foreach(kind violation control)
     add_library(fa_layer_${kind} SHARED EXCLUDE_FROM_ALL ${FA_SRC}/testing/layering/io_${kind}.cc)

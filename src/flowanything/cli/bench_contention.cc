@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <exception>
 #include <filesystem>
 #include <fstream>
 #include <thread>
@@ -52,8 +53,23 @@ void Wait(pid_t pid, const fs::path& log) {
 double Time(const std::vector<std::vector<std::string>>& copies, const std::string& policy, const fs::path& dir) {
   const auto t0 = Clock::now();
   std::vector<pid_t> pids;
-  for (size_t i = 0; i < copies.size(); ++i) pids.push_back(Spawn(copies[i], policy, dir / ("log" + std::to_string(i))));
-  for (size_t i = 0; i < pids.size(); ++i) Wait(pids[i], dir / ("log" + std::to_string(i)));
+  std::exception_ptr failure;
+  for (size_t i = 0; i < copies.size() && !failure; ++i) {
+    try {
+      pids.push_back(Spawn(copies[i], policy, dir / ("log" + std::to_string(i))));
+    } catch (...) {
+      failure = std::current_exception();
+    }
+  }
+  // Every child is reaped before anything is thrown: none is left writing into the folder.
+  for (size_t i = 0; i < pids.size(); ++i) {
+    try {
+      Wait(pids[i], dir / ("log" + std::to_string(i)));
+    } catch (...) {
+      if (!failure) failure = std::current_exception();
+    }
+  }
+  if (failure) std::rethrow_exception(failure);
   return std::chrono::duration<double>(Clock::now() - t0).count();
 }
 

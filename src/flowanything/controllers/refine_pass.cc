@@ -56,7 +56,7 @@ struct Job {
 }  // namespace
 
 void RefinePassOptions::Check() const {
-  if (command.empty() == !model) throw OptionError("inpaint_command", ": give exactly one of it and an inpaint model (inpaint_model)");
+  if (command.empty() == !model) throw OptionError("inpaint_command", ": give exactly one of a command and an inpainting model");
   if (!command.empty()) {
     const bool list = command.find("{list}") != std::string::npos;
     if (!list && (command.find("{image}") == std::string::npos || command.find("{mask}") == std::string::npos ||

@@ -39,8 +39,8 @@ std::shared_ptr<const InferenceEngine> Engine(const std::string& path, int threa
 }  // namespace
 
 void ModelSpec::Check() const {
-  if (!depth_model_kind.empty() && depth_model.empty()) throw OptionError("depth_model_kind", " needs a depth_model");
-  if (!seg_model_kind.empty() && seg_model.empty()) throw OptionError("seg_model_kind", " needs a seg_model");
+  if (!depth_model_kind.empty() && depth_model.empty()) throw OptionError("depth_model_kind", " is given without a depth model");
+  if (!seg_model_kind.empty() && seg_model.empty()) throw OptionError("seg_model_kind", " is given without a segmentation model");
   if (!(seg_score >= 0 && seg_score <= 1)) throw OptionError("seg_score", ": must be in 0..1");
   if (!(seg_min_area >= 0 && seg_min_area <= 1)) throw OptionError("seg_min_area", ": must be in 0..1 (a share of the image)");
   if (model_threads < 0 || model_threads > 4096)
@@ -53,7 +53,7 @@ ModelSet LoadModels(const ModelSpec& f, int threads) {
   ModelSet m;
   if (!f.depth_model.empty()) {
     if (f.depth_model_kind.empty())
-      throw OptionError("depth_model", " " + f.depth_model + ": needs a depth_model_kind (" + DepthPresetNames() + ")");
+      throw OptionError("depth_model", " " + f.depth_model + ": its kind must be given too (" + DepthPresetNames() + ")");
     const DepthPreset preset = FindDepthPreset(f.depth_model_kind);
     m.depth = Checked("depth_model", f.depth_model, [&] {
       auto d = std::make_shared<const NetworkDepth>(Engine(f.depth_model, t), preset);
@@ -66,7 +66,7 @@ ModelSet LoadModels(const ModelSpec& f, int threads) {
   }
   if (!f.seg_model.empty()) {
     if (f.seg_model_kind.empty())
-      throw OptionError("seg_model", " " + f.seg_model + ": needs a seg_model_kind (" + SegPresetNames() + ")");
+      throw OptionError("seg_model", " " + f.seg_model + ": its kind must be given too (" + SegPresetNames() + ")");
     const SegPreset preset = FindSegPreset(f.seg_model_kind);
     SegOptions o;
     o.score_threshold = f.seg_score;

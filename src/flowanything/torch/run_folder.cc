@@ -67,8 +67,10 @@ RunFolder::RunFolder(const std::string& dir, bool resume) : dir_(dir) {
   lock_.emplace(dir, "flowanything train");
   for (const auto& e : fs::directory_iterator(ckpt_dir, ec))  // debris of a kill while writing
     if (IsPartialName(e.path().filename().string())) fs::remove_all(e.path(), ec);
-  for (const auto& e : fs::directory_iterator(dir, ec))  // weights (NAME.partial.pth) and config
-    if (e.path().filename().string().find(kPartialSuffix) != std::string::npos) fs::remove_all(e.path(), ec);
+  // ...and the run files' own temporaries, by their exact names: --out may hold other files.
+  for (const std::string& tmp : {PartialPath(train::RunConfigPath(dir)), PartialPath(train::RunInitialWeightsPath(dir)) + ".pth",
+                                 PartialPath(train::RunFinalWeightsPath(dir)) + ".pth"})
+    fs::remove(tmp, ec);
 }
 
 void RunFolder::WriteConfig(const train::TrainOptions& o) const {

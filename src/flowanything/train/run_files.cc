@@ -43,7 +43,8 @@ std::optional<std::string> LogLineKind(const nlohmann::json& j) {
   if (!j.is_object()) return std::nullopt;
   const auto kind = j.find("kind"), step = j.find("step");
   if (kind == j.end() || !kind->is_string() || step == j.end() || !step->is_number()) return std::nullopt;
-  if (!std::isfinite(step->get<double>())) return std::nullopt;
+  const double v = step->get<double>();  // a step, or nothing: NaN, inf and absurd values are not
+  if (!std::isfinite(v) || std::abs(v) > 9e15) return std::nullopt;
   return kind->get<std::string>();
 }
 
@@ -71,7 +72,8 @@ TrainLogLine TrainLogLine::FromJson(const nlohmann::json& j) {
   TrainLogLine r;
   r.step = static_cast<int64_t>(j["step"].get<double>());
   ReadFields(j, &r);
-  r.update_skipped = j.value("update_skipped", false);
+  const auto skipped = j.find("update_skipped");
+  r.update_skipped = skipped != j.end() && skipped->is_boolean() && skipped->get<bool>();
   return r;
 }
 

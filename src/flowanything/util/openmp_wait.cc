@@ -1,5 +1,7 @@
 #include "flowanything/util/openmp_wait.h"
 
+#include <sys/auxv.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cstdlib>
@@ -20,12 +22,27 @@ bool SubcommandUsesOpenMp(int argc, char** argv) {
   return false;
 }
 
+namespace {
+
+// True when /proc/self/exe is the program the kernel was asked to run (AT_EXECFN): not so under a
+// loader or tool (ld.so ./flowanything, valgrind, qemu-user), where re-running /proc/self/exe with
+// our arguments would run the tool wrongly.
+bool SelfIsTheProgram() {
+  const char* execfn = reinterpret_cast<const char*>(::getauxval(AT_EXECFN));
+  struct stat self {}, asked {};
+  return execfn && ::stat("/proc/self/exe", &self) == 0 && ::stat(execfn, &asked) == 0 && self.st_dev == asked.st_dev &&
+         self.st_ino == asked.st_ino;
+}
+
+}  // namespace
+
 void ExecWithPassiveOpenMpWait(int argc, char** argv) {
   if (OpenMpWaitChosenByUser() || !SubcommandUsesOpenMp(argc, argv)) return;
+  if (std::getenv("FLOWANYTHING_NO_REEXEC") != nullptr || !SelfIsTheProgram()) return;
   if (::setenv(kOpenMpWaitVariable, kOpenMpDefaultWait, 1) != 0) return;
   ::execv("/proc/self/exe", argv);
-  // exec failed (no /proc): run on with libgomp's own default, as before; the variable now set
-  // still reaches the processes we start.
+  // exec failed: run on with libgomp's own default, as before, and say so truthfully.
+  ::unsetenv(kOpenMpWaitVariable);
 }
 
 }  // namespace fa

@@ -26,7 +26,9 @@ bool SubcommandUsesOpenMp(int argc, char** argv);
 
 // Call first thing in main(): for those subcommands, unless the user chose, sets
 // OMP_WAIT_POLICY=PASSIVE and re-executes /proc/self/exe with the same arguments. Returns (doing
-// nothing) otherwise or when the exec fails; on success it does not return.
+// nothing) otherwise: FLOWANYTHING_NO_REEXEC set, run under a loader or tool (/proc/self/exe is
+// not the program), or the exec failed (the variable is then unset again). On success it does
+// not return.
 void ExecWithPassiveOpenMpWait(int argc, char** argv);
 
 }  // namespace fa
