@@ -50,7 +50,7 @@ TEST(PythonReader, SameArraysAsTheCppReaderInEveryLayout) {
     const std::string d = testing::MakeTempDir("python-reader-ds") + "/ds";
     ASSERT_EQ(testing::RunCliBinary("generate --out " + d + " --pairs-per-image 2 --seed 4 -q " + flags), 0);
     const std::string out = testing::MakeTempDir("python-reader-out");
-    const std::string cmd = "PYTHONPATH=" + std::string(FA_SOURCE_DIR) + "/python /usr/bin/python3 " + tmp + "/dump.py " + d +
+    const std::string cmd = "PYTHONDONTWRITEBYTECODE=1 PYTHONPATH=" + std::string(FA_SOURCE_DIR) + "/python /usr/bin/python3 " + tmp + "/dump.py " + d +
                             " " + out + " > " + out + "/count.txt";
     ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
     const std::vector<SampleRef> refs = ListSamples({"fa", d, 1});
@@ -93,7 +93,7 @@ TEST(PythonReader, TheOfficialRaftTrainsOnAGeneratedDatasetThroughIt) {
   ASSERT_EQ(testing::RunCliBinary("generate --out " + d + " --pairs-per-image 4 --seed 2 -q"), 0);
   const std::string log = d + "/../log.txt";
   const std::string src(FA_SOURCE_DIR);
-  const std::string cmd = "OMP_NUM_THREADS=2 PYTHONPATH=" + src + "/python /usr/bin/python3 " + src +
+  const std::string cmd = "OMP_NUM_THREADS=2 PYTHONDONTWRITEBYTECODE=1 PYTHONPATH=" + src + "/python /usr/bin/python3 " + src +
                           "/python/examples/train_official_raft.py --raft " + raft + " --data " + d +
                           " --steps 2 --small --crop 128 160 > " + log + " 2>&1";
   ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
