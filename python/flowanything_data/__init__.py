@@ -121,15 +121,14 @@ class Dataset:
         self.records = []
         for m in manifests:
             with open(os.path.join(self.root, m), encoding="utf-8") as f:
-                for n, line in enumerate(f, 1):
-                    if not line.strip():
-                        continue
-                    try:
-                        self.records.append(json.loads(line))
-                    except json.JSONDecodeError:
-                        if n == sum(1 for _ in open(os.path.join(self.root, m))):  # a last line cut short by a kill
-                            break
-                        raise ValueError(f"{m}: line {n} is not JSON")
+                lines = [(n, l) for n, l in enumerate(f, 1) if l.strip()]
+            for k, (n, line) in enumerate(lines):
+                try:
+                    self.records.append(json.loads(line))
+                except json.JSONDecodeError:
+                    if k == len(lines) - 1:  # a last line cut short by a kill: the sample is not done
+                        break
+                    raise ValueError(f"{m}: line {n} is not JSON")
         self._tars = {}  # tar name -> (TarFile, {member name: TarInfo})
 
     def __len__(self):

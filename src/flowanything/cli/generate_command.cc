@@ -147,7 +147,6 @@ int RunGenerate(const GenerateArgs& a) {
   // Every option is checked before any model loads or anything is written.
   const RunOptions ro = RunOptionsFor(a);
   GeneratorOptions options = OptionsFor(a);
-  a.models.Check();
   const ModelSet models = LoadModels(a.models, NumThreads());
   if (models.inpainter) options.inpainter = models.inpainter;
   options.mpi_model = models.mpi;

@@ -5,6 +5,7 @@
 #include <stdexcept>
 
 #include "flowanything/util/error.h"
+#include "flowanything/util/format.h"
 
 namespace fa {
 
@@ -13,12 +14,6 @@ namespace {
 // Bounds of motions: translations in scene units, angles in radians.
 constexpr double kMaxTranslation = 1e6;
 constexpr double kMaxAngle = 2 * 3.14159265358979323846;
-
-std::string Num(double v) {
-  std::ostringstream s;
-  s << v;
-  return s.str();
-}
 
 }  // namespace
 
@@ -44,12 +39,12 @@ Rigid3 ParseRigidMotion(const std::string& text, const std::string& flag) {
     if (!std::isfinite(x)) throw Error(flag + ": numbers must be finite, got '" + text + "'");
   auto check_t = [&](double t) {
     if (std::abs(t) > kMaxTranslation)
-      throw Error(flag + ": translations must be in -1e6..1e6 scene units, got " + Num(t));
+      throw Error(flag + ": translations must be in -1e6..1e6 scene units, got " + FormatNumber(t));
   };
   if (v.size() == 6) {
     for (int i = 0; i < 3; ++i) check_t(v[i]);
     for (int i = 3; i < 6; ++i)
-      if (std::abs(v[i]) > kMaxAngle) throw Error(flag + ": angles must be in -2pi..2pi radians, got " + Num(v[i]));
+      if (std::abs(v[i]) > kMaxAngle) throw Error(flag + ": angles must be in -2pi..2pi radians, got " + FormatNumber(v[i]));
     return Rigid3::FromEuler(v[0], v[1], v[2], v[3], v[4], v[5]);
   }
   if (v.size() == 12) {

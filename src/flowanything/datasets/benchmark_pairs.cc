@@ -10,11 +10,6 @@ namespace fs = std::filesystem;
 namespace fa {
 namespace {
 
-bool Exists(const fs::path& p) {
-  std::error_code ec;
-  return fs::exists(p, ec);
-}
-
 // ROOT/training when there is one, else ROOT.
 fs::path TrainingFolder(const std::string& root) {
   std::error_code ec;
@@ -32,9 +27,9 @@ std::vector<FlowPairFiles> ListSintelPairs(const std::string& root_in, const std
     for (size_t i = 0; i + 1 < frames.size(); ++i) {
       const std::string f = frames[i].stem().string();
       const fs::path gt = root / "flow" / s / (f + ".flo");
-      if (!Exists(gt)) throw FileError(gt.string(), "missing (the flow of " + frames[i].string() + ")");
+      if (!PathExists(gt)) throw FileError(gt.string(), "missing (the flow of " + frames[i].string() + ")");
       const fs::path occ = root / "occlusions" / s / (f + ".png");
-      out.push_back({s, f, frames[i].string(), frames[i + 1].string(), gt.string(), Exists(occ) ? occ.string() : "", ""});
+      out.push_back({s, f, frames[i].string(), frames[i + 1].string(), gt.string(), PathExists(occ) ? occ.string() : "", ""});
     }
   }
   return out;
@@ -47,9 +42,9 @@ std::vector<FlowPairFiles> ListKittiPairs(const std::string& root_in) {
     const std::string stem = gt.stem().string();  // NNNNNN_10
     const std::string id = stem.substr(0, stem.size() - 3);
     const fs::path i1 = root / "image_2" / (id + "_10.png"), i2 = root / "image_2" / (id + "_11.png");
-    if (!Exists(i1) || !Exists(i2)) throw FileError(i1.string(), "missing (the image_2 pair of " + gt.string() + ")");
+    if (!PathExists(i1) || !PathExists(i2)) throw FileError(i1.string(), "missing (the image_2 pair of " + gt.string() + ")");
     const fs::path noc = root / "flow_noc" / (id + "_10.png");
-    out.push_back({"", stem, i1.string(), i2.string(), gt.string(), "", Exists(noc) ? noc.string() : ""});
+    out.push_back({"", stem, i1.string(), i2.string(), gt.string(), "", PathExists(noc) ? noc.string() : ""});
   }
   return out;
 }

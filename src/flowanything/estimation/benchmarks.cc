@@ -19,11 +19,6 @@ namespace fs = std::filesystem;
 namespace fa {
 namespace {
 
-bool Exists(const fs::path& p) {
-  std::error_code ec;
-  return fs::exists(p, ec);
-}
-
 // Sintel and KITTI: the lister training uses too (datasets/benchmark_pairs.h).
 std::vector<BenchmarkPair> Sintel(const std::string& root, const std::string& pass) {
   if (pass != "clean" && pass != "final") throw OptionError("pass", ": '" + pass + "' (clean, final)");
@@ -45,7 +40,7 @@ std::vector<BenchmarkPair> Middlebury(const fs::path& root) {
     const std::string s = scene.filename().string();
     const fs::path gt = scene / "flow10.flo";
     const fs::path i1 = root / "other-data" / s / "frame10.png", i2 = root / "other-data" / s / "frame11.png";
-    if (Exists(gt) && Exists(i1) && Exists(i2)) out.push_back({s, i1.string(), i2.string(), gt.string(), "", "", ""});
+    if (PathExists(gt) && PathExists(i1) && PathExists(i2)) out.push_back({s, i1.string(), i2.string(), gt.string(), "", "", ""});
   }
   return out;
 }

@@ -5,11 +5,7 @@
 namespace fa {
 
 const FlowNetworkPluginApi* FlowNetworkPlugin(std::string* why) {
-  std::string reason;
-  const auto* api = OpenPluginTable<FlowNetworkPluginApi>(kTorchPluginFile, "fa_torch_flow_api",
-                                                          kFlowNetworkPluginVersion, &reason);
-  if (!api && why) *why = TorchPluginMissing(reason);
-  return api;
+  return OpenTorchPluginTable<FlowNetworkPluginApi>("fa_torch_flow_api", kFlowNetworkPluginVersion, why);
 }
 
 }  // namespace fa

@@ -2,7 +2,6 @@
 
 #include <chrono>
 #include <cmath>
-#include <sstream>
 #include <string>
 
 #include "flowanything/mpi/rgbd_mpi.h"
@@ -14,6 +13,7 @@
 #include "flowanything/scene/object_proposals.h"
 #include "flowanything/util/enum_names.h"
 #include "flowanything/util/error.h"
+#include "flowanything/util/format.h"
 
 namespace fa {
 namespace {
@@ -37,15 +37,9 @@ MissingDepth ParseMissingDepth(const std::string& name) {
 
 namespace {
 
-std::string Num(double v) {
-  std::ostringstream s;
-  s << v;
-  return s.str();
-}
-
 // `v` finite and in [lo, hi]; else OptionError(field, ": must be RANGE, got V").
 void InRange(const char* field, double v, double lo, double hi, const char* range) {
-  if (!(std::isfinite(v) && v >= lo && v <= hi)) throw OptionError(field, std::string(": must be ") + range + ", got " + Num(v));
+  if (!(std::isfinite(v) && v >= lo && v <= hi)) throw OptionError(field, std::string(": must be ") + range + ", got " + FormatNumber(v));
 }
 
 }  // namespace

@@ -1,30 +1,22 @@
 #include "flowanything/generator/scene_loader.h"
 
 #include <cmath>
-#include <sstream>
 
 #include "flowanything/io/image_io.h"
 #include "flowanything/scene/demo_scene.h"
 #include "flowanything/scene/segments.h"
 #include "flowanything/util/error.h"
+#include "flowanything/util/format.h"
 
 namespace fa {
 
-namespace {
-std::string Num(double v) {
-  std::ostringstream s;
-  s << v;
-  return s.str();
-}
-}  // namespace
-
 void SceneInputs::Check() const {
   if (!(std::isfinite(depth_scale) && depth_scale > 0))
-    throw OptionError("depth_scale", ": must be finite and > 0, got " + Num(depth_scale));
+    throw OptionError("depth_scale", ": must be finite and > 0, got " + FormatNumber(depth_scale));
   if (!(std::isfinite(fov_deg) && fov_deg > 0 && fov_deg < 180))
-    throw OptionError("fov", ": must be a finite angle in degrees with 0 < fov < 180, got " + Num(fov_deg));
+    throw OptionError("fov", ": must be a finite angle in degrees with 0 < fov < 180, got " + FormatNumber(fov_deg));
   if (!(std::isfinite(max_megapixels) && max_megapixels >= 0 && max_megapixels <= 1e4))
-    throw OptionError("max_megapixels", ": must be in 0..10000 (0: no limit), got " + Num(max_megapixels));
+    throw OptionError("max_megapixels", ": must be in 0..10000 (0: no limit), got " + FormatNumber(max_megapixels));
 }
 
 LoadedScene LoadScene(const SceneFiles& files, const SceneInputs& in, const GeneratorOptions& o, const ModelSet& models) {

@@ -24,4 +24,9 @@ std::vector<fs::path> SortedDirs(const fs::path& dir) {
   return v;
 }
 
+bool PathExists(const fs::path& path) {
+  std::error_code ec;
+  return fs::exists(path, ec);
+}
+
 }  // namespace fa

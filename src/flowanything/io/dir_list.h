@@ -11,5 +11,7 @@ namespace fa {
 std::vector<std::filesystem::path> SortedFiles(const std::filesystem::path& dir, const std::string& suffix);
 // Sub-folders of `dir`, sorted.
 std::vector<std::filesystem::path> SortedDirs(const std::filesystem::path& dir);
+// True when `path` exists; an unreadable path counts as missing (no exception).
+bool PathExists(const std::filesystem::path& path);
 
 }  // namespace fa

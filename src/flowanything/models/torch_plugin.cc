@@ -5,11 +5,7 @@
 namespace fa {
 
 const TorchScriptPluginApi* TorchPlugin(std::string* why) {
-  std::string reason;
-  const auto* api = OpenPluginTable<TorchScriptPluginApi>(kTorchPluginFile, "fa_torch_plugin_api",
-                                                          kTorchScriptPluginVersion, &reason);
-  if (!api && why) *why = TorchPluginMissing(reason);
-  return api;
+  return OpenTorchPluginTable<TorchScriptPluginApi>("fa_torch_plugin_api", kTorchScriptPluginVersion, why);
 }
 
 bool HaveTorch() { return TorchPlugin() != nullptr; }

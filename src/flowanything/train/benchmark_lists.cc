@@ -15,11 +15,6 @@ namespace fs = std::filesystem;
 namespace fa::train {
 namespace {
 
-bool Exists(const fs::path& p) {
-  std::error_code ec;
-  return fs::exists(p, ec);
-}
-
 bool IsDir(const fs::path& p) {
   std::error_code ec;
   return fs::is_directory(p, ec);
@@ -69,7 +64,7 @@ std::vector<SampleRef> ListChairs(const std::string& root_in, std::vector<std::s
   fs::path split_path;
   for (const fs::path& dir : {root, data, data.parent_path()})
     for (const char* name : {"chairs_split.txt", "FlyingChairs_train_val.txt"})
-      if (split_path.empty() && Exists(dir / name)) split_path = dir / name;
+      if (split_path.empty() && PathExists(dir / name)) split_path = dir / name;
   const std::vector<int> split = split_path.empty() ? std::vector<int>{} : ReadSplit(split_path);
   const std::vector<fs::path> flows = SortedFiles(data, "_flow.flo");
   if (!split_path.empty() && split.size() != flows.size())

@@ -7,11 +7,7 @@ namespace fa::train {
 namespace {
 
 const TrainingPluginApi* TrainingPlugin(std::string* why) {
-  std::string reason;
-  const auto* api =
-      OpenPluginTable<TrainingPluginApi>(kTorchPluginFile, "fa_torch_train_api", kTrainingPluginVersion, &reason);
-  if (!api && why) *why = TorchPluginMissing(reason);
-  return api;
+  return OpenTorchPluginTable<TrainingPluginApi>("fa_torch_train_api", kTrainingPluginVersion, why);
 }
 
 }  // namespace

@@ -11,6 +11,7 @@
 #include "flowanything/io/file.h"
 #include "flowanything/train/data_spec.h"
 #include "flowanything/util/error.h"
+#include "flowanything/util/format.h"
 
 namespace fa::train {
 namespace {
@@ -27,12 +28,6 @@ const std::set<std::string>& ValidationKinds() {
 }
 
 bool IsJsonPath(const std::string& s) { return s.size() > 5 && s.compare(s.size() - 5, 5, ".json") == 0; }
-
-std::string Num(double v) {
-  std::ostringstream out;
-  out << v;
-  return out.str();
-}
 
 }  // namespace
 
@@ -71,7 +66,7 @@ std::string ApplyModelDefaults(const std::set<std::string>& given, TrainOptions*
     if (!has(key) || !free(field)) return;
     if (!j[key].is_number()) throw bad(key, "a number");
     *dst = j[key].get<double>();
-    set.push_back(std::string(field) + " " + Num(*dst));
+    set.push_back(std::string(field) + " " + FormatNumber(*dst));
   };
   auto integer = [&](const char* key, const char* field, auto* dst) {
     if (!has(key) || !free(field)) return;

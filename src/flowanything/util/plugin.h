@@ -29,12 +29,18 @@ const Api* OpenPluginTable(const std::string& file, const std::string& symbol, i
   return api;
 }
 
-// The LibTorch plugin (torch/plugin.cc exports its tables; their doors are models/torch_plugin.h,
-// estimation/flow_network.h and train/run_training.h), and the sentence for when it is missing.
+// A table of the LibTorch plugin (torch/plugin.cc exports them; their doors are
+// models/torch_plugin.h, estimation/flow_network.h and train/run_training.h). When it cannot be
+// opened, *why says so and how to build with LibTorch.
 inline constexpr const char* kTorchPluginFile = "libflowanything_torch.so";
-inline std::string TorchPluginMissing(const std::string& reason) {
-  return "LibTorch is not available: " + reason +
-         " (build with LibTorch: Debian package libtorch-dev, cmake -DFLOWANYTHING_WITH_TORCH=ON)";
+template <typename Api>
+const Api* OpenTorchPluginTable(const std::string& symbol, int version, std::string* why) {
+  std::string reason;
+  const Api* api = OpenPluginTable<Api>(kTorchPluginFile, symbol, version, &reason);
+  if (!api && why)
+    *why = "LibTorch is not available: " + reason +
+           " (build with LibTorch: Debian package libtorch-dev, cmake -DFLOWANYTHING_WITH_TORCH=ON)";
+  return api;
 }
 
 }  // namespace fa
