@@ -259,7 +259,7 @@ std::function<int()> AddBenchCommand(CLI::App& app) {
   c->add_option("--inpaint", args->inpaint, "Filler: " + InpainterNames())->capture_default_str();
   c->add_option("--dataset", args->dataset, "End-to-end pairs/s over a made folder of N photos per size (0: per-stage timing)")
       ->capture_default_str();
-  c->add_option("--model", args->models, "Flow models to time instead (ms per pair, peak RSS): raft, raft-small, sea-raft-s|m|l, dis-medium, ... (repeatable)");
+  c->add_option("--model", args->models, "Flow models to time instead (ms per pair, peak RSS): raft, raft-small, sea-raft-s|m|l, flowformer++, dis-medium, ... (repeatable)");
   c->add_option("--weights", args->weights, "With --model: a checkpoint (default: random weights, the same speed)");
   c->add_option("--model-sizes", args->model_sizes, "With --model: WxH sizes")->capture_default_str();
   c->add_flag("--on-demand-corr", args->on_demand_corr, "With --model: the on-demand correlation");

@@ -50,10 +50,10 @@ int RunCli(int argc, char** argv) {
     if (app.got_subcommand("plot")) return plot();
     if (app.got_subcommand("train")) return train();
   } catch (const OptionError& e) {
-    std::cerr << "flowanything: error: " << FlagForField(e.field()) << e.rest() << "\n";
+    std::cerr << "flowanything: error: " << FlagForField(e.field()) << SpellFields(e.rest(), FlagForField) << "\n";
     return 1;
   } catch (const Error& e) {
-    std::cerr << "flowanything: error: " << e.what() << "\n";
+    std::cerr << "flowanything: error: " << e.Spelled(FlagForField) << "\n";
     return 1;
   } catch (const std::bad_alloc&) {
     std::cerr << "flowanything: error: out of memory (try --max-megapixels or a smaller photo)\n";

@@ -1,11 +1,13 @@
 // `flowanything eval`: benchmark metrics of predicted flows against ground truth.
 #include <iostream>
 #include <memory>
+#include <tuple>
 
 #include <cstdlib>
 #include <filesystem>
 
 #include "flowanything/cli/commands.h"
+#include "flowanything/cli/option_parsing.h"
 #include "flowanything/estimation/benchmarks.h"
 #include "flowanything/estimation/flow_method.h"
 #include "flowanything/io/flow_formats.h"
@@ -28,17 +30,31 @@ struct EvalArgs {
   FlowMethodOptions method;
   bool with_model = false;
   std::string benchmark = "generated", data, pass = "clean", pred_out;
+  std::string tile = "official";  // H,W | none | official (the model's official protocol on the benchmark)
   bool quiet = false;
 };
 
 // Runs the model on every pair of the benchmark, writing NAME.flo under pred_dir, and returns the
 // evaluation items (the same files `eval --pred` would read).
 std::vector<EvalItem> PredictBenchmark(const EvalArgs& a, const std::string& pred_dir) {
+  // The official protocol for what the user left open (iterations, scale, padding, tiles).
+  FlowMethodOptions m = a.method;
+  const EvalProtocol p = OfficialEvalProtocol(m.model, a.benchmark);
+  if (m.iters == 0) m.iters = p.iters;
+  if (!m.scale) m.scale = p.scale;
+  m.kitti_padding = p.kitti_padding;
+  if (a.tile == "official") m.tile_h = p.tile_h, m.tile_w = p.tile_w;
+  else if (a.tile != "none") std::tie(m.tile_h, m.tile_w) = ParseSizePair(a.tile, "--tile");
+  m.Check();
+  if (!a.quiet)
+    std::cerr << "flowanything: " << m.model << " on " << a.benchmark << ": " << (m.iters ? std::to_string(m.iters) : "default")
+              << " iterations" << (m.scale ? ", scale " + std::to_string(*m.scale) : "") << (m.kitti_padding ? ", KITTI padding" : "")
+              << (m.tile_h ? ", tiles " + std::to_string(m.tile_h) + "x" + std::to_string(m.tile_w) : "") << "\n";
   const std::string scratch = pred_dir + "/.samples";
   std::error_code ec0;
   fs::create_directories(scratch, ec0);
   const std::vector<BenchmarkPair> pairs = ListBenchmark(ParseBenchmarkKind(a.benchmark), a.data, a.pass, scratch);
-  const std::unique_ptr<FlowMethod> method = MakeFlowMethod(a.method);
+  const std::unique_ptr<FlowMethod> method = MakeFlowMethod(m);
   ProgressBar progress(static_cast<long>(pairs.size()), "pairs", a.quiet);
   std::vector<EvalItem> items;
   for (const BenchmarkPair& p : pairs) {
@@ -68,7 +84,6 @@ int RunEval(const EvalArgs& a) {
   if (a.with_model) {
     if (!a.pred.empty() || !a.gt.empty()) throw Error("--model estimates the predictions: give --data (and --benchmark), not --pred/--gt");
     if (a.data.empty()) throw Error("--model needs --data FOLDER (a benchmark or generated dataset)");
-    a.method.Check();
     std::string dir = a.pred_out;
     if (dir.empty()) {
       char pattern[] = "/tmp/flowanything-eval-XXXXXX";
@@ -121,9 +136,11 @@ std::function<int()> AddEvalCommand(CLI::App& app) {
   c->add_option("--model", a.method.model, "Estimate the predictions first with this model (see `flow --help`)")
       ->each([&a](const std::string&) { a.with_model = true; });
   c->add_option("--weights", a.method.weights, "With --model: the network checkpoint");
-  c->add_option("--iters", a.method.iters, "With --model: refinement iterations (0: the model's default)");
+  c->add_option("--iters", a.method.iters, "With --model: refinement iterations (0: the official protocol's: RAFT Sintel 32, KITTI 24; the others their default)");
   c->add_option("--threads", a.method.threads, "With --model: threads")->capture_default_str();
-  c->add_option("--scale", a.method.scale, "With --model: SEA-RAFT resolution 2^S (default: the config's)");
+  c->add_option("--scale", a.method.scale, "With --model: SEA-RAFT resolution 2^S (default: 0 on Sintel and KITTI, as its sintel/kitti configs; else the config's)");
+  c->add_option("--tile", a.tile, "With --model: H,W tiles blended by Gaussian weights, none, or official: the model's own protocol (FlowFormer++: Sintel 432,960, KITTI 376,720; the others untiled)")
+      ->capture_default_str();
   c->add_option("--benchmark", a.benchmark, "With --model: layout of --data: sintel | kitti | middlebury | generated")->capture_default_str();
   c->add_option("--data", a.data, "With --model: the benchmark folder as downloaded (or a generated dataset)");
   c->add_option("--pass", a.pass, "With --benchmark sintel: clean | final")->capture_default_str();

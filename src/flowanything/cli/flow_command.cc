@@ -4,8 +4,10 @@
 #include <filesystem>
 #include <iostream>
 #include <memory>
+#include <tuple>
 
 #include "flowanything/cli/commands.h"
+#include "flowanything/cli/option_parsing.h"
 #include "flowanything/estimation/flow_inputs.h"
 #include "flowanything/estimation/flow_method.h"
 #include "flowanything/io/file.h"
@@ -24,7 +26,7 @@ namespace {
 struct FlowArgs {
   std::vector<std::string> images;  // positional IMG1 IMG2
   std::vector<std::string> folders;
-  std::string list, frames, video, out, format = "flo";
+  std::string list, frames, video, out, format = "flo", tile;
   FlowMethodOptions method;
   bool viz = false, backward = false, quiet = false;
   double max_flow = 0;
@@ -76,6 +78,7 @@ int RunFlow(FlowArgs a) {
   if (!a.images.empty() && a.images.size() != 2) throw Error("give two images: IMG1 IMG2");
   if (!a.folders.empty() && a.folders.size() != 2) throw Error("--folders: give two folders");
   if (!(a.max_flow >= 0)) throw Error("--max-flow: must be a number >= 0");
+  if (!a.tile.empty()) std::tie(a.method.tile_h, a.method.tile_w) = ParseSizePair(a.tile, "--tile");
   const std::string ext = "." + a.format;
   if (!IsFlowFileName("x" + ext)) throw Error("--format: unknown flow format '" + a.format + "' (flo, png, pfm, npy, flo5)");
   a.method.Check();
@@ -136,12 +139,13 @@ std::function<int()> AddFlowCommand(CLI::App& app) {
   c->add_option("--video", a.video, "A video file: flow between consecutive frames (OpenCV VideoCapture)");
   c->add_option("--out", a.out, "Flow file for one pair; otherwise an output folder")->required();
   c->add_option("--format", a.format, "Flow format of folder outputs: flo | png (KITTI) | pfm | npy | flo5")->capture_default_str();
-  c->add_option("--model", a.method.model, "raft | raft-small | sea-raft-s | sea-raft-m | sea-raft-l | CONFIG.json | dis-ultrafast | dis-fast | dis-medium | farneback | deepflow")
+  c->add_option("--model", a.method.model, "raft | raft-small | sea-raft-s | sea-raft-m | sea-raft-l | flowformer++ | CONFIG.json | dis-ultrafast | dis-fast | dis-medium | farneback | deepflow")
       ->capture_default_str();
   c->add_option("--weights", a.method.weights, "Network checkpoint: the official .pth (RAFT's with module.) or .safetensors");
   c->add_option("--iters", a.method.iters, "Refinement iterations (0: the model's default: RAFT 12... see docs/networks.md)")->capture_default_str();
   c->add_option("--threads", a.method.threads, "Threads")->capture_default_str();
   c->add_option("--scale", a.method.scale, "SEA-RAFT: run at 2^S of the input size like its calc_flow (default: the config's; the spring presets use -1)");
+  c->add_option("--tile", a.tile, "Networks: tiled inference with H,W tiles blended by Gaussian weights, as FlowFormer++'s official evaluation (e.g. 432,960); default: the whole image");
   c->add_flag("--on-demand-corr", a.method.on_demand_corr, "Compute the correlation on demand (same results, far less memory: large images)");
   c->add_flag("--viz", a.viz, "Also write a colour picture of each flow (NAME_viz.png)");
   c->add_option("--max-flow", a.max_flow, "Colour scale of --viz in pixels (0: each flow's maximum)")->capture_default_str();

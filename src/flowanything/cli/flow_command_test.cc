@@ -7,6 +7,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -196,6 +197,58 @@ TEST(FlowCli, EvalModelOnGeneratedDatasetsOfEveryLayout) {
   EXPECT_EQ(epe[0], epe[2]);
 }
 
+// Max abs difference between a flow and a reference .npy: (1, 2, H, W) float32, C order, after a
+// v1.0 header.
+double MaxDiffToNpy(const cv::Mat2f& flow, const std::string& npy_path) {
+  const auto npy = ReadFileBytes(npy_path);
+  const size_t header = 10 + (npy[8] | (npy[9] << 8));
+  if (npy.size() != header + 2 * flow.total() * 4) return std::numeric_limits<double>::infinity();
+  const float* v = reinterpret_cast<const float*>(npy.data() + header);
+  double worst = 0;
+  for (int y = 0; y < flow.rows; ++y)
+    for (int x = 0; x < flow.cols; ++x)
+      for (int c = 0; c < 2; ++c)
+        worst = std::max(worst, std::abs(double(flow(y, x)[c]) - v[c * flow.total() + y * flow.cols + x]));
+  return worst;
+}
+
+double MaxDiff(const cv::Mat2f& a, const cv::Mat2f& b) {
+  if (a.size() != b.size()) return std::numeric_limits<double>::infinity();
+  cv::Mat d;
+  cv::absdiff(a.reshape(1), b.reshape(1), d);
+  double hi = 0;
+  cv::minMaxLoc(d, nullptr, &hi);
+  return hi;
+}
+
+// The FlowFormer++ reference checkpoint (random weights written as the released DataParallel
+// files) through `flow`: the official eval output, the official padding path (131x165, replicate
+// in sintel mode) and, with one tile as large as the image, the same flow tiled.
+TEST(FlowCli, FlowFormerCheckpointReproducesTheOfficialOutputs) {
+  FA_REQUIRE_SHARED_DATA(data);
+  const std::string ref = data + "/reference/";
+  const std::string d = MakeTempDir("flow-ffpp");
+  ASSERT_EQ(std::system(("xz -dc " + ref + "flowformerpp/flowformerpp_seed0.pth.xz > " + d + "/w.pth").c_str()), 0);
+  std::string err;
+  auto run = [&](const std::string& input, const std::string& extra, const std::string& out) {
+    return RunCliBinary("flow " + ref + "inputs/" + input + "_img1.png " + ref + "inputs/" + input + "_img2.png" +
+                            " --model flowformer++ --weights " + d + "/w.pth --threads 1 --out " + d + "/" + out + extra,
+                        &err);
+  };
+  const int rc = run("sintel_alley_128x160", "", "a.flo");
+  if (rc != 0 && err.find("LibTorch is not available") != std::string::npos) GTEST_SKIP() << err;
+  ASSERT_EQ(rc, 0) << err;
+  const cv::Mat2f a = ReadFlowFile(d + "/a.flo").flow;
+  EXPECT_LE(MaxDiffToNpy(a, ref + "flowformerpp/forward/sintel_alley_128x160/iters12_flow_up_itr11.npy"), 1e-4);
+  ASSERT_EQ(run("rubberwhale_131x165", "", "b.flo"), 0) << err;
+  EXPECT_LE(MaxDiffToNpy(ReadFlowFile(d + "/b.flo").flow, ref + "flowformerpp/forward/rubberwhale_131x165/padded_sintel_flow_unpadded.npy"),
+            1e-4);
+  ASSERT_EQ(run("sintel_alley_128x160", " --tile 128,160", "t.flo"), 0) << err;
+  EXPECT_LE(MaxDiff(ReadFlowFile(d + "/t.flo").flow, a), 1e-5) << "one tile the size of the image";
+  EXPECT_EQ(run("sintel_alley_128x160", " --tile 100,160", "x.flo"), 1);
+  EXPECT_NE(err.find("--tile"), std::string::npos) << err;
+}
+
 // A network checkpoint as released (here the reference random-weight RAFT-small, `module.` keys)
 // through `flow`: the official output of the 12th iteration, exactly.
 TEST(FlowCli, RaftSmallCheckpointReproducesTheOfficialOutput) {
@@ -210,17 +263,8 @@ TEST(FlowCli, RaftSmallCheckpointReproducesTheOfficialOutput) {
   if (rc != 0 && err.find("LibTorch is not available") != std::string::npos) GTEST_SKIP() << err;
   ASSERT_EQ(rc, 0) << err;
   const cv::Mat2f flow = ReadFlowFile(d + "/f.flo").flow;
-  // The reference .npy: (1, 2, H, W) float32, C order, after a v1.0 header.
-  const auto npy = ReadFileBytes(ref + "raft_small_seed0/forward/sintel_alley_128x160/iters12_flow_up_itr11.npy");
-  const size_t header = 10 + (npy[8] | (npy[9] << 8));
-  ASSERT_EQ(npy.size(), header + 2 * flow.total() * 4);
-  const float* v = reinterpret_cast<const float*>(npy.data() + header);
-  double worst = 0;
-  for (int y = 0; y < flow.rows; ++y)
-    for (int x = 0; x < flow.cols; ++x)
-      for (int c = 0; c < 2; ++c)
-        worst = std::max(worst, std::abs(double(flow(y, x)[c]) - v[c * flow.total() + y * flow.cols + x]));
-  EXPECT_LE(worst, 1e-4) << "max abs difference to the official RAFT-small output";
+  EXPECT_LE(MaxDiffToNpy(flow, ref + "raft_small_seed0/forward/sintel_alley_128x160/iters12_flow_up_itr11.npy"), 1e-4)
+      << "max abs difference to the official RAFT-small output";
 }
 
 }  // namespace

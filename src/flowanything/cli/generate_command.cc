@@ -10,6 +10,7 @@
 #include <optional>
 #include <sstream>
 
+#include "flowanything/cli/cli.h"
 #include "flowanything/cli/commands.h"
 #include "flowanything/cli/model_flags.h"
 #include "flowanything/cli/option_parsing.h"
@@ -188,7 +189,7 @@ int RunGenerate(const GenerateArgs& a) {
   hooks.on_start = [&](long total) { progress = std::make_unique<ProgressBar>(total, "pairs", a.quiet); };
   hooks.on_sample = [&] { progress->Add(); };
   hooks.on_failure = [&](const std::string& stage, const std::string& message) {
-    if (!a.quiet) std::cerr << "\nflowanything: failed (" << stage << "): " << message << "\n";
+    if (!a.quiet) std::cerr << "\nflowanything: failed (" << stage << "): " << SpellFields(message, FlagForField) << "\n";
   };
   const RunSummary r = RunDataset(items, loader, ro, a.out, hooks);
   if (progress) progress->Finish();

@@ -33,6 +33,13 @@ std::vector<double> ParseNumberList(const std::string& text, const std::string& 
   return v;
 }
 
+std::pair<int, int> ParseSizePair(const std::string& text, const std::string& flag) {
+  const std::vector<double> v = ParseNumberList(text, flag);
+  if (v.size() != 2 || v[0] != std::floor(v[0]) || v[1] != std::floor(v[1]) || std::abs(v[0]) > 1e6 || std::abs(v[1]) > 1e6)
+    throw Error(flag + ": '" + text + "' is not H,W (two whole numbers, e.g. 432,960)");
+  return {static_cast<int>(v[0]), static_cast<int>(v[1])};
+}
+
 Rigid3 ParseRigidMotion(const std::string& text, const std::string& flag) {
   const std::vector<double> v = ParseNumberList(text, flag);
   for (double x : v)

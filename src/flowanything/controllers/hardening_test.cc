@@ -24,7 +24,7 @@ TEST(RunnerHardening, OutOfMemoryIsARecordedFailure) {
   ASSERT_EQ(f.size(), 2u);
   const std::string m = f[0].value["message"].get<std::string>();
   EXPECT_NE(m.find("out of memory while loading"), std::string::npos) << m;
-  EXPECT_NE(m.find("--max-megapixels"), std::string::npos) << m;
+  EXPECT_NE(m.find("max_megapixels"), std::string::npos) << m;
 }
 
 TEST(RunnerHardening, WebDatasetKeyCollisionRefusedBeforeWriting) {

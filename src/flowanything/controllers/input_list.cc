@@ -50,7 +50,7 @@ void CheckUniqueStems(const std::vector<InputItem>& items, bool webdataset_keys)
     const auto [pos, fresh] = keys.emplace(key, it.image);
     if (!fresh)
       throw FileError(it.image, "and " + pos->second + " have the same webdataset key '" + key +
-                                    "_NNN' (dots become '_'): rename one of them or use --layout samples");
+                                    "_NNN' (dots become '_'): rename one of them or set " + FieldRef("layout") + " to samples");
   }
 }
 

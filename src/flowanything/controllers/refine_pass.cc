@@ -147,7 +147,7 @@ RefineSummary RefineDataset(const std::string& dataset, const RefinePassOptions&
       if (o.limit >= 0 && summary.refined + static_cast<long>(jobs.size()) >= o.limit) break;
       const std::string& id = r.id;
       // Its files are members of r.shard's tar, which this pass does not rewrite.
-      if (!r.shard.empty()) throw FileError(manifest, "webdataset layout: the inpaint pass needs --layout samples or flat");
+      if (!r.shard.empty()) throw FileError(manifest, "webdataset layout: the inpaint pass needs the samples or flat layout");
       if (done.count(id)) {
         ++summary.skipped;
         continue;

@@ -80,7 +80,7 @@ RunPlan MakeRunPlan(const std::vector<InputItem>& inputs, const PlanOptions& o, 
         const auto f = disk.tar_of_id.find(id);
         if (f != disk.tar_of_id.end() && f->second != plan.TarName(t))
           throw Error("the input list changed since this webdataset run started (" + id + " is in " + f->second +
-                      ", expected " + plan.TarName(t) + "); start a new run with --overwrite");
+                      ", expected " + plan.TarName(t) + "); " + FieldRef("overwrite") + " starts a new run");
         missing |= f == disk.tar_of_id.end();
       }
       if (missing) plan.tars_to_recover.push_back(t);

@@ -35,7 +35,7 @@ std::unique_ptr<DirLock> PrepareFolder(const std::string& out, const RunOptions&
   const std::string manifest = out + "/" + ManifestName(o.shard);
   if (!o.resume && !o.overwrite && fs::exists(manifest) && fs::file_size(manifest) > 0)
     throw FileError(out, "already holds a dataset (" + ManifestName(o.shard) +
-                             "); pass --resume to continue it or --overwrite to start again");
+                             "; " + FieldRef("resume") + " continues it, " + FieldRef("overwrite") + " starts again)");
   return lock;
 }
 
@@ -57,7 +57,7 @@ SampleInfo InfoFor(const LoadedScene& scene, uint64_t run_seed, int pair) {
 // The failure message of an input that ran out of memory in `stage` (load, render, write).
 std::string OutOfMemory(const InputItem& it, const std::string& stage) {
   const char* doing = stage == "load" ? "loading" : stage == "render" ? "rendering" : "writing";
-  return it.image + ": out of memory while " + doing + " (try --max-megapixels or a smaller photo)";
+  return it.image + ": out of memory while " + doing + " (try a lower " + FieldRef("max_megapixels") + " or a smaller photo)";
 }
 
 }  // namespace
@@ -140,7 +140,7 @@ RunSummary RunDataset(const std::vector<InputItem>& inputs, const SceneLoader& l
     }
     if (first) {
       if (hooks.on_failure) hooks.on_failure(stage, what);
-      const long f = failures.Record(it, stage, what);
+      const long f = failures.Record(it, stage, SpellFields(what));
       if (o.max_failures >= 0 && f > o.max_failures) abort = true;
     }
     sink->Fail(ordinal);
@@ -189,7 +189,7 @@ RunSummary RunDataset(const std::vector<InputItem>& inputs, const SceneLoader& l
         } catch (const Error& e) {
           // Writing failed: the output folder is broken (disk full, removed), not this input: stop all.
           if (stage == "write") throw;
-          fail(in, it, stage, e.what(), ordinal);  // bad input: recorded, the run goes on
+          fail(in, it, stage, e.Spelled(FieldRef), ordinal);  // bad input (its FieldRefs kept): recorded, the run goes on
         } catch (const std::bad_alloc&) {  // this photo needs more memory than there is: recorded
           fail(in, it, stage, OutOfMemory(it, stage), ordinal);
         } catch (const cv::Exception& e) {  // OpenCV's allocation failure is one too; other errors are bugs

@@ -39,7 +39,8 @@ struct RunHooks {
   std::function<bool()> stop_requested;                  // polled between pairs; true: stop cleanly
   std::function<void(long total)> on_start;              // samples to make this run
   std::function<void()> on_sample;                       // one sample written
-  std::function<void(const std::string& stage, const std::string& message)> on_failure;  // an input failed
+  // An input failed; `message` may name option fields (FieldRef, util/error.h: SpellFields spells them).
+  std::function<void(const std::string& stage, const std::string& message)> on_failure;
 };
 
 struct RunSummary {

@@ -17,7 +17,7 @@ const std::vector<std::string>& ClassicalNames() {
   return n;
 }
 const std::vector<std::string>& NetworkNames() {
-  static const std::vector<std::string> n = {"raft", "raft-small", "sea-raft-s", "sea-raft-m", "sea-raft-l"};
+  static const std::vector<std::string> n = {"raft", "raft-small", "sea-raft-s", "sea-raft-m", "sea-raft-l", "flowformer++"};
   return n;
 }
 bool IsIn(const std::vector<std::string>& v, const std::string& s) { return std::find(v.begin(), v.end(), s) != v.end(); }
@@ -78,6 +78,8 @@ class NetworkMethod : public FlowMethod {
     n.on_demand_corr = o.on_demand_corr;
     n.kitti_padding = o.kitti_padding;
     n.scale = o.scale;
+    n.tile_h = o.tile_h;
+    n.tile_w = o.tile_w;
     net_ = api->make_flow_network(n);
   }
   FlowEstimate Estimate(const cv::Mat3b& img1, const cv::Mat3b& img2) const override {
@@ -105,6 +107,30 @@ void FlowMethodOptions::Check() const {
   if (iters < 0) throw OptionError("iters", ": must be >= 0 (0: the model's default), got " + std::to_string(iters));
   if (scale && (*scale < -3 || *scale > 2)) throw OptionError("scale", ": must be in -3..2, got " + std::to_string(*scale));
   if (threads < 1) throw OptionError("threads", ": must be >= 1, got " + std::to_string(threads));
+  if (tile_h != 0 || tile_w != 0) {
+    if (tile_h < 32 || tile_w < 32 || tile_h % 8 || tile_w % 8 || tile_h > 8192 || tile_w > 8192)
+      throw OptionError("tile", ": tiles must be multiples of 8 in 32..8192, got " + std::to_string(tile_h) + "x" +
+                                    std::to_string(tile_w));
+    if (!IsNetwork(model)) throw OptionError("tile", ": tiled inference is for networks, not " + model);
+  }
+}
+
+EvalProtocol OfficialEvalProtocol(const std::string& model, const std::string& benchmark) {
+  EvalProtocol p;
+  const bool sintel = benchmark == "sintel", kitti = benchmark == "kitti";
+  if (model == "raft" || model == "raft-small") {
+    if (sintel) p.iters = 32;
+    if (kitti) {
+      p.iters = 24;
+      p.kitti_padding = true;
+    }
+  } else if (model.starts_with("sea-raft-")) {
+    if (sintel || kitti) p.scale = 0;
+  } else if (model == "flowformer++") {
+    if (sintel) p.tile_h = 432, p.tile_w = 960;
+    if (kitti) p.tile_h = 376, p.tile_w = 720;
+  }
+  return p;
 }
 
 std::vector<std::string> FlowMethodNames() {

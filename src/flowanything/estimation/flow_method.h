@@ -1,11 +1,12 @@
 #pragma once
 // Optical-flow estimators behind one interface: the networks (RAFT, RAFT-small, SEA-RAFT S/M/L,
-// in the LibTorch plugin) and OpenCV's classical methods (DIS at its three presets, Farneback,
+// FlowFormer++, in the LibTorch plugin) and OpenCV's classical methods (DIS at its three presets, Farneback,
 // DeepFlow), for users without weights and as baselines. `flowanything flow` and `eval --model`
 // use this.
 #include <memory>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -13,7 +14,7 @@
 namespace fa {
 
 struct FlowMethodOptions {
-  // raft | raft-small | sea-raft-s | sea-raft-m | sea-raft-l | a SEA-RAFT config .json (networks),
+  // raft | raft-small | sea-raft-s | sea-raft-m | sea-raft-l | flowformer++ | a SEA-RAFT config .json (networks),
   // or dis-ultrafast | dis-fast | dis-medium | farneback | deepflow (OpenCV).
   std::string model = "dis-medium";
   std::string weights;          // networks: the checkpoint (.pth or .safetensors); required
@@ -23,6 +24,10 @@ struct FlowMethodOptions {
   bool kitti_padding = false;   // RAFT: pad at the bottom like its KITTI evaluation
   bool random_weights = false;  // networks without --weights: random weights, for timing only
   std::optional<int> scale;     // SEA-RAFT: run at 2^scale of the input (calc_flow); unset: the config's
+  // Networks: tiled inference, tile_h x tile_w tiles blended with Gaussian weights (FlowFormer++'s
+  // official evaluation, nets/tiling.h); both 0: the whole image. Positive multiples of 8.
+  int tile_h = 0;
+  int tile_w = 0;
   // Throws OptionError naming the field.
   void Check() const;
 };
@@ -45,6 +50,20 @@ class FlowMethod {
 // for an unknown name.
 std::unique_ptr<FlowMethod> MakeFlowMethod(const FlowMethodOptions& options);
 std::vector<std::string> FlowMethodNames();
+// How a model's official evaluation script runs it on a benchmark:
+// - RAFT, RAFT-small (evaluate.py): Sintel 32 iterations; KITTI 24 with the padding at the bottom.
+// - SEA-RAFT presets (evaluate.py with config/eval/sintel-*.json, kitti-*.json): scale 0 on Sintel
+//   and KITTI (a config .json keeps its own scale); its config's iterations.
+// - FlowFormer++ (evaluate_FlowFormer_tile.py): Sintel tiles 432x960 (validate_sintel), KITTI tiles
+//   376x720 with zero padding to 376 rows (validate_kitti); 12 iterations.
+// Other benchmarks ("middlebury", "generated"): the model's defaults.
+struct EvalProtocol {
+  int iters = 0;               // 0: the model's default
+  int tile_h = 0, tile_w = 0;  // 0: untiled
+  bool kitti_padding = false;  // RAFT: pad at the bottom
+  std::optional<int> scale;    // SEA-RAFT; unset: the config's
+};
+EvalProtocol OfficialEvalProtocol(const std::string& model, const std::string& benchmark);
 
 // SEA-RAFT's per-pixel uncertainty from its info: the expected absolute error of the mixture of
 // Laplace distributions, sum_j softmax(w)_j * b_j with log b_0 = clamp(beta_0, 0, 10) and b_1 = 1

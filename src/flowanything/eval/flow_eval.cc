@@ -74,7 +74,7 @@ std::vector<EvalItem> MatchEvalInputs(const std::string& pred, const std::string
     if (!m->empty()) {
       if (!fs::exists(*m, ec)) throw FileError(*m, "no such file or folder");
       if (fs::is_directory(*m, ec) != gt_dir)
-        throw FileError(*m, gt_dir ? "must be a folder of masks, as --gt is a folder" : "must be one mask file, as --gt is a file");
+        throw FileError(*m, gt_dir ? "must be a folder of masks, as " + FieldRef("gt") + " is a folder" : "must be one mask file, as " + FieldRef("gt") + " is a file");
     }
   if (!gt_dir) return {{fs::path(gt).filename().string(), pred, gt, valid, occ}};
 

@@ -108,7 +108,7 @@ TEST(ImageSize, HugeHeadersRefusedBeforeDecoding) {
   const std::string e2 = ErrorOf([&] { ReadPhoto(d + "/mp.png", nullptr, nullptr, 40); });
   EXPECT_NE(e2.find(d + "/mp.png"), std::string::npos) << e2;
   EXPECT_NE(e2.find("8000x8000 = 64.0 megapixels"), std::string::npos) << e2;
-  EXPECT_NE(e2.find("--max-megapixels 40"), std::string::npos) << e2;
+  EXPECT_NE(e2.find("max_megapixels 40"), std::string::npos) << e2;
   // Nothing near the pixels' size was allocated (ru_maxrss is in KiB).
   EXPECT_LT(PeakRssKb() - before, 32 * 1024);
 }

@@ -8,6 +8,7 @@
 
 #include "flowanything/io/file.h"
 #include "flowanything/util/error.h"
+#include "flowanything/util/format.h"
 
 namespace fa {
 namespace {
@@ -47,9 +48,8 @@ void CheckImageSize(const std::string& path, int64_t width, int64_t height, doub
   const double mp = static_cast<double>(width) * static_cast<double>(height) / 1e6;
   if (max_megapixels > 0 && mp > max_megapixels) {
     char text[160];
-    std::snprintf(text, sizeof text, "image too large (%s = %.1f megapixels; the limit is --max-megapixels %g)",
-                  size.c_str(), mp, max_megapixels);
-    throw FileError(path, text);
+    std::snprintf(text, sizeof text, "image too large (%s = %.1f megapixels; the limit is ", size.c_str(), mp);
+    throw FileError(path, text + FieldRef("max_megapixels") + " " + FormatNumber(max_megapixels) + ")");
   }
 }
 

@@ -4,12 +4,14 @@
 #include <stdexcept>
 
 #include "flowanything/nets/flow_net.h"
+#include "flowanything/nets/tiling.h"
 
 namespace fa::nets {
 
 struct FlowEstimator::Impl {
   std::shared_ptr<FlowNet> net;
   EstimateOptions options;
+  std::optional<TileOptions> tiles;  // tiled inference when set
 };
 
 FlowEstimator::FlowEstimator(const EstimatorOptions& o) : impl_(std::make_unique<Impl>()) {
@@ -21,6 +23,15 @@ FlowEstimator::FlowEstimator(const EstimatorOptions& o) : impl_(std::make_unique
   impl_->options.scale = o.scale;
   impl_->options.corr = o.on_demand_corr ? CorrImpl::kOnDemand : CorrImpl::kAllPairs;
   impl_->options.pad_mode = o.kitti_padding ? PadMode::kKitti : PadMode::kSintel;
+  if (o.tile_h > 0 || o.tile_w > 0) {
+    if (o.tile_h <= 0 || o.tile_w <= 0 || o.tile_h % 8 || o.tile_w % 8)
+      throw std::invalid_argument("FlowEstimator: tiles must be positive multiples of 8, got " + std::to_string(o.tile_h) +
+                                  "x" + std::to_string(o.tile_w));
+    TileOptions t;
+    t.tile_h = o.tile_h;
+    t.tile_w = o.tile_w;
+    impl_->tiles = t;
+  }
 }
 
 FlowEstimator::~FlowEstimator() = default;
@@ -54,8 +65,9 @@ FlowField FlowEstimator::Estimate(const RgbImage& image1, const RgbImage& image2
   if (image1.width != image2.width || image1.height != image2.height) {
     throw std::invalid_argument("FlowEstimator: the two images differ in size");
   }
-  const FlowOutput out =
-      fa::nets::Estimate(*impl_->net, ToTensor(image1, "image1"), ToTensor(image2, "image2"), impl_->options);
+  const torch::Tensor a = ToTensor(image1, "image1"), b = ToTensor(image2, "image2");
+  const FlowOutput out = impl_->tiles ? EstimateTiled(*impl_->net, a, b, *impl_->tiles, impl_->options)
+                                      : fa::nets::Estimate(*impl_->net, a, b, impl_->options);
   FlowField f;
   f.width = image1.width;
   f.height = image1.height;

@@ -32,13 +32,18 @@ struct FlowField {
 };
 
 struct EstimatorOptions {
-  std::string model = "raft";  // raft, raft-small, sea-raft-s|m|l, or a SEA-RAFT config .json
+  std::string model = "raft";  // raft, raft-small, sea-raft-s|m|l, flowformer++, or a SEA-RAFT config .json
   std::string weights;         // .pth or .safetensors; empty = random weights (testing only)
   int iters = 0;               // <= 0: the model's default
   int threads = 1;             // torch intra-op threads (process-wide); <= 0 leaves it unchanged
   std::optional<int> scale;    // SEA-RAFT evaluation scale (default: the config's, -1 for spring)
   bool on_demand_corr = false; // memory-lean correlation for large images
-  bool kitti_padding = false;  // RAFT: pad at the bottom (evaluate.py kitti mode)
+  bool kitti_padding = false;  // RAFT, FlowFormer++: pad at the bottom (evaluate.py kitti mode)
+  // > 0 (both): tiled inference as FlowFormer++'s official evaluation (tiling.h, EstimateTiled):
+  // overlapping tile_h x tile_w tiles (multiples of 8), Gaussian-blended, zero padding to one tile;
+  // padding, scale and info do not apply. 0: the whole image at once.
+  int tile_h = 0;
+  int tile_w = 0;
 };
 
 class FlowEstimator {
@@ -48,7 +53,8 @@ class FlowEstimator {
   FlowEstimator(const FlowEstimator&) = delete;
   FlowEstimator& operator=(const FlowEstimator&) = delete;
 
-  // Flow from image1 to image2 (same size; each side >= 128 px after padding and scaling).
+  // Flow from image1 to image2 (same size; each side >= 128 px after padding and scaling,
+  // FlowFormer++: >= 32 px).
   // Throws std::invalid_argument for bad input.
   FlowField Estimate(const RgbImage& image1, const RgbImage& image2) const;
   std::string model_name() const;

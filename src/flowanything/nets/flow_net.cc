@@ -11,6 +11,7 @@
 #include <stdexcept>
 
 #include "flowanything/nets/checkpoint.h"
+#include "flowanything/nets/flowformer.h"
 #include "flowanything/nets/raft.h"
 #include "flowanything/nets/sea_raft.h"
 
@@ -29,6 +30,10 @@ std::vector<torch::Tensor> FlowNet::UniqueParameters() const {
     if (seen.insert(p.value().unsafeGetTensorImpl()).second) out.push_back(p.value());
   }
   return out;
+}
+
+void FlowNet::ValidateInputSize(int64_t height, int64_t width) const {
+  CheckInputSize(height, width, Name().c_str());
 }
 
 int64_t FlowNet::ParameterCount() const {
@@ -54,9 +59,12 @@ std::shared_ptr<FlowNet> MakeFlowNet(const std::string& name_or_config) {
     auto net = std::make_shared<SeaRaft>(SeaRaftConfig::Preset(n));
     return net;
   }
+  if (n == "flowformer++" || n == "flowformerpp" || n == "flowformer-pp") {
+    return std::make_shared<FlowFormer>(FlowFormerConfig{});
+  }
   throw std::invalid_argument("unknown flow network '" + name_or_config +
-                              "' (expected raft, raft-small, sea-raft-s, sea-raft-m, sea-raft-l or a SEA-RAFT "
-                              "config .json)");
+                              "' (expected raft, raft-small, sea-raft-s, sea-raft-m, sea-raft-l, flowformer++ "
+                              "or a SEA-RAFT config .json)");
 }
 
 void LoadWeights(FlowNet& net, const std::string& path) {
@@ -107,9 +115,10 @@ FlowOutput Estimate(FlowNet& net, const torch::Tensor& image1, const torch::Tens
   fo.iters = options.iters;
   fo.corr = options.corr;
 
-  if (!net.PadsInternally()) {  // RAFT: pad like evaluate.py, unpad the outputs
+  if (!net.PadsInternally()) {  // RAFT (evaluate.py), FlowFormer++ (visualize_flow.compute_flow):
+                                // replicate-pad to multiples of 8, unpad the outputs
     const InputPadder padder(im1.size(2), im1.size(3), options.pad_mode);
-    CheckInputSize(padder.padded_height(), padder.padded_width(), net.Name().c_str());
+    net.ValidateInputSize(padder.padded_height(), padder.padded_width());
     FlowOutput out = net.Forward(padder.Pad(im1), padder.Pad(im2), fo);
     for (auto& f : out.flow_predictions) f = padder.Unpad(f);
     out.flow = out.flow_predictions.empty() ? torch::Tensor() : out.flow_predictions.back();

@@ -61,7 +61,7 @@ RunFolder::RunFolder(const std::string& dir, bool resume) : dir_(dir) {
   const std::string ckpt_dir = train::RunCheckpointDir(dir);
   std::error_code ec;
   if (!resume && (fs::exists(train::RunLogPath(dir), ec) || !ListCheckpoints(ckpt_dir).empty()))
-    throw FileError(dir, "already holds a training run (use --resume to continue it, or another --out)");
+    throw FileError(dir, "already holds a training run (" + FieldRef("resume") + " continues it; or choose another " + FieldRef("out") + ")");
   fs::create_directories(ckpt_dir, ec);
   if (!fs::is_directory(ckpt_dir, ec)) throw FileError(dir, "cannot create the run folder");
   lock_.emplace(dir, "flowanything train");

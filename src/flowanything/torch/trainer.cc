@@ -86,7 +86,7 @@ std::vector<BenchmarkPair> ValidationPairs(const train::ValidationSet& set, int 
 // validate_kitti / validate_chairs 24; SEA-RAFT its config's eval iters.
 int ValidationIters(const nets::FlowNet& net, BenchmarkKind kind, int requested) {
   if (requested > 0) return requested;
-  if (dynamic_cast<const nets::Raft*>(&net)) return kind == BenchmarkKind::kSintel ? 32 : 24;
+  if (dynamic_cast<const nets::Raft*>(&net)) return kind == BenchmarkKind::kSintel ? 32 : 24;  // also chairs, generated
   return net.DefaultIters();
 }
 

@@ -433,6 +433,47 @@ std::vector<std::vector<std::string>> DocCommands(const std::string& path) {
   return out;
 }
 
+// The Flow-Anything release checkpoints are SEA-RAFT-M state dicts as SEA-RAFT saves them: no
+// `module.`, the official SEA-RAFT-M keys. One with random weights (made by `train`) runs through
+// the command docs/networks.md gives for them; the preset at scale 0 gives the flow of the official
+// config/eval/sintel-M.json that their README runs (when ../shared/ref is present), and loading
+// it as another model is one error naming the file.
+TEST(ModelZoo, FlowAnythingShapedSeaRaftMLoadsAsDocumented) {
+  FA_REQUIRE_PLUGIN();
+  const std::string gen = DemoData(2), dir = MakeTempDir("model_zoo");
+  std::string err;
+  ASSERT_EQ(RunCliBinary("train --model sea-raft-m --data " + gen + " --steps 1 --batch 1 --crop 128,160 --iters 1 --out " +
+                             dir + "/fa -q",
+                         &err),
+            0)
+      << err;
+  const std::string w = dir + "/fa/final.pth";
+  if (std::system("/usr/bin/python3 -c 'import torch' > /dev/null 2>&1") == 0) {
+    const std::string script = dir + "/keys.py";
+    std::ofstream(script) << "import sys, torch\n"
+                             "sd = torch.load(sys.argv[1])\n"
+                             "assert len(sd) == 472 and not any(k.startswith('module.') for k in sd), (len(sd), list(sd)[:2])\n"
+                             "assert 'fnet.conv1.weight' in sd and 'update_block.gru.0.dwconv.weight' in sd\n";
+    EXPECT_EQ(std::system(("/usr/bin/python3 " + script + " " + w).c_str()), 0);
+  }
+  const std::string pair = gen + "/demo_000/img1.png " + gen + "/demo_000/img2.png";
+  ASSERT_EQ(RunCliBinary("flow " + pair + " --model sea-raft-m --scale 0 --weights " + w + " --threads 2 --out " + dir + "/m.flo", &err), 0)
+      << err;
+  const cv::Mat2f flow = ReadFlowFile(dir + "/m.flo").flow;
+  EXPECT_EQ(flow.size(), cv::Size(640, 480));
+  EXPECT_TRUE(cv::checkRange(flow));
+  const std::string config = std::string(FA_SOURCE_DIR) + "/../shared/ref/SEA-RAFT/config/eval/sintel-M.json";
+  if (fs::exists(config)) {
+    ASSERT_EQ(RunCliBinary("flow " + pair + " --model " + config + " --weights " + w + " --threads 2 --out " + dir + "/c.flo", &err), 0)
+        << err;
+    cv::Mat diff;
+    cv::absdiff(ReadFlowFile(dir + "/c.flo").flow.reshape(1), flow.reshape(1), diff);
+    EXPECT_EQ(cv::countNonZero(diff), 0) << "sea-raft-m --scale 0 and config/eval/sintel-M.json differ";
+  }
+  EXPECT_EQ(RunCliBinary("flow " + pair + " --model sea-raft-s --weights " + w + " --out " + dir + "/s.flo", &err), 1);
+  EXPECT_NE(err.find(w), std::string::npos) << err;
+}
+
 // A SEA-RAFT config of the official schema (own values, tiny training fields) for `--model
 // .../NAME-{S,M,L}.json`: the architecture of that size, 2 steps at 128x160, batch 2. (The
 // official files are read-only references outside the repository.)
@@ -451,7 +492,7 @@ std::string StandInSeaRaftConfig(const std::string& dir, const std::string& doc_
   return path;
 }
 
-// Each command is run with --steps, --batch, --crop and --iters made small (2, 2, 128x160, 2),
+// Each command is run with --steps, --batch, --crop and --iters made small (2, 2, 128x160, 2; added where missing),
 // the paths replaced by the stand-ins, and --threads 2 --workers 1 --val-max-pairs 1 --val-iters 2
 // added. A flag the CLI does not know, a wrong data kind or a missing --init fails it.
 TEST(TrainingDocs, EveryTrainingCommandRunsForTwoSteps) {
@@ -470,6 +511,13 @@ TEST(TrainingDocs, EveryTrainingCommandRunsForTwoSteps) {
             0)
       << err;
   paths["Tartan-C-T-TSKH-kitti432x960-M.pth"] = dir + "/released/initial.pth";
+  // FlowFormer++'s released things.pth: random FlowFormer++ weights.
+  ASSERT_EQ(RunCliBinary("train --model flowformer++ --data " + gen + " --steps 1 --batch 1 --crop 128,160 --iters 1 --out " +
+                             dir + "/ffpp -q",
+                         &err),
+            0)
+      << err;
+  paths["things.pth"] = dir + "/ffpp/initial.pth";
 
   int trains = 0;
   for (std::vector<std::string> args : commands) {
@@ -510,6 +558,8 @@ TEST(TrainingDocs, EveryTrainingCommandRunsForTwoSteps) {
     if (args[0] == "train") {
       if (!named.count("--threads")) run += " --threads 2";
       if (!named.count("--iters")) run += " --iters 2";
+      if (!named.count("--crop")) run += " --crop 128,160";  // the models' own defaults are large
+      if (!named.count("--batch")) run += " --batch 2";
       run += " --workers 1 --val-max-pairs 1 --val-iters 2";
     }
     EXPECT_EQ(RunCliBinary(run, &err), 0) << run << "\n" << err;
@@ -520,8 +570,9 @@ TEST(TrainingDocs, EveryTrainingCommandRunsForTwoSteps) {
       }
     }
   }
-  // The page has the quick start (2), the paper's SEA-RAFT (4), RAFT on KITTI (1) and RAFT's stages (4).
-  EXPECT_GE(trains, 11);
+  // The page has the quick start (2), the paper's SEA-RAFT (4), RAFT on KITTI (1), RAFT's stages (4)
+  // and FlowFormer++'s (2).
+  EXPECT_GE(trains, 13);
 }
 
 }  // namespace

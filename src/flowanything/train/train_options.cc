@@ -41,8 +41,38 @@ bool IsSeaRaftModel(const std::string& model) {
   return false;
 }
 
+bool IsFlowFormerModel(const std::string& model) {
+  std::string n = model;
+  std::transform(n.begin(), n.end(), n.begin(), [](unsigned char c) { return std::tolower(c); });
+  std::replace(n.begin(), n.end(), '_', '-');
+  return n == "flowformer++" || n == "flowformerpp" || n == "flowformer-pp";
+}
+
 std::string ApplyModelDefaults(const std::set<std::string>& given, TrainOptions* o) {
   auto free = [&](const char* field) { return !given.count(field); };
+  if (IsFlowFormerModel(o->model)) {  // configs/things.py: the stage the released things checkpoint ends
+    std::vector<std::string> set;
+    auto put = [&](const char* field, auto* dst, auto value, const std::string& text) {
+      if (!free(field)) return;
+      *dst = value;
+      set.push_back(text);
+    };
+    if (free("crop")) {
+      o->crop_h = 432;
+      o->crop_w = 960;
+      set.push_back("crop 432x960");
+    }
+    put("batch", &o->batch, 6, "batch 6");
+    put("lr", &o->lr, 1.25e-4, "lr 0.000125");
+    put("wd", &o->wd, 1e-4, "wd 0.0001");
+    put("epsilon", &o->epsilon, 1e-8, "epsilon 1e-08");
+    put("clip", &o->clip, 1.0, "clip 1");
+    put("gamma", &o->gamma, 0.8, "gamma 0.8");
+    put("max_flow", &o->max_flow, 400.0, "max_flow 400");
+    std::string text;
+    for (const std::string& s : set) text += (text.empty() ? "" : ", ") + s;
+    return text;
+  }
   if (!IsJsonPath(o->model)) {
     if (!IsSeaRaftModel(o->model) || !free("gamma") || o->gamma == 0.85) return "";
     o->gamma = 0.85;
@@ -138,7 +168,7 @@ void TrainOptions::Check() const {
 const std::vector<TrainField>& TrainFields() {
   using O = TrainOptions;
   static const std::vector<TrainField> f = {
-      {"model", "raft | raft-small | sea-raft-s | sea-raft-m | sea-raft-l | SEA-RAFT CONFIG.json (its gamma, lr, wdecay,\n"
+      {"model", "raft | raft-small | sea-raft-s | sea-raft-m | sea-raft-l | flowformer++ | SEA-RAFT CONFIG.json (its gamma, lr, wdecay,\n"
                 "image_size, batch_size, num_steps, iters, clip and epsilon are the defaults of those fields)", &O::model},
       {"init", "Start from this checkpoint (.pth / .safetensors, e.g. the released weights); default: random init", &O::init},
       {"data", "Data spec: [KIND:]PATH[*WEIGHT] joined by '+', e.g. fa:out/set*2+kitti:/data/kitti. Kinds: fa (a generated\n"

@@ -18,7 +18,7 @@ struct ValidationSet {
 };
 
 struct TrainOptions {
-  std::string model = "raft-small";  // raft | raft-small | sea-raft-s|m|l | a SEA-RAFT config .json
+  std::string model = "raft-small";  // raft | raft-small | sea-raft-s|m|l | flowformer++ | a SEA-RAFT config .json
   std::string init;                  // checkpoint to start from (.pth / .safetensors); "" = random init
   std::string data;                  // data spec (data_spec.h)
   std::string out;                   // run folder: config.json, log.jsonl, checkpoints/, final weights
@@ -60,12 +60,17 @@ struct TrainOptions {
 //   epsilon, where the file has them (null = absent). Other keys are the architecture's or unused.
 // - sea-raft-s|m|l: gamma 0.85, as their configs (config/eval/spring-*.json) and every SEA-RAFT
 //   stage but the chairs one.
+// - flowformer++: its configs/things.py stage (crop 432x960, batch 6, AdamW lr 1.25e-4, wd 1e-4,
+//   eps 1e-8, clip 1, gamma 0.8, max_flow 400; OneCycle linear as for RAFT). Its Sintel and KITTI
+//   stages are flags on top (docs/training.md).
 // - raft, raft-small: nothing (the struct's defaults are RAFT's train.py defaults).
 // Returns what it set, for the user ("gamma 0.85, lr 0.0001, crop 432x960"), or "". Throws
 // fa::Error naming the file when it cannot be read, is not a JSON object, or a field has the wrong type.
 std::string ApplyModelDefaults(const std::set<std::string>& given, TrainOptions* o);
 // True for the SEA-RAFT models: sea-raft-s|m|l (any case, '_' for '-') and config .json files.
 bool IsSeaRaftModel(const std::string& model);
+// True for flowformer++ (also flowformerpp, flowformer-pp; any case).
+bool IsFlowFormerModel(const std::string& model);
 
 // One row per scalar field of TrainOptions: its JSON name (the flag is the name with '-' for '_'),
 // its help text and the member. This one table drives ToJson / FromJson, the flags of `train` and

@@ -2,14 +2,46 @@
 // One error type for everything a user can cause (bad files, bad flags). Its message is one line
 // that names the file or option and the problem; the CLI prints it and exits non-zero.
 #include <cctype>
+#include <functional>
 #include <stdexcept>
 #include <string>
 
 namespace fa {
 
+// A message that advises setting an option names the option's field through FieldRef("resume"), never
+// its flag: the library's what() spells it as the field ("resume"), the CLI as its flag ("--resume",
+// SpellFields with FlagForField). The marks are ASCII separators, which no path or value contains.
+inline std::string FieldRef(const std::string& field) {
+  std::string ref(1, '\x1e');
+  ref.append(field).push_back('\x1f');
+  return ref;
+}
+// `text` with every FieldRef replaced by spell(field); the identity when spell is empty.
+inline std::string SpellFields(const std::string& text, const std::function<std::string(const std::string&)>& spell = {}) {
+  std::string out;
+  size_t i = 0;
+  while (i < text.size()) {
+    const size_t b = text.find('\x1e', i);
+    const size_t e = b == std::string::npos ? b : text.find('\x1f', b + 1);
+    if (e == std::string::npos) {
+      out.append(text, i, std::string::npos);
+      break;
+    }
+    const std::string field = text.substr(b + 1, e - b - 1);
+    out.append(text, i, b - i).append(spell ? spell(field) : field);
+    i = e + 1;
+  }
+  return out;
+}
+
 class Error : public std::runtime_error {
  public:
-  explicit Error(const std::string& message) : std::runtime_error(message) {}
+  explicit Error(const std::string& message) : std::runtime_error(SpellFields(message)), message_(message) {}
+  // The message with its FieldRefs spelled by `spell` (the CLI: as flags).
+  std::string Spelled(const std::function<std::string(const std::string&)>& spell) const { return SpellFields(message_, spell); }
+
+ private:
+  std::string message_;
 };
 
 // A bad value of an option field: the *where* (the field, e.g. "depth_kind") is kept apart from the

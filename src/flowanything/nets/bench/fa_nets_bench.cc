@@ -1,7 +1,7 @@
 // fa_nets_bench: ms per image pair and peak RSS of the native networks (random weights), and
 // checkpoint save/load times. Plain main; prints one line per measurement.
 //
-//   fa_nets_bench [--models raft,raft-small,sea-raft-s] [--sizes 368x496,440x1024] [--threads 1,2]
+//   fa_nets_bench [--models raft,raft-small,sea-raft-s,flowformer++] [--sizes 368x496,440x1024] [--threads 1,2]
 //                 [--runs 3] [--on-demand] [--checkpoint FILE ...]
 //   fa_nets_bench --save-dir DIR [--models ...]   saves each model's random weights (.pth + .safetensors)
 //   fa_nets_bench --convert IN OUT                 reads a checkpoint and writes it (.pth or .safetensors)
