@@ -49,10 +49,7 @@ int RunCli(int argc, char** argv) {
     if (app.got_subcommand("inpaint")) return inpaint();
     if (app.got_subcommand("plot")) return plot();
     if (app.got_subcommand("train")) return train();
-  } catch (const OptionError& e) {
-    std::cerr << "flowanything: error: " << FlagForField(e.field()) << SpellFields(e.rest(), FlagForField) << "\n";
-    return 1;
-  } catch (const Error& e) {
+  } catch (const Error& e) {  // OptionError too: its field is a FieldRef
     std::cerr << "flowanything: error: " << e.Spelled(FlagForField) << "\n";
     return 1;
   } catch (const std::bad_alloc&) {

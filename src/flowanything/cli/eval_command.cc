@@ -39,12 +39,12 @@ struct EvalArgs {
 std::vector<EvalItem> PredictBenchmark(const EvalArgs& a, const std::string& pred_dir) {
   // The official protocol for what the user left open (iterations, scale, padding, tiles).
   FlowMethodOptions m = a.method;
-  const EvalProtocol p = OfficialEvalProtocol(m.model, a.benchmark);
-  if (m.iters == 0) m.iters = p.iters;
-  if (!m.scale) m.scale = p.scale;
-  m.kitti_padding = p.kitti_padding;
-  if (a.tile == "official") m.tile_h = p.tile_h, m.tile_w = p.tile_w;
+  const EvalProtocol protocol = OfficialEvalProtocol(m.model, a.benchmark);
+  if (m.iters == 0) m.iters = protocol.iters;
+  m.kitti_padding = protocol.kitti_padding;
+  if (a.tile == "official") m.tile_h = protocol.tile_h, m.tile_w = protocol.tile_w;
   else if (a.tile != "none") std::tie(m.tile_h, m.tile_w) = ParseSizePair(a.tile, "--tile");
+  if (!m.scale && m.tile_h == 0) m.scale = protocol.scale;  // tiles run at full resolution
   m.Check();
   if (!a.quiet)
     std::cerr << "flowanything: " << m.model << " on " << a.benchmark << ": " << (m.iters ? std::to_string(m.iters) : "default")

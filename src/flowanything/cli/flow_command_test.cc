@@ -245,8 +245,42 @@ TEST(FlowCli, FlowFormerCheckpointReproducesTheOfficialOutputs) {
             1e-4);
   ASSERT_EQ(run("sintel_alley_128x160", " --tile 128,160", "t.flo"), 0) << err;
   EXPECT_LE(MaxDiff(ReadFlowFile(d + "/t.flo").flow, a), 1e-5) << "one tile the size of the image";
+  // Four 64x96 tiles: a real blend (finite, not the untiled flow).
+  ASSERT_EQ(run("sintel_alley_128x160", " --tile 64,96", "q.flo"), 0) << err;
+  const cv::Mat2f q = ReadFlowFile(d + "/q.flo").flow;
+  EXPECT_TRUE(cv::checkRange(q));
+  EXPECT_GT(MaxDiff(q, a), 0.01) << "--tile did not reach the network";
   EXPECT_EQ(run("sintel_alley_128x160", " --tile 100,160", "x.flo"), 1);
   EXPECT_NE(err.find("--tile"), std::string::npos) << err;
+}
+
+// Each model's official evaluation protocol, as eval --model applies it by default.
+TEST(FlowCli, OfficialEvalProtocolPerModelAndBenchmark) {
+  const EvalProtocol rs = OfficialEvalProtocol("raft", "sintel"), rk = OfficialEvalProtocol("raft-small", "kitti");
+  EXPECT_EQ(rs.iters, 32);
+  EXPECT_FALSE(rs.kitti_padding);
+  EXPECT_EQ(rk.iters, 24);
+  EXPECT_TRUE(rk.kitti_padding);
+  EXPECT_EQ(OfficialEvalProtocol("raft", "generated").iters, 0);
+  EXPECT_EQ(OfficialEvalProtocol("sea-raft-m", "kitti").scale, 0);
+  EXPECT_FALSE(OfficialEvalProtocol("sea-raft-m", "generated").scale.has_value());
+  EXPECT_FALSE(OfficialEvalProtocol("config/eval/sea-raft-m-spring.json", "sintel").scale.has_value());  // its own scale
+  const EvalProtocol fs = OfficialEvalProtocol("flowformer++", "sintel"), fk = OfficialEvalProtocol("flowformer++", "kitti");
+  EXPECT_EQ(std::pair(fs.tile_h, fs.tile_w), std::pair(432, 960));
+  EXPECT_EQ(std::pair(fk.tile_h, fk.tile_w), std::pair(376, 720));
+  EXPECT_EQ(OfficialEvalProtocol("flowformer++", "middlebury").tile_h, 0);
+  EXPECT_EQ(OfficialEvalProtocol("dis-medium", "sintel").iters, 0);
+  // Tiles below the model's minimum, or with a scale, are refused by the options check.
+  FlowMethodOptions m;
+  m.model = "raft";
+  m.random_weights = true;
+  m.tile_h = 64;
+  m.tile_w = 96;
+  EXPECT_THROW(m.Check(), OptionError);
+  m.model = "flowformer++";
+  EXPECT_NO_THROW(m.Check());
+  m.scale = 0;
+  EXPECT_THROW(m.Check(), OptionError);
 }
 
 // A network checkpoint as released (here the reference random-weight RAFT-small, `module.` keys)

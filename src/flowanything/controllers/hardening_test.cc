@@ -24,7 +24,8 @@ TEST(RunnerHardening, OutOfMemoryIsARecordedFailure) {
   ASSERT_EQ(f.size(), 2u);
   const std::string m = f[0].value["message"].get<std::string>();
   EXPECT_NE(m.find("out of memory while loading"), std::string::npos) << m;
-  EXPECT_NE(m.find("max_megapixels"), std::string::npos) << m;
+  EXPECT_NE(m.find("(try a lower max_megapixels or a smaller photo)"), std::string::npos) << m;
+  EXPECT_EQ(m.find_first_of("\x1e\x1f"), std::string::npos) << "a raw field mark in failures.jsonl";
 }
 
 TEST(RunnerHardening, WebDatasetKeyCollisionRefusedBeforeWriting) {

@@ -108,10 +108,12 @@ void FlowMethodOptions::Check() const {
   if (scale && (*scale < -3 || *scale > 2)) throw OptionError("scale", ": must be in -3..2, got " + std::to_string(*scale));
   if (threads < 1) throw OptionError("threads", ": must be >= 1, got " + std::to_string(threads));
   if (tile_h != 0 || tile_w != 0) {
-    if (tile_h < 32 || tile_w < 32 || tile_h % 8 || tile_w % 8 || tile_h > 8192 || tile_w > 8192)
-      throw OptionError("tile", ": tiles must be multiples of 8 in 32..8192, got " + std::to_string(tile_h) + "x" +
-                                    std::to_string(tile_w));
     if (!IsNetwork(model)) throw OptionError("tile", ": tiled inference is for networks, not " + model);
+    const int least = model == "flowformer++" ? 32 : 128;  // the models' own minimum input sides
+    if (tile_h < least || tile_w < least || tile_h % 8 || tile_w % 8 || tile_h > 8192 || tile_w > 8192)
+      throw OptionError("tile", ": " + model + " tiles must be multiples of 8 in " + std::to_string(least) + "..8192, got " +
+                                    std::to_string(tile_h) + "x" + std::to_string(tile_w));
+    if (scale) throw OptionError("tile", ": tiles run at full resolution; drop " + FieldRef("scale"));
   }
 }
 
@@ -124,7 +126,7 @@ EvalProtocol OfficialEvalProtocol(const std::string& model, const std::string& b
       p.iters = 24;
       p.kitti_padding = true;
     }
-  } else if (model.starts_with("sea-raft-")) {
+  } else if (model == "sea-raft-s" || model == "sea-raft-m" || model == "sea-raft-l") {  // not a config .json
     if (sintel || kitti) p.scale = 0;
   } else if (model == "flowformer++") {
     if (sintel) p.tile_h = 432, p.tile_w = 960;

@@ -13,7 +13,7 @@ namespace fa {
 
 // The table the plugin exports through `extern "C" const TorchScriptPluginApi* fa_torch_plugin_api()`.
 // Bump kTorchScriptPluginVersion when the table or any type it passes changes.
-inline constexpr int kTorchScriptPluginVersion = 5;
+inline constexpr int kTorchScriptPluginVersion = 6;
 struct TorchScriptPluginApi {
   int version = kTorchScriptPluginVersion;
   const char* torch_version = "";

@@ -15,6 +15,7 @@
 #include <torch/nn/modules/linear.h>
 #include <torch/nn/modules/normalization.h>
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 #include <tuple>
@@ -779,13 +780,27 @@ FlowOutput FlowFormer::Forward(const Tensor& image1_in, const Tensor& image2_in,
   auto tokens = [&](const Tensor& f) {  // 'b (heads d) h w -> b heads (h w) d'
     return f.reshape({n, 1, c, h1, w1}).permute({0, 1, 3, 4, 2}).reshape({n, 1, h1 * w1, c});
   };
-  const Tensor corr = torch::einsum("bhid,bhjd->bhij", {tokens(feat_s), tokens(feat_t)}).view({n, 1, h1, w1, h1, w1});
-  const Tensor cost_maps = corr.permute({0, 2, 3, 1, 4, 5}).contiguous().view({n * h1 * w1, 1, h1, w1});
-
-  // CostPerceiverEncoder.forward
+  const bool on_demand = options.corr == CorrImpl::kOnDemand;
+  const int64_t chunk = std::max(1, config_.on_demand_chunk);
+  Tensor cost_maps, patches, x;
   int64_t h3 = 0, w3 = 0;
-  const Tensor patches = cpe.patch_embed->forward(cost_maps, h3, w3);
-  Tensor x = cpe.input_layer->forward(cpe.latent_tokens, patches);
+  if (!on_demand) {
+    const Tensor corr = torch::einsum("bhid,bhjd->bhij", {tokens(feat_s), tokens(feat_t)}).view({n, 1, h1, w1, h1, w1});
+    cost_maps = corr.permute({0, 2, 3, 1, 4, 5}).contiguous().view({n * h1 * w1, 1, h1, w1});
+    // CostPerceiverEncoder.forward
+    patches = cpe.patch_embed->forward(cost_maps, h3, w3);
+    x = cpe.input_layer->forward(cpe.latent_tokens, patches);
+  } else {  // the same per source pixel, a chunk of source pixels at a time
+    const Tensor src = tokens(feat_s).reshape({n * h1 * w1, c}), tgt = tokens(feat_t).reshape({n, h1 * w1, c});
+    std::vector<Tensor> parts;
+    for (int64_t b = 0; b < n; ++b)
+      for (int64_t i = 0; i < h1 * w1; i += chunk) {
+        const int64_t m = std::min(chunk, h1 * w1 - i);
+        const Tensor maps = torch::matmul(src.narrow(0, b * h1 * w1 + i, m), tgt[b].t()).view({m, 1, h1, w1});
+        parts.push_back(cpe.input_layer->forward(cpe.latent_tokens, cpe.patch_embed->forward(maps, h3, w3)));
+      }
+    x = torch::cat(parts, 0);
+  }
   const Tensor short_cut = x;
   const int64_t t = cpe.tokens;
   for (size_t i = 0; i < cpe.encoder_layers.size(); ++i) {
@@ -796,8 +811,8 @@ FlowOutput FlowFormer::Forward(const Tensor& image1_in, const Tensor& image2_in,
   }
   const Tensor cost_memory = x + short_cut;  // cost_encoder_res
   if (trace) {
-    trace->named["cost_maps"] = cost_maps;
-    trace->named["patch_embed_tokens"] = patches;
+    if (cost_maps.defined()) trace->named["cost_maps"] = cost_maps;
+    if (patches.defined()) trace->named["patch_embed_tokens"] = patches;
     trace->named["cost_memory"] = cost_memory;
   }
 
@@ -830,8 +845,24 @@ FlowOutput FlowFormer::Forward(const Tensor& image1_in, const Tensor& image2_in,
     coords1 = coords1.detach();
     // encode_flow_token
     const Tensor centroid = coords1.permute({0, 2, 3, 1}).reshape({n * h1 * w1, 1, 1, 2});
-    const Tensor cost_forward =
-        BilinearSampler(cost_maps, centroid + delta).view({n, h1, w1, -1}).permute({0, 3, 1, 2});
+    Tensor cost_forward;
+    if (!on_demand) {
+      cost_forward = BilinearSampler(cost_maps, centroid + delta).view({n, h1, w1, -1}).permute({0, 3, 1, 2});
+    } else {  // sample fmap2 at the 81 points of each source pixel, then the dot product with fmap1
+      const Tensor points = (centroid + delta).view({n, h1 * w1, -1, 2});
+      const Tensor src = tokens(feat_s).reshape({n, h1 * w1, c});
+      std::vector<Tensor> rows;
+      for (int64_t b = 0; b < n; ++b) {
+        std::vector<Tensor> part;
+        for (int64_t i = 0; i < h1 * w1; i += chunk) {
+          const int64_t m = std::min(chunk, h1 * w1 - i);
+          const Tensor sampled = BilinearSampler(feat_t.narrow(0, b, 1), points[b].narrow(0, i, m).unsqueeze(0));  // (1, C, m, 81)
+          part.push_back(torch::einsum("cmk,mc->mk", {sampled[0], src[b].narrow(0, i, m)}));
+        }
+        rows.push_back(torch::cat(part, 0));
+      }
+      cost_forward = torch::stack(rows, 0).view({n, h1, w1, -1}).permute({0, 3, 1, 2});
+    }
     Tensor query = dec.fte2->forward(torch::gelu(dec.fte0->forward(cost_forward)));
     query = query.permute({0, 2, 3, 1}).contiguous().view({n * h1 * w1, 1, qdim});
 

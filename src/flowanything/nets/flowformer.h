@@ -33,6 +33,10 @@ struct FlowFormerConfig {
   int encoder_depth = 3;           // [self-attention, vertical attention] pairs in the cost encoder
   int vert_c_dim = 64;             // context channels concatenated to q/k of the vertical attention
   int gt_r = 15;                   // pretrain_head outputs gt_r^2 channels (MAE pretraining; unused)
+  // CorrImpl::kOnDemand: source pixels per chunk of the cost encoder's per-pixel stage (cost maps,
+  // patch embedding, latent cross-attention) and of the decoder's lookups; >= 1. Memory then grows
+  // with the chunk, not with the square of the image area (the GMA attention still does).
+  int on_demand_chunk = 1024;
 };
 
 class FlowFormer : public FlowNet {
@@ -44,7 +48,10 @@ class FlowFormer : public FlowNet {
   // 8 (the official model does not pad: use Estimate or InputPadder) and at least 32.
   // flow_predictions: the decoder's upsampled flows (options.iters, default decoder_depth = 12;
   // other counts are not an official setting); flow = the last; flow_low = coords1 - coords0 after
-  // the last update (1/8). options.corr is ignored: the cost encoder needs the whole volume.
+  // the last update (1/8). options.corr = CorrImpl::kOnDemand never holds the all-pairs cost
+  // volume: the cost maps are made, embedded and summarised chunk by chunk of source pixels, and the
+  // decoder samples fmap2 at each lookup point and takes the dot product with fmap1 (bilinear
+  // sampling is linear, so the same values up to float rounding).
   // ForwardTrace: fnet_fmap1 (feat_encoder(image1)), cnet_out (context_encoder(image1)),
   // corr/flow_low/delta_flow/cost_global per iteration, `named` the other official intermediates.
   FlowOutput Forward(const torch::Tensor& image1, const torch::Tensor& image2,

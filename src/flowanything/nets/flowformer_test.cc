@@ -418,6 +418,32 @@ TEST(FlowFormerApi, TrainModeBackwardAndWarmStart) {
   EXPECT_EQ(with_grad, 414 - 12);  // all but the never-used tensors
 }
 
+// The on-demand path (never the all-pairs volume; chunks of 96 of the 320 source pixels, the last
+// one short) against the all-pairs forward on the reference weights and input: every prediction.
+TEST(FlowFormerOnDemand, MatchesAllPairs) {
+  FA_REQUIRE_REF();
+  torch::set_num_threads(1);
+  torch::NoGradGuard no_grad;
+  FlowFormerConfig cfg;
+  cfg.on_demand_chunk = 96;
+  FlowFormer net(cfg);
+  LoadWeights(net, FfppWeights());
+  net.eval();
+  const torch::Tensor i1 = RefImage("sintel_alley_128x160", 1), i2 = RefImage("sintel_alley_128x160", 2);
+  const FlowOutput all = net.Forward(i1, i2);
+  ForwardOptions fo;
+  fo.corr = CorrImpl::kOnDemand;
+  const FlowOutput lean = net.Forward(i1, i2, fo);
+  ASSERT_EQ(lean.flow_predictions.size(), all.flow_predictions.size());
+  double worst = 0;
+  for (size_t k = 0; k < all.flow_predictions.size(); ++k)
+    worst = std::max(worst, MaxAbsDiff(lean.flow_predictions[k], all.flow_predictions[k]));
+  std::printf("FlowFormer++ on-demand vs all-pairs: max |diff| %.3g px over 12 predictions (final |flow| max %.1f)\n", worst,
+              all.flow.abs().max().item<double>());
+  EXPECT_LE(worst, 1e-3);
+  EXPECT_GT(all.flow.abs().max().item<double>(), 1.0);  // a real flow, not zeros on both sides
+}
+
 // ------------------------------------------------------------------------------------------------
 // Tiling (evaluate_FlowFormer_tile.py)
 

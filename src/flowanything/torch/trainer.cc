@@ -14,6 +14,7 @@
 
 #include "flowanything/dataset/jsonl.h"
 #include "flowanything/estimation/benchmarks.h"
+#include "flowanything/estimation/flow_method.h"
 #include "flowanything/eval/metrics.h"
 #include "flowanything/io/file.h"
 #include "flowanything/io/flow_formats.h"
@@ -22,6 +23,7 @@
 #include "flowanything/nets/checkpoint.h"
 #include "flowanything/nets/flow_net.h"
 #include "flowanything/nets/raft.h"
+#include "flowanything/nets/tiling.h"
 #include "flowanything/nets/training.h"
 #include "flowanything/torch/distributed.h"
 #include "flowanything/torch/run_folder.h"
@@ -98,6 +100,11 @@ train::ValLogLine Validate(nets::FlowNet& net, const train::ValidationSet& set, 
   eo.iters = ValidationIters(net, kind, requested_iters);
   eo.scale = 0;  // full resolution (SEA-RAFT's spring presets would halve it; its sintel/kitti configs do not)
   if (kind == BenchmarkKind::kKitti) eo.pad_mode = nets::PadMode::kKitti;
+  // FlowFormer++ validates on tiles, as its official evaluation (OfficialEvalProtocol).
+  const EvalProtocol protocol = OfficialEvalProtocol(net.Name(), set.kind);
+  nets::TileOptions tiles;
+  tiles.tile_h = protocol.tile_h;
+  tiles.tile_w = protocol.tile_w;
   for (const BenchmarkPair& p : pairs) {
     const cv::Mat3b a = ReadPhoto(p.img1), b = ReadPhoto(p.img2);
     const FlowField gt = ReadFlowFile(p.gt);
@@ -106,7 +113,8 @@ train::ValLogLine Validate(nets::FlowNet& net, const train::ValidationSet& set, 
     if (!p.valid.empty()) cv::bitwise_and(mask, ReadMaskFile(p.valid), mask);
     nets::FlowOutput out;
     try {
-      out = nets::Estimate(net, BgrToRgbTensor(a), BgrToRgbTensor(b), eo);
+      out = protocol.tile_h > 0 ? nets::EstimateTiled(net, BgrToRgbTensor(a), BgrToRgbTensor(b), tiles, eo)
+                                : nets::Estimate(net, BgrToRgbTensor(a), BgrToRgbTensor(b), eo);
     } catch (const std::exception& ex) {
       throw FileError(p.img1, "validation: " + FirstLine(ex.what()));
     }

@@ -453,7 +453,7 @@ TEST(ModelZoo, FlowAnythingShapedSeaRaftMLoadsAsDocumented) {
     std::ofstream(script) << "import sys, torch\n"
                              "sd = torch.load(sys.argv[1])\n"
                              "assert len(sd) == 472 and not any(k.startswith('module.') for k in sd), (len(sd), list(sd)[:2])\n"
-                             "assert 'fnet.conv1.weight' in sd and 'update_block.gru.0.dwconv.weight' in sd\n";
+                             "assert 'fnet.conv1.weight' in sd and 'update_block.refine.0.dwconv.weight' in sd\n";
     EXPECT_EQ(std::system(("/usr/bin/python3 " + script + " " + w).c_str()), 0);
   }
   const std::string pair = gen + "/demo_000/img1.png " + gen + "/demo_000/img2.png";

@@ -11,7 +11,7 @@ namespace fa::train {
 
 // The table the plugin exports through `extern "C" const TrainingPluginApi* fa_torch_train_api()`.
 // Bump kTrainingPluginVersion when the table or any type it passes (TrainOptions!) changes.
-inline constexpr int kTrainingPluginVersion = 1;
+inline constexpr int kTrainingPluginVersion = 2;
 struct TrainingPluginApi {
   int version = kTrainingPluginVersion;
   // Runs (or resumes) a training run; throws fa::Error for bad input.

@@ -139,7 +139,7 @@ void TrainOptions::Check() const {
   Range("crop_w", crop_w, 128, 8192);
   // RAFT's forward needs the crop in multiples of 8; SEA-RAFT's pads its input (as the official).
   if ((crop_h % 8 || crop_w % 8) && !IsSeaRaftModel(model))
-    throw OptionError("crop", ": both sides must be multiples of 8 for RAFT (" + std::to_string(crop_h) + "x" +
+    throw OptionError("crop", ": both sides must be multiples of 8 for " + model + " (" + std::to_string(crop_h) + "x" +
                                   std::to_string(crop_w) + ")");
   Range("lr", lr, 1e-12, 1);
   Range("wd", wd, 0, 10);

@@ -150,6 +150,35 @@ TEST(TrainOptions, ModelDefaultGammaAndCropRule) {
   EXPECT_FALSE(IsSeaRaftModel("raft"));
 }
 
+// FlowFormer++ starts from its configs/things.py stage; given fields win; its names in any case.
+TEST(TrainOptions, FlowFormerTakesItsThingsStage) {
+  TrainOptions o = Valid();
+  o.model = "FlowFormer++";
+  o.lr = 1e-3;
+  o.wd = 0.5;
+  o.batch = 1;
+  const std::string note = ApplyModelDefaults({"lr"}, &o);
+  EXPECT_EQ(o.crop_h, 432);
+  EXPECT_EQ(o.crop_w, 960);
+  EXPECT_EQ(o.batch, 6);
+  EXPECT_DOUBLE_EQ(o.wd, 1e-4);
+  EXPECT_DOUBLE_EQ(o.lr, 1e-3);  // given: kept
+  EXPECT_DOUBLE_EQ(o.epsilon, 1e-8);
+  EXPECT_DOUBLE_EQ(o.gamma, 0.8);
+  EXPECT_NE(note.find("crop 432x960"), std::string::npos) << note;
+  EXPECT_EQ(note.find("lr"), std::string::npos) << note;
+  TrainOptions k = Valid();
+  k.model = "flowformerpp";
+  k.crop_h = 288;
+  ApplyModelDefaults({"crop"}, &k);
+  EXPECT_EQ(k.crop_h, 288);
+  EXPECT_TRUE(IsFlowFormerModel("flowformer_pp"));
+  EXPECT_FALSE(IsFlowFormerModel("raft"));
+  EXPECT_FALSE(IsSeaRaftModel("flowformer++"));
+  k.crop_w = 964;
+  EXPECT_THROW(k.Check(), OptionError);  // multiples of 8, as RAFT
+}
+
 TEST(TrainOptions, ValidationSetSyntax) {
   EXPECT_EQ(ParseValidationSet("kitti:/d/k").kind, "kitti");
   EXPECT_EQ(ParseValidationSet("kitti:/d/k").path, "/d/k");

@@ -10,7 +10,8 @@ namespace fa {
 
 // A message that advises setting an option names the option's field through FieldRef("resume"), never
 // its flag: the library's what() spells it as the field ("resume"), the CLI as its flag ("--resume",
-// SpellFields with FlagForField). The marks are ASCII separators, which no path or value contains.
+// SpellFields with FlagForField). The marks are ASCII separators; a stray one (in a file name,
+// say) becomes '?' when spelled, so no control character reaches a terminal or a file.
 inline std::string FieldRef(const std::string& field) {
   std::string ref(1, '\x1e');
   ref.append(field).push_back('\x1f');
@@ -19,17 +20,16 @@ inline std::string FieldRef(const std::string& field) {
 // `text` with every FieldRef replaced by spell(field); the identity when spell is empty.
 inline std::string SpellFields(const std::string& text, const std::function<std::string(const std::string&)>& spell = {}) {
   std::string out;
-  size_t i = 0;
-  while (i < text.size()) {
-    const size_t b = text.find('\x1e', i);
-    const size_t e = b == std::string::npos ? b : text.find('\x1f', b + 1);
-    if (e == std::string::npos) {
-      out.append(text, i, std::string::npos);
-      break;
+  for (size_t i = 0; i < text.size(); ++i) {
+    const char c = text[i];
+    const size_t e = c == '\x1e' ? text.find_first_of("\x1e\x1f", i + 1) : std::string::npos;
+    if (e != std::string::npos && text[e] == '\x1f') {  // a FieldRef
+      const std::string field = text.substr(i + 1, e - i - 1);
+      out += spell ? spell(field) : field;
+      i = e;
+    } else {
+      out.push_back(c == '\x1e' || c == '\x1f' ? '?' : c);
     }
-    const std::string field = text.substr(b + 1, e - b - 1);
-    out.append(text, i, b - i).append(spell ? spell(field) : field);
-    i = e + 1;
   }
   return out;
 }
@@ -49,7 +49,8 @@ class Error : public std::runtime_error {
 // ("--depth-kind"). what() is field + rest, e.g. "planes: need at least 2 planes".
 class OptionError : public Error {
  public:
-  OptionError(std::string field, std::string rest) : Error(field + rest), field_(std::move(field)), rest_(std::move(rest)) {}
+  OptionError(std::string field, std::string rest)
+      : Error(FieldRef(field) + rest), field_(std::move(field)), rest_(std::move(rest)) {}
   const std::string& field() const { return field_; }
   const std::string& rest() const { return rest_; }  // starts with ": " or " "
 

@@ -23,17 +23,23 @@ TEST(Error, FieldRefIsTheFieldInWhatAndAFlagWhenSpelled) {
 }
 
 TEST(Error, TextWithoutFieldRefsIsUnchanged) {
-  for (const std::string text : {"", "plain", "braces {resume} stay", "a lone \x1e mark", "end \x1f"})
-    EXPECT_EQ(SpellFields(text, AsFlag), text) << text;
+  for (const std::string text : {"", "plain", "braces {resume} stay"}) EXPECT_EQ(SpellFields(text, AsFlag), text) << text;
+  // Stray marks (a file name may hold them) never reach the user raw.
+  EXPECT_EQ(SpellFields("a lone \x1e mark", AsFlag), "a lone ? mark");
+  EXPECT_EQ(SpellFields("end \x1f", AsFlag), "end ?");
+  EXPECT_EQ(SpellFields("\x1f\x1e\x1ex\x1f", AsFlag), std::string("?") + "?--x");
   std::string two = "x";
   two.append(FieldRef("a")).append(FieldRef("b_c")).append("y");
   EXPECT_EQ(SpellFields(two, AsFlag), "x--a--b-cy");
 }
 
-TEST(Error, OptionErrorRestKeepsItsFieldRefsForTheCli) {
-  const OptionError e("layout", ": webdataset keys collide; set " + FieldRef("layout") + " to samples");
-  EXPECT_STREQ(e.what(), "layout: webdataset keys collide; set layout to samples");
-  EXPECT_EQ(SpellFields(e.rest(), AsFlag), ": webdataset keys collide; set --layout to samples");
+TEST(Error, OptionErrorNamesItsFieldAsAFieldRef) {
+  const OptionError e("object_motion", ": only 2 objects; set " + FieldRef("objects") + " higher");
+  EXPECT_STREQ(e.what(), "object_motion: only 2 objects; set objects higher");
+  EXPECT_EQ(SpellFields(e.rest(), AsFlag), ": only 2 objects; set --objects higher");
+  // Caught as an fa::Error (as the runner does for a failed input), it still spells as flags.
+  const Error& base = e;
+  EXPECT_EQ(base.Spelled(AsFlag), "--object-motion: only 2 objects; set --objects higher");
 }
 
 }  // namespace
