@@ -34,8 +34,8 @@ struct FlowFormerConfig {
   int vert_c_dim = 64;             // context channels concatenated to q/k of the vertical attention
   int gt_r = 15;                   // pretrain_head outputs gt_r^2 channels (MAE pretraining; unused)
   // CorrImpl::kOnDemand: source pixels per chunk of the cost encoder's per-pixel stage (cost maps,
-  // patch embedding, latent cross-attention) and of the decoder's lookups; >= 1. Memory then grows
-  // with the chunk, not with the square of the image area (the GMA attention still does).
+  // patch embedding, latent cross-attention) and of the decoder's lookups; >= 1. Those then need
+  // memory in proportion to the chunk (the vertical global and GMA attentions are still whole).
   int on_demand_chunk = 1024;
 };
 
