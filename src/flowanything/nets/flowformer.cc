@@ -98,6 +98,26 @@ Tensor PadTokens(const Tensor& x, int64_t pr, int64_t pb) {
   return F::pad(x, F::PadFuncOptions({0, 0, 0, pr, 0, pb}));
 }
 
+// softmax(q k^T * scale) v for (B, heads, Nq, D) queries and (B, heads, Nk, D) keys / values. When
+// the scores would exceed `max_scores` elements, a chunk of query rows at a time: each row's softmax
+// is its own, so only the blocking of the matrix products changes.
+Tensor Attend(const Tensor& q, const Tensor& k, const Tensor& v, double scale, int64_t max_scores) {
+  const int64_t nq = q.size(-2), per_row = q.numel() / q.size(-1) / nq * k.size(-2);
+  auto rows = [&](const Tensor& qs) { return torch::matmul((torch::matmul(qs, k.transpose(-2, -1)) * scale).softmax(-1), v); };
+  if (nq * per_row <= max_scores) return rows(q);
+  const int64_t chunk = std::max<int64_t>(1, max_scores / per_row);
+  std::vector<Tensor> parts;
+  for (int64_t i = 0; i < nq; i += chunk) parts.push_back(rows(q.narrow(-2, i, std::min(chunk, nq - i))));
+  return torch::cat(parts, -2);
+}
+
+// The limit on one attention's scores (FlowFormerConfig::max_attention_scores), set on every
+// module that attends over a whole image.
+struct WholeImageAttention {
+  int64_t max_scores = int64_t(1) << 26;
+  virtual ~WholeImageAttention() = default;
+};
+
 // ------------------------------------------------------------------------------------------------
 // timm 0.4.12 twins_svt_large, stages 0 and 1 (`del_layers`)
 
@@ -150,7 +170,7 @@ struct LocallyGroupedAttn : TwinsAttn {
 
 // GlobalSubSampleAttn (GSA): keys/values from a k x k stride-k convolution of the token map (no
 // padding: the map size floors), then LayerNorm (eps 1e-5).
-struct GlobalSubSampleAttn : TwinsAttn {
+struct GlobalSubSampleAttn : TwinsAttn, WholeImageAttention {
   int64_t heads;
   double scale;
   nn::Linear q{nullptr}, kv{nullptr}, proj{nullptr};
@@ -171,9 +191,7 @@ struct GlobalSubSampleAttn : TwinsAttn {
     x = sr->forward(x).reshape({b, c, -1}).permute({0, 2, 1});
     x = norm->forward(x);
     const Tensor t = Apply(kv, x).reshape({b, -1, 2, heads, c / heads}).permute({2, 0, 3, 1, 4});
-    Tensor attn = torch::matmul(qh, t[0].transpose(-2, -1)) * scale;
-    attn = attn.softmax(-1);
-    x = torch::matmul(attn, t[1]).transpose(1, 2).reshape({b, n, c});
+    x = Attend(qh, t[0], t[1], scale, max_scores).transpose(1, 2).reshape({b, n, c});
     return Apply(proj, x);
   }
 };
@@ -446,7 +464,7 @@ struct LocalAttnContext : VerticalAttn {
 // cat(x, ctx) + 192-dim embedding of the padded grid; keys from sr_key (4x4/4 conv of cat(x, ctx)),
 // values from sr_value (4x4/4 conv of x), both through the one shared LayerNorm; k gets the 128-dim
 // embedding of 4 * subgrid.
-struct GlobalAttnContext : VerticalAttn {
+struct GlobalAttnContext : VerticalAttn, WholeImageAttention {
   int64_t heads = 8, sr_ratio = 4, cdim;
   double scale;
   nn::Linear context_proj{nullptr}, q{nullptr}, k{nullptr}, v{nullptr}, proj{nullptr};
@@ -486,9 +504,7 @@ struct GlobalAttnContext : VerticalAttn {
     const Tensor enc_k = LinearPosEmb(GridTokens(b, hs, wsub, x.options()) * sr_ratio, c);
     const Tensor kh = Apply(k, xqk + enc_k).reshape({b, hs * wsub, heads, c / heads}).permute({0, 2, 1, 3});
     const Tensor vh = Apply(v, x).reshape({b, hs * wsub, heads, c / heads}).permute({0, 2, 1, 3});
-    Tensor attn = torch::matmul(qh, kh.transpose(-2, -1)) * scale;
-    attn = attn.softmax(-1);
-    x = torch::matmul(attn, vh).transpose(1, 2).reshape({b, hp, wp, c});
+    x = Attend(qh, kh, vh, scale, max_scores).transpose(1, 2).reshape({b, hp, wp, c});
     if (pr > 0 || pb > 0) x = x.slice(1, 0, h).slice(2, 0, w).contiguous();
     return Apply(proj, x.reshape({b, n, c}));
   }
@@ -646,7 +662,7 @@ struct GmaUpdateBlock : nn::Module {
 // gma.Attention(dim 128, heads 1, dim_head 128, max_pos_size 160): softmax over the 1/8 positions
 // of (128^-0.5 q) . k. RelPosEmb (pos_emb) is built but unused (the position branch is commented
 // out in the official forward).
-struct GmaAttention : nn::Module {
+struct GmaAttention : nn::Module, WholeImageAttention {
   nn::Conv2d to_qk{nullptr};
   nn::Embedding rel_height{nullptr}, rel_width{nullptr};
   Tensor rel_ind;
@@ -664,9 +680,21 @@ struct GmaAttention : nn::Module {
     auto rearr = [&](const Tensor& t) { return t.reshape({b, 1, t.size(1), h, w}).permute({0, 1, 3, 4, 2}); };
     const Tensor q = std::pow(static_cast<double>(qk[0].size(1)), -0.5) * rearr(qk[0]);
     const Tensor k = rearr(qk[1]);
-    Tensor sim = torch::einsum("bhxyd,bhuvd->bhxyuv", {q, k});
-    sim = sim.reshape({b, 1, h * w, h * w});
-    return sim.softmax(-1);
+    if (b * (h * w) * (h * w) <= max_scores) {
+      Tensor sim = torch::einsum("bhxyd,bhuvd->bhxyuv", {q, k});
+      sim = sim.reshape({b, 1, h * w, h * w});
+      return sim.softmax(-1);
+    }
+    // Large: the (HW)^2 attention is kept (every decoder iteration reuses it), but filled a chunk
+    // of query rows at a time, without a second copy for the softmax.
+    const int64_t n = h * w, d = q.size(-1), chunk = std::max<int64_t>(1, max_scores / (b * n));
+    const Tensor qf = q.reshape({b, n, d}), kt = k.reshape({b, n, d}).transpose(1, 2);
+    Tensor out = torch::empty({b, 1, n, n}, q.options());
+    for (int64_t i = 0; i < n; i += chunk) {
+      const int64_t m = std::min(chunk, n - i);
+      out.narrow(2, i, m).copy_(torch::matmul(qf.narrow(1, i, m), kt).softmax(-1).unsqueeze(1));
+    }
+    return out;
   }
 };
 
@@ -732,6 +760,9 @@ FlowFormer::FlowFormer(const FlowFormerConfig& config) : config_(config), parts_
   parts_->memory_encoder = register_module("memory_encoder", std::make_shared<MemoryEncoder>(config_));
   parts_->memory_decoder = register_module("memory_decoder", std::make_shared<MemoryDecoder>(config_));
   parts_->context_encoder = register_module("context_encoder", std::make_shared<TwinsEncoder>());
+  if (config_.max_attention_scores < 1) throw std::invalid_argument("FlowFormerConfig: max_attention_scores must be >= 1");
+  for (const auto& m : modules(/*include_self=*/false))
+    if (auto* a = dynamic_cast<WholeImageAttention*>(m.get())) a->max_scores = config_.max_attention_scores;
 }
 
 FlowFormer::~FlowFormer() = default;

@@ -35,8 +35,12 @@ struct FlowFormerConfig {
   int gt_r = 15;                   // pretrain_head outputs gt_r^2 channels (MAE pretraining; unused)
   // CorrImpl::kOnDemand: source pixels per chunk of the cost encoder's per-pixel stage (cost maps,
   // patch embedding, latent cross-attention) and of the decoder's lookups; >= 1. Those then need
-  // memory in proportion to the chunk (the vertical global and GMA attentions are still whole).
+  // memory in proportion to the chunk.
   int on_demand_chunk = 1024;
+  // The attentions over a whole image (the twins global sub-sampled attention, the cost encoder's
+  // vertical global attention, GMA's) compute at most this many scores at once, a chunk of query
+  // rows at a time (GMA keeps its (HW/64)^2 attention: every iteration reuses it). >= 1.
+  int64_t max_attention_scores = int64_t(1) << 26;
 };
 
 class FlowFormer : public FlowNet {

@@ -444,6 +444,31 @@ TEST(FlowFormerOnDemand, MatchesAllPairs) {
   EXPECT_GT(all.flow.abs().max().item<double>(), 1.0);  // a real flow, not zeros on both sides
 }
 
+// Whole-image attentions computed a few query rows at a time (a limit of 1000 scores: every
+// global attention and GMA's are chunked at 128x160) give the whole-attention forward.
+TEST(FlowFormerOnDemand, ChunkedAttentionsMatchWhole) {
+  FA_REQUIRE_REF();
+  torch::set_num_threads(1);
+  torch::NoGradGuard no_grad;
+  FlowFormer whole;
+  FlowFormerConfig cfg;
+  cfg.max_attention_scores = 1000;
+  FlowFormer chunked(cfg);
+  for (FlowFormer* net : {&whole, &chunked}) {
+    LoadWeights(*net, FfppWeights());
+    net->eval();
+  }
+  const torch::Tensor i1 = RefImage("sintel_alley_128x160", 1), i2 = RefImage("sintel_alley_128x160", 2);
+  const FlowOutput a = whole.Forward(i1, i2), b = chunked.Forward(i1, i2);
+  double worst = 0;
+  for (size_t k = 0; k < a.flow_predictions.size(); ++k)
+    worst = std::max(worst, MaxAbsDiff(a.flow_predictions[k], b.flow_predictions[k]));
+  std::printf("FlowFormer++ chunked vs whole attentions: max |diff| %.3g px over 12 predictions\n", worst);
+  EXPECT_LE(worst, 1e-4);
+  cfg.max_attention_scores = 0;
+  EXPECT_THROW(FlowFormer{cfg}, std::invalid_argument);
+}
+
 // ------------------------------------------------------------------------------------------------
 // Tiling (evaluate_FlowFormer_tile.py)
 
