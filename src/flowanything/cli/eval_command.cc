@@ -139,6 +139,7 @@ std::function<int()> AddEvalCommand(CLI::App& app) {
   c->add_option("--iters", a.method.iters, "With --model: refinement iterations (0: the official protocol's: RAFT Sintel 32, KITTI 24; the others their default)");
   c->add_option("--threads", a.method.threads, "With --model: threads")->capture_default_str();
   c->add_option("--scale", a.method.scale, "With --model: SEA-RAFT resolution 2^S (default: 0 on Sintel and KITTI, as its sintel/kitti configs; else the config's)");
+  c->add_option("--device", a.method.device, "With --model: cpu, cuda, cuda:N or auto")->capture_default_str();
   c->add_option("--tile", a.tile, "With --model: H,W tiles blended by Gaussian weights, none, or official: the model's own protocol (FlowFormer++: Sintel 432,960, KITTI 376,720; the others untiled)")
       ->capture_default_str();
   c->add_option("--benchmark", a.benchmark, "With --model: layout of --data: sintel | kitti | middlebury | generated")->capture_default_str();

@@ -146,6 +146,8 @@ std::function<int()> AddFlowCommand(CLI::App& app) {
   c->add_option("--threads", a.method.threads, "Threads")->capture_default_str();
   c->add_option("--scale", a.method.scale, "SEA-RAFT: run at 2^S of the input size like its calc_flow (default: the config's; the spring presets use -1)");
   c->add_option("--tile", a.tile, "Networks: tiled inference with H,W tiles blended by Gaussian weights, as FlowFormer++'s official evaluation (e.g. 432,960); default: the whole image");
+  c->add_option("--device", a.method.device, "Networks: cpu, cuda, cuda:N or auto (a GPU when this build has CUDA and the machine a GPU)")
+      ->capture_default_str();
   c->add_flag("--on-demand-corr", a.method.on_demand_corr, "Compute the correlation on demand (same results, far less memory: large images)");
   c->add_flag("--viz", a.viz, "Also write a colour picture of each flow (NAME_viz.png)");
   c->add_option("--max-flow", a.max_flow, "Colour scale of --viz in pixels (0: each flow's maximum)")->capture_default_str();

@@ -299,6 +299,24 @@ TEST(FlowCli, RaftSmallCheckpointReproducesTheOfficialOutput) {
   const cv::Mat2f flow = ReadFlowFile(d + "/f.flo").flow;
   EXPECT_LE(MaxDiffToNpy(flow, ref + "raft_small_seed0/forward/sintel_alley_128x160/iters12_flow_up_itr11.npy"), 1e-4)
       << "max abs difference to the official RAFT-small output";
+  // --device: auto runs where it can (here the CPU: the same flow); CUDA on a build without it is
+  // one clear error; a name that is no device is refused before anything loads.
+  const std::string base = "flow " + ref + "inputs/sintel_alley_128x160_img1.png " + ref + "inputs/sintel_alley_128x160_img2.png" +
+                           " --model raft-small --weights " + d + "/w.pth --threads 1 --out " + d;
+  ASSERT_EQ(RunCliBinary(base + "/auto.flo --device auto", &err), 0) << err;
+  const int cuda = RunCliBinary(base + "/cuda.flo --device cuda", &err);
+  const bool no_cuda = err.find("has no CUDA") != std::string::npos;
+  if (cuda == 0) {
+    EXPECT_LE(MaxDiff(ReadFlowFile(d + "/cuda.flo").flow, flow), 1e-3) << "a CUDA build: GPU against CPU";
+  } else {
+    EXPECT_TRUE(no_cuda) << "--device cuda on a build without CUDA: " << err;
+    EXPECT_FALSE(fs::exists(d + "/cuda.flo"));
+  }
+  if (no_cuda) {
+    EXPECT_EQ(MaxDiff(ReadFlowFile(d + "/auto.flo").flow, flow), 0) << "auto is the CPU here";
+  }
+  EXPECT_EQ(RunCliBinary(base + "/gpu.flo --device gpu", &err), 1);
+  EXPECT_NE(err.find("--device"), std::string::npos) << err;
 }
 
 }  // namespace

@@ -1,5 +1,7 @@
 #include "flowanything/estimation/flow_method.h"
 
+#include <algorithm>
+#include <cctype>
 #include <cmath>
 
 #include <opencv2/imgproc.hpp>
@@ -80,6 +82,7 @@ class NetworkMethod : public FlowMethod {
     n.scale = o.scale;
     n.tile_h = o.tile_h;
     n.tile_w = o.tile_w;
+    n.device = o.device;
     net_ = api->make_flow_network(n);
   }
   FlowEstimate Estimate(const cv::Mat3b& img1, const cv::Mat3b& img2) const override {
@@ -107,6 +110,11 @@ void FlowMethodOptions::Check() const {
   if (iters < 0) throw OptionError("iters", ": must be >= 0 (0: the model's default), got " + std::to_string(iters));
   if (scale && (*scale < -3 || *scale > 2)) throw OptionError("scale", ": must be in -3..2, got " + std::to_string(*scale));
   if (threads < 1) throw OptionError("threads", ": must be >= 1, got " + std::to_string(threads));
+  const bool cuda_n = device.size() > 5 && device.compare(0, 5, "cuda:") == 0 && device.size() < 9 &&
+                      std::all_of(device.begin() + 5, device.end(), [](unsigned char c) { return std::isdigit(c); });
+  if (device != "cpu" && device != "cuda" && device != "auto" && !cuda_n)
+    throw OptionError("device", ": '" + device + "' is not cpu, cuda, cuda:N or auto");
+  if (device != "cpu" && !IsNetwork(model)) throw OptionError("device", ": " + model + " runs on the CPU only");
   if (tile_h != 0 || tile_w != 0) {
     if (!IsNetwork(model)) throw OptionError("tile", ": tiled inference is for networks, not " + model);
     const int least = model == "flowformer++" ? 32 : 128;  // the models' own minimum input sides

@@ -28,6 +28,7 @@ struct FlowMethodOptions {
   // official evaluation, nets/tiling.h); both 0: the whole image. Positive multiples of 8.
   int tile_h = 0;
   int tile_w = 0;
+  std::string device = "cpu";   // networks: cpu | cuda | cuda:N | auto (a GPU when the build and the machine have one)
   // Throws OptionError naming the field.
   void Check() const;
 };

@@ -26,7 +26,7 @@ class FlowNetwork {
 
 // The table the plugin exports through `extern "C" const FlowNetworkPluginApi* fa_torch_flow_api()`.
 // Bump kFlowNetworkPluginVersion when the table or any type it passes changes.
-inline constexpr int kFlowNetworkPluginVersion = 2;
+inline constexpr int kFlowNetworkPluginVersion = 3;
 struct FlowNetworkPluginApi {
   int version = kFlowNetworkPluginVersion;
   // Builds the network and loads its weights; throws fa::Error naming the file or the model.

@@ -15,8 +15,10 @@ struct FlowEstimator::Impl {
 };
 
 FlowEstimator::FlowEstimator(const EstimatorOptions& o) : impl_(std::make_unique<Impl>()) {
+  const torch::Device device = ResolveDevice(o.device);  // before any file is read
   impl_->net = MakeFlowNet(o.model);
   if (!o.weights.empty()) LoadWeights(*impl_->net, o.weights);
+  impl_->net->to(device);
   impl_->net->eval();
   impl_->options.iters = o.iters;
   impl_->options.threads = o.threads;
@@ -54,7 +56,7 @@ torch::Tensor ToTensor(const RgbImage& im, const char* which) {
 }
 
 std::vector<float> Interleave(const torch::Tensor& nchw) {
-  const torch::Tensor hwc = nchw[0].permute({1, 2, 0}).contiguous().to(torch::kFloat32);
+  const torch::Tensor hwc = nchw[0].permute({1, 2, 0}).to(torch::kCPU, torch::kFloat32).contiguous();
   const float* p = hwc.data_ptr<float>();
   return std::vector<float>(p, p + hwc.numel());
 }

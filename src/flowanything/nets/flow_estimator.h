@@ -44,6 +44,9 @@ struct EstimatorOptions {
   // padding, scale and info do not apply. 0: the whole image at once.
   int tile_h = 0;
   int tile_w = 0;
+  // cpu | cuda | cuda:N | auto (ResolveDevice in flow_net.h): where the weights and activations
+  // live; images and results are copied to and from it.
+  std::string device = "cpu";
 };
 
 class FlowEstimator {

@@ -2,7 +2,9 @@
 
 #include <torch/nn/functional/batchnorm.h>
 #include <torch/nn/modules/batchnorm.h>
+#include <torch/cuda.h>
 #include <torch/utils.h>
+#include <ATen/Context.h>
 
 #include <algorithm>
 #include <cctype>
@@ -40,6 +42,25 @@ int64_t FlowNet::ParameterCount() const {
   int64_t n = 0;
   for (const auto& p : UniqueParameters()) n += p.numel();
   return n;
+}
+
+torch::Device ResolveDevice(const std::string& name) {
+  if (name == "cpu") return torch::Device(torch::kCPU);
+  const bool built = at::hasCUDA();
+  const int64_t count = built ? static_cast<int64_t>(torch::cuda::device_count()) : 0;
+  if (name == "auto") return count > 0 ? torch::Device(torch::kCUDA, 0) : torch::Device(torch::kCPU);
+  int64_t index = -1;
+  if (name == "cuda") index = 0;
+  if (name.size() > 5 && name.compare(0, 5, "cuda:") == 0 && name.size() < 9 &&
+      std::all_of(name.begin() + 5, name.end(), [](unsigned char c) { return std::isdigit(c); }))
+    index = std::stoll(name.substr(5));
+  if (index < 0) throw std::invalid_argument("device '" + name + "' is not cpu, cuda, cuda:N or auto");
+  if (!built)
+    throw std::invalid_argument("device '" + name + "': this LibTorch build has no CUDA (Debian's libtorch-dev is CPU "
+                                "only; build against a CUDA LibTorch, docs/networks.md), use cpu");
+  if (index >= count)
+    throw std::invalid_argument("device '" + name + "': this machine has " + std::to_string(count) + " CUDA device(s)");
+  return torch::Device(torch::kCUDA, static_cast<c10::DeviceIndex>(index));
 }
 
 std::shared_ptr<FlowNet> MakeFlowNet(const std::string& name_or_config) {
@@ -108,8 +129,10 @@ FlowOutput Estimate(FlowNet& net, const torch::Tensor& image1, const torch::Tens
   if (options.threads > 0) torch::set_num_threads(options.threads);
   torch::NoGradGuard no_grad;
   net.eval();
-  const torch::Tensor im1 = AsBatch(image1, "image1");
-  const torch::Tensor im2 = AsBatch(image2, "image2");
+  const auto params = net.parameters();
+  const torch::Device device = params.empty() ? torch::Device(torch::kCPU) : params.front().device();
+  const torch::Tensor im1 = AsBatch(image1, "image1").to(device);
+  const torch::Tensor im2 = AsBatch(image2, "image2").to(device);
   if (im1.sizes() != im2.sizes()) throw std::invalid_argument("Estimate: the two images differ in size");
   ForwardOptions fo;
   fo.iters = options.iters;

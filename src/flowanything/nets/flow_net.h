@@ -98,6 +98,12 @@ class FlowNet : public torch::nn::Module {
   int64_t ParameterCount() const;
 };
 
+// "cpu", "cuda" (= cuda:0), "cuda:N" or "auto" (the first CUDA device when this LibTorch has CUDA
+// and one is present, else the CPU). Throws std::invalid_argument naming the request for another
+// name, or when CUDA is asked for and this LibTorch build has none (Debian's libtorch-dev is CPU
+// only) or the machine has no such device.
+torch::Device ResolveDevice(const std::string& name);
+
 // Builds a network with random weights (initialised like the official constructors, except that
 // SEA-RAFT's ImageNet-pretrained ResNet weights are not downloaded).
 //   "raft", "raft-small"                   RAFT full / small
@@ -129,7 +135,8 @@ struct EstimateOptions {
   CorrImpl corr = CorrImpl::kAllPairs;
 };
 
-// Inference without autograd (NoGradGuard), in eval mode (switches the net to eval()). Accepts
+// Inference without autograd (NoGradGuard), in eval mode (switches the net to eval()), on the
+// device of the net's parameters (the inputs are moved there; the outputs stay there). Accepts
 // (N, 3, H, W) or (3, H, W) RGB tensors, float 0..255 or uint8, any size whose padded (and, for
 // SEA-RAFT, scaled) sides are >= 128 px (FlowFormer++: >= 32 px). RAFT and FlowFormer++ inputs are
 // padded (replicate, sintel mode by default; for FlowFormer++ this is visualize_flow.compute_flow

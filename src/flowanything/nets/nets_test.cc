@@ -373,6 +373,33 @@ TEST(Structure, ConfigFromJson) {
   EXPECT_THROW(SeaRaftConfig::FromJsonString("{not json"), std::invalid_argument);
 }
 
+// Devices by name: cpu always; auto falls back to the CPU without CUDA; CUDA on a build or machine
+// without it, and names that are no device, are one clear error.
+TEST(Api, ResolveDevice) {
+  EXPECT_EQ(ResolveDevice("cpu"), torch::Device(torch::kCPU));
+  for (const char* bad : {"gpu", "cuda:", "cuda:x", "CPU", ""}) {
+    try {
+      ResolveDevice(bad);
+      ADD_FAILURE() << bad << " accepted";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("is not cpu, cuda, cuda:N or auto"), std::string::npos) << e.what();
+    }
+  }
+  if (!at::hasCUDA()) {
+    EXPECT_EQ(ResolveDevice("auto"), torch::Device(torch::kCPU));
+    for (const char* cuda : {"cuda", "cuda:1"}) {
+      try {
+        ResolveDevice(cuda);
+        ADD_FAILURE() << cuda << " accepted without CUDA";
+      } catch (const std::invalid_argument& e) {
+        EXPECT_NE(std::string(e.what()).find("this LibTorch build has no CUDA"), std::string::npos) << e.what();
+      }
+    }
+  } else {
+    EXPECT_THROW(ResolveDevice("cuda:" + std::to_string(torch::cuda::device_count())), std::invalid_argument);
+  }
+}
+
 TEST(Api, RejectsInputsUnder128Px) {
   auto raft = MakeFlowNet("raft-small");
   auto sea = MakeFlowNet("sea-raft-s");

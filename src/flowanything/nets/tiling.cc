@@ -119,9 +119,11 @@ FlowOutput EstimateTiled(FlowNet& net, const torch::Tensor& image1, const torch:
   const torch::Tensor im1 = AsBatch(image1, "image1").to(torch::kFloat32);
   const torch::Tensor im2 = AsBatch(image2, "image2").to(torch::kFloat32);
   if (im1.size(1) != 3) throw std::invalid_argument("EstimateTiled: images must be RGB (N, 3, H, W)");
-  FlowOutput out;
+  const auto params = net.parameters();
+  const torch::Device device = params.empty() ? torch::Device(torch::kCPU) : params.front().device();
+  FlowOutput out;  // tiles go to the net's device; the blend stays on the CPU (float64)
   out.flow = BlendTiles(im1, im2, options, [&](const torch::Tensor& t1, const torch::Tensor& t2, const TileOrigin&) {
-    return net.Forward(t1.contiguous(), t2.contiguous(), fo).flow;
+    return net.Forward(t1.contiguous().to(device), t2.contiguous().to(device), fo).flow.to(torch::kCPU);
   });
   out.flow_predictions = {out.flow};
   return out;

@@ -472,6 +472,8 @@ TEST(ModelZoo, FlowAnythingShapedSeaRaftMLoadsAsDocumented) {
   }
   EXPECT_EQ(RunCliBinary("flow " + pair + " --model sea-raft-s --weights " + w + " --out " + dir + "/s.flo", &err), 1);
   EXPECT_NE(err.find(w), std::string::npos) << err;
+  std::error_code ec;
+  fs::remove_all(dir, ec);
 }
 
 // A SEA-RAFT config of the official schema (own values, tiny training fields) for `--model
@@ -573,6 +575,8 @@ TEST(TrainingDocs, EveryTrainingCommandRunsForTwoSteps) {
   // The page has the quick start (2), the paper's SEA-RAFT (4), RAFT on KITTI (1), RAFT's stages (4)
   // and FlowFormer++'s (2).
   EXPECT_GE(trains, 13);
+  std::error_code ec;
+  fs::remove_all(dir, ec);  // about 4 GB of checkpoints
 }
 
 }  // namespace
