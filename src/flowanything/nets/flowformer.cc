@@ -3,6 +3,7 @@
 // official op sequence (including its reshapes/permutes and einsum equations) so that the results
 // agree with the reference to float rounding.
 #include "flowanything/nets/flowformer.h"
+#include "flowanything/nets/sep_conv_gru.h"
 
 #include <torch/nn/functional/padding.h>
 #include <torch/nn/functional/vision.h>
@@ -17,6 +18,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 #include <tuple>
 
@@ -31,9 +33,6 @@ namespace {
 nn::Conv2d Conv(int64_t in, int64_t out, int64_t k, int64_t stride = 1, int64_t pad = 0, bool bias = true,
                 int64_t groups = 1) {
   return nn::Conv2d(nn::Conv2dOptions(in, out, k).stride(stride).padding(pad).bias(bias).groups(groups));
-}
-nn::Conv2d Conv(int64_t in, int64_t out, std::vector<int64_t> k, std::vector<int64_t> pad) {
-  return nn::Conv2d(nn::Conv2dOptions(in, out, k).padding(pad));
 }
 nn::LayerNorm LN(int64_t dim, double eps) { return nn::LayerNorm(nn::LayerNormOptions({dim}).eps(eps)); }
 
@@ -111,6 +110,8 @@ Tensor Attend(const Tensor& q, const Tensor& k, const Tensor& v, double scale, i
   return torch::cat(parts, -2);
 }
 
+constexpr int64_t kNoLimit = std::numeric_limits<int64_t>::max();  // window attentions: small
+
 // The limit on one attention's scores (FlowFormerConfig::max_attention_scores), set on every
 // module that attends over a whole image.
 struct WholeImageAttention {
@@ -157,10 +158,7 @@ struct LocallyGroupedAttn : TwinsAttn {
     const Tensor t = Apply(qkv, x)
                          .reshape({b, gh * gw, ws * ws, 3, heads, c / heads})
                          .permute({3, 0, 1, 4, 2, 5});
-    const Tensor q = t[0], k = t[1], v = t[2];
-    Tensor attn = torch::matmul(q, k.transpose(-2, -1)) * scale;
-    attn = attn.softmax(-1);
-    attn = torch::matmul(attn, v).transpose(2, 3).reshape({b, gh, gw, ws, ws, c});
+    const Tensor attn = Attend(t[0], t[1], t[2], scale, kNoLimit).transpose(2, 3).reshape({b, gh, gw, ws, ws, c});
     x = attn.transpose(2, 3).reshape({b, gh * ws, gw * ws, c});
     if (pr > 0 || pb > 0) x = x.slice(1, 0, h).slice(2, 0, w).contiguous();
     x = x.reshape({b, n, c});
@@ -414,6 +412,21 @@ Tensor ProjectContext(const Tensor& context, nn::Linear& context_proj, int64_t b
   return c.view({b, h, w, -1});
 }
 
+// The vertical attentions' inputs: the (B, H, W, C) token map and cat(map, projected context) for
+// q and k, both zero-padded right/bottom to multiples of m (pr, pb: the padding).
+struct ContextTokens {
+  Tensor x, xqk;
+  int64_t pr, pb;
+};
+ContextTokens PadWithContext(const Tensor& x_in, const Tensor& context, nn::Linear& context_proj, int64_t h, int64_t w,
+                             int64_t m) {
+  const int64_t b = x_in.size(0), c = x_in.size(2);
+  const Tensor x = x_in.view({b, h, w, c});
+  const Tensor xqk = torch::cat({x, ProjectContext(context, context_proj, b, h, w)}, -1);
+  const int64_t pr = (m - w % m) % m, pb = (m - h % m) % m;
+  return {PadTokens(x, pr, pb), PadTokens(xqk, pr, pb), pr, pb};
+}
+
 struct VerticalAttn : nn::Module {
   virtual Tensor forward(const Tensor& x, int64_t h, int64_t w, const Tensor& context) = 0;
 };
@@ -435,12 +448,7 @@ struct LocalAttnContext : VerticalAttn {
   }
   Tensor forward(const Tensor& x_in, int64_t h, int64_t w, const Tensor& context) override {
     const int64_t b = x_in.size(0), n = x_in.size(1), c = x_in.size(2), cqk = c + cdim;
-    const Tensor ctx = ProjectContext(context, context_proj, b, h, w);
-    Tensor x = x_in.view({b, h, w, c});
-    Tensor xqk = torch::cat({x, ctx}, -1);
-    const int64_t pr = (ws - w % ws) % ws, pb = (ws - h % ws) % ws;
-    x = PadTokens(x, pr, pb);
-    xqk = PadTokens(xqk, pr, pb);
+    auto [x, xqk, pr, pb] = PadWithContext(x_in, context, context_proj, h, w, ws);
     const int64_t hp = x.size(1), wp = x.size(2), gh = hp / ws, gw = wp / ws;
     x = x.reshape({b, gh, ws, gw, ws, c}).transpose(2, 3);
     xqk = xqk.reshape({b, gh, ws, gw, ws, cqk}).transpose(2, 3);
@@ -451,9 +459,7 @@ struct LocalAttnContext : VerticalAttn {
     const Tensor enc = LinearPosEmb(GridTokens(b, ws, ws, x.options()), cqk).view({b, ws, ws, cqk});
     xqk = xqk + enc.unsqueeze(1).unsqueeze(1);
     const Tensor qh = heads_of(Apply(q, xqk)), kh = heads_of(Apply(k, xqk));
-    Tensor attn = torch::matmul(qh, kh.transpose(-2, -1)) * scale;
-    attn = attn.softmax(-1);
-    attn = torch::matmul(attn, vh).transpose(2, 3).reshape({b, gh, gw, ws, ws, c});
+    const Tensor attn = Attend(qh, kh, vh, scale, kNoLimit).transpose(2, 3).reshape({b, gh, gw, ws, ws, c});
     x = attn.transpose(2, 3).reshape({b, gh * ws, gw * ws, c});
     if (pr > 0 || pb > 0) x = x.slice(1, 0, h).slice(2, 0, w).contiguous();
     return Apply(proj, x.reshape({b, n, c}));
@@ -483,12 +489,7 @@ struct GlobalAttnContext : VerticalAttn, WholeImageAttention {
   }
   Tensor forward(const Tensor& x_in, int64_t h, int64_t w, const Tensor& context) override {
     const int64_t b = x_in.size(0), n = x_in.size(1), c = x_in.size(2), cqk = c + cdim;
-    const Tensor ctx = ProjectContext(context, context_proj, b, h, w);
-    Tensor x = x_in.view({b, h, w, c});
-    Tensor xqk = torch::cat({x, ctx}, -1);
-    const int64_t pr = (sr_ratio - w % sr_ratio) % sr_ratio, pb = (sr_ratio - h % sr_ratio) % sr_ratio;
-    x = PadTokens(x, pr, pb);
-    xqk = PadTokens(xqk, pr, pb);
+    auto [x, xqk, pr, pb] = PadWithContext(x_in, context, context_proj, h, w, sr_ratio);
     const int64_t hp = x.size(1), wp = x.size(2), np = hp * wp;
     x = x.view({b, -1, c});
     xqk = xqk.view({b, -1, cqk});
@@ -587,29 +588,6 @@ struct DecoderCrossAttention : nn::Module {
     v = register_module("v", nn::Linear(tgt_dim, v_dim));
     proj = register_module("proj", nn::Linear(v_dim, query_dim));
     ffn.Register(*this, query_dim);
-  }
-};
-
-struct SepConvGRU : nn::Module {
-  nn::Conv2d convz1{nullptr}, convr1{nullptr}, convq1{nullptr}, convz2{nullptr}, convr2{nullptr}, convq2{nullptr};
-  SepConvGRU(int64_t hidden, int64_t input) {
-    const int64_t c = hidden + input;
-    convz1 = register_module("convz1", Conv(c, hidden, {1, 5}, {0, 2}));
-    convr1 = register_module("convr1", Conv(c, hidden, {1, 5}, {0, 2}));
-    convq1 = register_module("convq1", Conv(c, hidden, {1, 5}, {0, 2}));
-    convz2 = register_module("convz2", Conv(c, hidden, {5, 1}, {2, 0}));
-    convr2 = register_module("convr2", Conv(c, hidden, {5, 1}, {2, 0}));
-    convq2 = register_module("convq2", Conv(c, hidden, {5, 1}, {2, 0}));
-  }
-  static Tensor Step(nn::Conv2d& cz, nn::Conv2d& cr, nn::Conv2d& cq, const Tensor& h, const Tensor& x) {
-    const Tensor hx = torch::cat({h, x}, 1);
-    const Tensor z = torch::sigmoid(cz->forward(hx));
-    const Tensor r = torch::sigmoid(cr->forward(hx));
-    const Tensor q = torch::tanh(cq->forward(torch::cat({r * h, x}, 1)));
-    return (1 - z) * h + z * q;
-  }
-  Tensor forward(const Tensor& h, const Tensor& x) {
-    return Step(convz2, convr2, convq2, Step(convz1, convr1, convq1, h, x), x);
   }
 };
 

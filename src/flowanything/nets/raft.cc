@@ -1,6 +1,7 @@
 // RAFT full and small. Module registration order follows the official __init__ order so that
 // ModuleStateDict() lists the keys in the official state-dict order.
 #include "flowanything/nets/raft.h"
+#include "flowanything/nets/sep_conv_gru.h"
 
 #include <torch/nn/functional/batchnorm.h>
 #include <torch/nn/functional/instancenorm.h>
@@ -35,9 +36,6 @@ nn::AnyModule MakeNorm(NormKind kind, int64_t channels) {
 
 nn::Conv2d Conv(int64_t in, int64_t out, int64_t k, int64_t stride = 1, int64_t pad = 0) {
   return nn::Conv2d(nn::Conv2dOptions(in, out, k).stride(stride).padding(pad));
-}
-nn::Conv2d Conv(int64_t in, int64_t out, std::vector<int64_t> k, std::vector<int64_t> pad) {
-  return nn::Conv2d(nn::Conv2dOptions(in, out, k).padding(pad));
 }
 
 struct Block : nn::Module {
@@ -181,32 +179,6 @@ struct ConvGRU : nn::Module {
     auto r = torch::sigmoid(convr->forward(hx));
     auto q = torch::tanh(convq->forward(torch::cat({r * h, x}, 1)));
     return (1 - z) * h + z * q;
-  }
-};
-
-// Separable GRU: a 1x5 (horizontal) pass, then a 5x1 (vertical) pass (RAFT full).
-struct SepConvGRU : nn::Module {
-  nn::Conv2d convz1{nullptr}, convr1{nullptr}, convq1{nullptr};
-  nn::Conv2d convz2{nullptr}, convr2{nullptr}, convq2{nullptr};
-  SepConvGRU(int64_t hidden, int64_t input) {
-    const int64_t c = hidden + input;
-    convz1 = register_module("convz1", Conv(c, hidden, {1, 5}, {0, 2}));
-    convr1 = register_module("convr1", Conv(c, hidden, {1, 5}, {0, 2}));
-    convq1 = register_module("convq1", Conv(c, hidden, {1, 5}, {0, 2}));
-    convz2 = register_module("convz2", Conv(c, hidden, {5, 1}, {2, 0}));
-    convr2 = register_module("convr2", Conv(c, hidden, {5, 1}, {2, 0}));
-    convq2 = register_module("convq2", Conv(c, hidden, {5, 1}, {2, 0}));
-  }
-  static Tensor Step(nn::Conv2d& cz, nn::Conv2d& cr, nn::Conv2d& cq, const Tensor& h, const Tensor& x) {
-    auto hx = torch::cat({h, x}, 1);
-    auto z = torch::sigmoid(cz->forward(hx));
-    auto r = torch::sigmoid(cr->forward(hx));
-    auto q = torch::tanh(cq->forward(torch::cat({r * h, x}, 1)));
-    return (1 - z) * h + z * q;
-  }
-  Tensor forward(const Tensor& h, const Tensor& x) {
-    auto h1 = Step(convz1, convr1, convq1, h, x);
-    return Step(convz2, convr2, convq2, h1, x);
   }
 };
 
