@@ -32,6 +32,22 @@ torch::Tensor InvSqrtDim(int64_t dim, const torch::Tensor& like) {
   return torch::sqrt(torch::scalar_tensor(dim, like.options().dtype(torch::kFloat32)));
 }
 
+// True when sqrt(dim) is a power of two (dim = 4^k: 256 for RAFT and SEA-RAFT): dividing by it is
+// exact in floating point, so <f1 / s, f2> equals <f1, f2> / s bit for bit and the division can be
+// made on fmap1 (H*W*C values) instead of on the volume ((H*W)^2 values).
+bool ExactSqrtScale(int64_t dim) {
+  for (int64_t s = 1; s * s <= dim; s *= 2)
+    if (s * s == dim) return true;
+  return false;
+}
+
+// The scaled all-pairs product fmap1^T fmap2 / sqrt(C) for (N, ..., C, P1) x (N, ..., C, P2).
+torch::Tensor ScaledProduct(const torch::Tensor& a, const torch::Tensor& b, int64_t c) {
+  if (ExactSqrtScale(c)) return torch::matmul((a / InvSqrtDim(c, a)).transpose(-2, -1), b);
+  const auto corr = torch::matmul(a.transpose(-2, -1), b);
+  return corr / InvSqrtDim(c, corr);
+}
+
 }  // namespace
 
 CorrBlock::CorrBlock(const torch::Tensor& fmap1, const torch::Tensor& fmap2, int levels, int radius,
@@ -49,9 +65,7 @@ CorrBlock::CorrBlock(const torch::Tensor& fmap1, const torch::Tensor& fmap2, int
       // RAFT: one volume, then pooled over fmap2's axes.
       auto f1 = fmap1.view({n_, c, h_ * w_});
       auto f2 = fmap2.view({n_, c, h_ * w_});
-      auto corr = torch::matmul(f1.transpose(1, 2), f2);
-      corr = corr.view({n_, h_, w_, 1, h_, w_}) / InvSqrtDim(c, corr);
-      corr = corr.reshape({n_ * h_ * w_, 1, h_, w_});
+      auto corr = ScaledProduct(f1, f2, c).reshape({n_ * h_ * w_, 1, h_, w_});
       volumes_.push_back(corr);
       for (int l = 1; l < levels_; ++l) {
         corr = F::avg_pool2d(corr, F::AvgPool2dFuncOptions(2).stride(2));
@@ -64,9 +78,8 @@ CorrBlock::CorrBlock(const torch::Tensor& fmap1, const torch::Tensor& fmap2, int
         const int64_t h2 = f2l.size(2), w2 = f2l.size(3);
         auto a = fmap1.view({n_, 1, c, h_ * w_});
         auto b = f2l.view({n_, 1, c, h2 * w2});
-        auto corr = torch::matmul(a.transpose(2, 3), b);
+        auto corr = ScaledProduct(a, b, c);
         corr = corr.reshape({n_, 1, h_, w_, h2, w2}).permute({0, 2, 3, 1, 4, 5});
-        corr = corr / InvSqrtDim(c, corr);
         volumes_.push_back(corr.reshape({n_ * h_ * w_, 1, h2, w2}));
         f2l = Half(f2l, pyramid);
       }
@@ -94,8 +107,72 @@ torch::Tensor CorrBlock::operator()(const torch::Tensor& coords) const {
   return impl_ == CorrImpl::kAllPairs ? LookupAllPairs(coords) : LookupOnDemand(coords);
 }
 
+namespace {
+
+// The window lookup of every level in one pass, without autograd: for each query pixel q and level
+// l, the (2r+1)^2 bilinear samples of volume l (rows (N*H*W, 1, H_l, W_l)) at coords(q) / 2^l +
+// (dx, dy), zeros outside, written straight into the (N, levels * (2r+1)^2, H, W) output. The same
+// arithmetic as grid_sample (bilinear, align_corners = true, zeros) on the official normalised grid,
+// except that positions are not normalised and un-normalised again (a round trip that moves them by
+// float rounding).
+torch::Tensor FusedWindowLookup(const std::vector<torch::Tensor>& volumes, const torch::Tensor& coords_nchw,
+                                int64_t r) {
+  const int64_t n = coords_nchw.size(0), h = coords_nchw.size(2), w = coords_nchw.size(3), hw = h * w;
+  const int64_t side = 2 * r + 1, win = side * side, levels = static_cast<int64_t>(volumes.size());
+  const torch::Tensor coords = coords_nchw.contiguous();
+  torch::Tensor out = torch::empty({n, levels * win, h, w}, coords.options());
+  const float* cp = coords.data_ptr<float>();
+  float* op = out.data_ptr<float>();
+  std::vector<const float*> vp;
+  for (const auto& v : volumes) vp.push_back(v.data_ptr<float>());
+  at::parallel_for(0, n * hw, 16, [&](int64_t begin, int64_t end) {
+    for (int64_t q = begin; q < end; ++q) {
+      const int64_t b = q / hw, p = q % hw;
+      const float x = cp[(b * 2) * hw + p], y = cp[(b * 2 + 1) * hw + p];
+      float* o = op + b * levels * win * hw + p;
+      for (int64_t l = 0; l < levels; ++l) {
+        const int64_t hl = volumes[l].size(2), wl = volumes[l].size(3);
+        const float* v = vp[l] + q * hl * wl;
+        const float cx = x / static_cast<float>(int64_t{1} << l), cy = y / static_cast<float>(int64_t{1} << l);
+        for (int64_t a = 0; a < side; ++a) {
+          const float ix = cx + static_cast<float>(a - r);
+          const float fx0 = std::floor(ix);
+          const int64_t x0 = static_cast<int64_t>(fx0);
+          const float wx1 = ix - fx0, wx0 = 1 - wx1;  // as ATen's kernel: w, e = 1 - w
+          const bool in_x0 = x0 >= 0 && x0 < wl, in_x1 = x0 + 1 >= 0 && x0 + 1 < wl;
+          for (int64_t d = 0; d < side; ++d) {
+            const float iy = cy + static_cast<float>(d - r);
+            const float fy0 = std::floor(iy);
+            const int64_t y0 = static_cast<int64_t>(fy0);
+            const float wy1 = iy - fy0, wy0 = 1 - wy1;
+            const bool in_y0 = y0 >= 0 && y0 < hl, in_y1 = y0 + 1 >= 0 && y0 + 1 < hl;
+            float s = 0;  // grid_sample's order: nw, ne, sw, se
+            if (in_x0 && in_y0) s += v[y0 * wl + x0] * (wx0 * wy0);
+            if (in_x1 && in_y0) s += v[y0 * wl + x0 + 1] * (wx1 * wy0);
+            if (in_x0 && in_y1) s += v[(y0 + 1) * wl + x0] * (wx0 * wy1);
+            if (in_x1 && in_y1) s += v[(y0 + 1) * wl + x0 + 1] * (wx1 * wy1);
+            o[(l * win + a * side + d) * hw] = s;
+          }
+        }
+      }
+    }
+  });
+  return out;
+}
+
+}  // namespace
+
 torch::Tensor CorrBlock::LookupAllPairs(const torch::Tensor& coords_nchw) const {
   const int64_t r = radius_;
+  // Without autograd, on float32 CPU tensors with finite positions: the fused lookup. Otherwise
+  // (training, where gradients reach the volume) grid_sample per level, as the official code.
+  const bool differentiable =
+      c10::GradMode::is_enabled() && (volumes_[0].requires_grad() || coords_nchw.requires_grad());
+  if (!differentiable && volumes_[0].scalar_type() == torch::kFloat32 && volumes_[0].device().is_cpu() &&
+      coords_nchw.scalar_type() == torch::kFloat32 && coords_nchw.device().is_cpu() &&
+      torch::isfinite(coords_nchw).all().item<bool>() && coords_nchw.abs().max().item<float>() < 1e6f) {
+    return FusedWindowLookup(volumes_, coords_nchw, r);
+  }
   const auto coords = coords_nchw.permute({0, 2, 3, 1});
   const int64_t batch = coords.size(0), h1 = coords.size(1), w1 = coords.size(2);
   const auto opts = coords.options();

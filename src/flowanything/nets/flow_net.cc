@@ -1,5 +1,7 @@
 #include "flowanything/nets/flow_net.h"
 
+#include "flowanything/nets/memory_policy.h"
+
 #include <torch/nn/functional/batchnorm.h>
 #include <torch/nn/modules/batchnorm.h>
 #include <torch/cuda.h>
@@ -127,6 +129,7 @@ torch::Tensor AsBatch(const torch::Tensor& img, const char* which) {
 FlowOutput Estimate(FlowNet& net, const torch::Tensor& image1, const torch::Tensor& image2,
                     const EstimateOptions& options) {
   if (options.threads > 0) torch::set_num_threads(options.threads);
+  KeepFreedMemoryForReuse();
   torch::NoGradGuard no_grad;
   net.eval();
   const auto params = net.parameters();
@@ -137,6 +140,7 @@ FlowOutput Estimate(FlowNet& net, const torch::Tensor& image1, const torch::Tens
   ForwardOptions fo;
   fo.iters = options.iters;
   fo.corr = options.corr;
+  fo.final_only = !options.all_predictions;
 
   if (!net.PadsInternally()) {  // RAFT (evaluate.py), FlowFormer++ (visualize_flow.compute_flow):
                                 // replicate-pad to multiples of 8, unpad the outputs

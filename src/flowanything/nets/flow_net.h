@@ -53,6 +53,10 @@ struct ForwardOptions {
   torch::Tensor flow_init;     // RAFT, FlowFormer++: optional (N, 2, H/8, W/8) warm start
   CorrImpl corr = CorrImpl::kAllPairs;
   ForwardTrace* trace = nullptr;
+  // Only the last prediction is upsampled and returned (flow_predictions and info_predictions then
+  // hold it alone): the mask heads and convex upsampling of the other iterations are skipped. The
+  // refinement itself, and so the final flow, is unchanged. Estimate() sets it (inference).
+  bool final_only = false;
 };
 
 struct FlowOutput {
@@ -133,6 +137,9 @@ struct EstimateOptions {
   // SEA-RAFT always pads in sintel mode.
   PadMode pad_mode = PadMode::kSintel;
   CorrImpl corr = CorrImpl::kAllPairs;
+  // Return every iteration's full-resolution prediction in flow_predictions (and SEA-RAFT's
+  // info_predictions); by default only the final one is computed (ForwardOptions::final_only).
+  bool all_predictions = false;
 };
 
 // Inference without autograd (NoGradGuard), in eval mode (switches the net to eval()), on the

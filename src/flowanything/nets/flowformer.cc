@@ -616,14 +616,14 @@ struct GmaUpdateBlock : nn::Module {
     gamma = agg->register_parameter("gamma", torch::zeros({1}));
     to_v = agg->register_module("to_v", Conv(128, 128, 1, 1, 0, /*bias=*/false));
   }
-  // Returns (net, mask, delta_flow).
+  // Returns (net, mask, delta_flow); the mask only with_mask (else undefined).
   std::tuple<Tensor, Tensor, Tensor> forward(const Tensor& net_in, const Tensor& inp, const Tensor& corr,
-                                             const Tensor& flow, const Tensor& attention) {
-    Tensor cor = torch::relu(convc1->forward(corr));
-    cor = torch::relu(convc2->forward(cor));
-    Tensor flo = torch::relu(convf1->forward(flow));
-    flo = torch::relu(convf2->forward(flo));
-    const Tensor out = torch::relu(conv->forward(torch::cat({cor, flo}, 1)));
+                                             const Tensor& flow, const Tensor& attention, bool with_mask) {
+    Tensor cor = convc1->forward(corr).relu_();
+    cor = convc2->forward(cor).relu_();
+    Tensor flo = convf1->forward(flow).relu_();
+    flo = convf2->forward(flo).relu_();
+    const Tensor out = conv->forward(torch::cat({cor, flo}, 1)).relu_();
     const Tensor motion = torch::cat({out, flow}, 1);
     // gma.Aggregate (1 head of 128): motion + gamma * (attention @ to_v(motion)).
     const int64_t b = motion.size(0), c = motion.size(1), h = motion.size(2), w = motion.size(3);
@@ -632,8 +632,8 @@ struct GmaUpdateBlock : nn::Module {
     agg = agg.reshape({b, 1, h, w, c}).permute({0, 1, 4, 2, 3}).reshape({b, c, h, w});
     const Tensor motion_global = motion + gamma * agg;
     const Tensor net = gru->forward(net_in, torch::cat({inp, motion, motion_global}, 1));
-    const Tensor delta = head2->forward(torch::relu(head1->forward(net)));
-    return {net, .25 * mask->forward(net), delta};
+    const Tensor delta = head2->forward(head1->forward(net).relu_());
+    return {net, with_mask ? .25 * mask->forward(net) : Tensor(), delta};
   }
 };
 
@@ -892,11 +892,12 @@ FlowOutput FlowFormer::Forward(const Tensor& image1_in, const Tensor& image2_in,
 
     const Tensor corr_feat = torch::cat({cost_global, cost_forward}, 1);
     const Tensor flow = coords1 - coords0;
-    auto [net_new, up_mask, delta_flow] = dec.update_block->forward(net, inp, corr_feat, flow, attention);
+    const bool keep = !options.final_only || itr + 1 == iters;
+    auto [net_new, up_mask, delta_flow] = dec.update_block->forward(net, inp, corr_feat, flow, attention, keep);
     net = net_new;
     coords1 = coords1 + delta_flow;
     const Tensor flow_low = coords1 - coords0;
-    out.flow_predictions.push_back(ConvexUpsample(8 * flow_low, ConvexWeights(up_mask)));
+    if (keep) out.flow_predictions.push_back(ConvexUpsample(8 * flow_low, ConvexWeights(up_mask)));
     if (trace) {
       trace->cost_global.push_back(cost_global);
       trace->corr.push_back(corr_feat);

@@ -396,8 +396,13 @@ TEST(FlowFormerApi, SizeChecksAndPadding) {
   const FlowOutput out = Estimate(*net, a, b);
   EXPECT_EQ(out.flow.sizes(), (std::vector<int64_t>{1, 2, 30, 41}));
   EXPECT_EQ(out.flow_low.sizes(), (std::vector<int64_t>{1, 2, 4, 6}));
-  EXPECT_EQ(out.flow_predictions.size(), 12u);
+  EXPECT_EQ(out.flow_predictions.size(), 1u);  // inference: the final prediction only
   EXPECT_TRUE(torch::isfinite(out.flow).all().item<bool>());
+  EstimateOptions all;
+  all.all_predictions = true;
+  const FlowOutput every = Estimate(*net, a, b, all);
+  ASSERT_EQ(every.flow_predictions.size(), 12u);
+  EXPECT_TRUE(torch::equal(every.flow, out.flow));
 }
 
 TEST(FlowFormerApi, TrainModeBackwardAndWarmStart) {

@@ -108,6 +108,7 @@ void RunRaftReference(const std::string& model, bool small) {
     if (fn == "raft_padded") {
       EstimateOptions eo;
       eo.iters = iters;
+      eo.all_predictions = true;  // the recipes index the iterations
       out = Estimate(*net, i1, i2, eo);
     } else {
       ForwardOptions fo;
@@ -397,6 +398,30 @@ TEST(Api, ResolveDevice) {
     }
   } else {
     EXPECT_THROW(ResolveDevice("cuda:" + std::to_string(torch::cuda::device_count())), std::invalid_argument);
+  }
+}
+
+// Inference computes only the final prediction (no mask heads, no upsampling of the others): the
+// final flow is bit for bit the one of a pass that keeps every prediction.
+TEST(Api, EstimateFinalOnlyIsTheLastOfAllPredictions) {
+  torch::set_num_threads(1);
+  torch::manual_seed(3);
+  const auto a = torch::rand({1, 3, 128, 136}) * 255, b = torch::rand({1, 3, 128, 136}) * 255;
+  for (const char* model : {"raft", "raft-small", "sea-raft-s"}) {
+    auto net = MakeFlowNet(model);
+    EstimateOptions eo;
+    eo.scale = 0;
+    const FlowOutput last = Estimate(*net, a, b, eo);
+    eo.all_predictions = true;
+    const FlowOutput every = Estimate(*net, a, b, eo);
+    const size_t n = static_cast<size_t>(net->DefaultIters()) + (std::string(model) == "sea-raft-s" ? 1 : 0);
+    ASSERT_EQ(every.flow_predictions.size(), n) << model;
+    ASSERT_EQ(last.flow_predictions.size(), 1u) << model;
+    EXPECT_TRUE(torch::equal(last.flow, every.flow)) << model;
+    EXPECT_TRUE(torch::equal(last.flow_low, every.flow_low)) << model;
+    if (every.info.defined()) {
+      EXPECT_TRUE(torch::equal(last.info, every.info)) << model;
+    }
   }
 }
 

@@ -65,10 +65,10 @@ struct ResidualBlock : Block {
     }
   }
   Tensor forward(const Tensor& x) override {
-    auto y = torch::relu(norm1.forward(conv1->forward(x)));
-    y = torch::relu(norm2.forward(conv2->forward(y)));
+    auto y = norm1.forward(conv1->forward(x)).relu_();
+    y = norm2.forward(conv2->forward(y)).relu_();
     const Tensor s = downsample ? downsample->forward(x) : x;
-    return torch::relu(s + y);
+    return (s + y).relu_();
   }
 };
 
@@ -98,11 +98,11 @@ struct BottleneckBlock : Block {
     }
   }
   Tensor forward(const Tensor& x) override {
-    auto y = torch::relu(norm1.forward(conv1->forward(x)));
-    y = torch::relu(norm2.forward(conv2->forward(y)));
-    y = torch::relu(norm3.forward(conv3->forward(y)));
+    auto y = norm1.forward(conv1->forward(x)).relu_();
+    y = norm2.forward(conv2->forward(y)).relu_();
+    y = norm3.forward(conv3->forward(y)).relu_();
     const Tensor s = downsample ? downsample->forward(x) : x;
-    return torch::relu(s + y);
+    return (s + y).relu_();
   }
 };
 
@@ -150,7 +150,7 @@ struct Encoder : nn::Module {
     }
   }
   Tensor forward(const Tensor& image) {
-    auto x = torch::relu(norm1.forward(conv1->forward(image)));
+    auto x = norm1.forward(conv1->forward(image)).relu_();
     for (auto& b : blocks) x = b->forward(x);
     return conv2->forward(x);
   }
@@ -162,7 +162,7 @@ struct FlowHead : nn::Module {
     conv1 = register_module("conv1", Conv(in, hidden, 3, 1, 1));
     conv2 = register_module("conv2", Conv(hidden, 2, 3, 1, 1));
   }
-  Tensor forward(const Tensor& x) { return conv2->forward(torch::relu(conv1->forward(x))); }
+  Tensor forward(const Tensor& x) { return conv2->forward(conv1->forward(x).relu_()); }
 };
 
 // GRU with 3x3 convolutions (RAFT-small).
@@ -219,18 +219,19 @@ struct UpdateBlock : nn::Module {
     }
   }
 
-  UpdateOut forward(const Tensor& net, const Tensor& inp, const Tensor& corr, const Tensor& flow) {
-    auto cor = torch::relu(convc1->forward(corr));
-    if (!small) cor = torch::relu(convc2->forward(cor));
-    auto flo = torch::relu(convf1->forward(flow));
-    flo = torch::relu(convf2->forward(flo));
-    auto out = torch::relu(conv->forward(torch::cat({cor, flo}, 1)));
+  // with_mask: compute the upsampling mask (the full model; skipped where no prediction is kept).
+  UpdateOut forward(const Tensor& net, const Tensor& inp, const Tensor& corr, const Tensor& flow, bool with_mask) {
+    auto cor = convc1->forward(corr).relu_();
+    if (!small) cor = convc2->forward(cor).relu_();
+    auto flo = convf1->forward(flow).relu_();
+    flo = convf2->forward(flo).relu_();
+    auto out = conv->forward(torch::cat({cor, flo}, 1)).relu_();
     auto motion = torch::cat({out, flow}, 1);
     auto x = torch::cat({inp, motion}, 1);
     UpdateOut r;
     r.net = small ? gru_small->forward(net, x) : gru_sep->forward(net, x);
     r.delta_flow = flow_head->forward(r.net);
-    if (!small) r.mask = .25 * mask->forward(r.net);  // scaled to balance gradients
+    if (!small && with_mask) r.mask = .25 * mask->forward(r.net);  // scaled to balance gradients
     return r;
   }
 };
@@ -295,12 +296,15 @@ FlowOutput Raft::Forward(const Tensor& image1_in, const Tensor& image2_in, const
     coords1 = coords1.detach();
     const Tensor corr = corr_fn(coords1);
     const Tensor flow = coords1 - coords0;
-    UpdateOut u = parts_->update_block->forward(net, inp, corr, flow);
+    const bool keep = !options.final_only || itr + 1 == iters;
+    UpdateOut u = parts_->update_block->forward(net, inp, corr, flow, keep);
     net = u.net;
     coords1 = coords1 + u.delta_flow;
     const Tensor flow_low = coords1 - coords0;
-    Tensor flow_up = config_.small ? UpFlow8(flow_low) : ConvexUpsample(8 * flow_low, ConvexWeights(u.mask));
-    out.flow_predictions.push_back(flow_up);
+    if (keep) {
+      out.flow_predictions.push_back(config_.small ? UpFlow8(flow_low)
+                                                   : ConvexUpsample(8 * flow_low, ConvexWeights(u.mask)));
+    }
     if (options.trace) {
       options.trace->corr.push_back(corr);
       options.trace->flow_low.push_back(flow_low);

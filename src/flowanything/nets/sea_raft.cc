@@ -122,10 +122,10 @@ struct BasicBlock : nn::Module {
     }
   }
   Tensor forward(const Tensor& x) {
-    auto y = torch::relu(bn1->forward(conv1->forward(x)));
-    y = torch::relu(bn2->forward(conv2->forward(y)));
+    auto y = bn1->forward(conv1->forward(x)).relu_();
+    y = bn2->forward(conv2->forward(y)).relu_();
     const Tensor s = downsample ? downsample->forward(x) : x;
-    return torch::relu(s + y);
+    return (s + y).relu_();
   }
 };
 
@@ -165,7 +165,7 @@ struct ResNetFPN : nn::Module {
     }
   }
   Tensor forward(const Tensor& image) {
-    auto x = torch::relu(bn1->forward(conv1->forward(image)));
+    auto x = bn1->forward(conv1->forward(image)).relu_();
     for (auto& b : blocks) x = b->forward(x);
     return final_conv->forward(x);
   }
@@ -217,11 +217,11 @@ struct UpdateBlock : nn::Module {
     }
   }
   Tensor forward(Tensor net, const Tensor& context, const Tensor& corr, const Tensor& flow) {
-    auto cor = torch::relu(convc1->forward(corr));
-    cor = torch::relu(convc2->forward(cor));
-    auto flo = torch::relu(convf1->forward(flow));
-    flo = torch::relu(convf2->forward(flo));
-    auto out = torch::relu(conv->forward(torch::cat({cor, flo}, 1)));
+    auto cor = convc1->forward(corr).relu_();
+    cor = convc2->forward(cor).relu_();
+    auto flo = convf1->forward(flow).relu_();
+    flo = convf2->forward(flo).relu_();
+    auto out = conv->forward(torch::cat({cor, flo}, 1)).relu_();
     auto inp = torch::cat({context, torch::cat({out, flow}, 1)}, 1);
     for (auto& b : blocks) net = b->forward(torch::cat({net, inp}, 1));
     return net;
@@ -281,20 +281,22 @@ FlowOutput SeaRaft::Forward(const Tensor& image1_in, const Tensor& image2_in, co
   const Tensor context = split[1];
 
   FlowOutput out;
-  auto emit = [&](const Tensor& flow_8x, const Tensor& info_8x, const Tensor& head, const Tensor& net_now) {
-    const Tensor weights = ConvexWeights(.25 * p.upsample_weight->forward(net_now));
-    out.flow_predictions.push_back(ConvexUpsample(8 * flow_8x, weights));
-    out.info_predictions.push_back(ConvexUpsample(info_8x, weights));
+  auto emit = [&](const Tensor& flow_8x, const Tensor& info_8x, const Tensor& head, const Tensor& net_now,
+                  bool last) {
     if (options.trace) {
       options.trace->flow8x.push_back(flow_8x);
       options.trace->flow_head.push_back(head);
     }
+    if (options.final_only && !last) return;
+    const Tensor weights = ConvexWeights(.25 * p.upsample_weight->forward(net_now));
+    out.flow_predictions.push_back(ConvexUpsample(8 * flow_8x, weights));
+    out.info_predictions.push_back(ConvexUpsample(info_8x, weights));
   };
   // Prediction 0: direct regression from the context features.
   Tensor head = p.flow_head->forward(net);
   Tensor flow_8x = head.slice(1, 0, 2);
   Tensor info_8x = head.slice(1, 2, 6);
-  emit(flow_8x, info_8x, head, net);
+  emit(flow_8x, info_8x, head, net, iters <= 0);
   if (options.trace) options.trace->cnet_out = cnet_raw;
 
   if (iters > 0) {
@@ -313,7 +315,7 @@ FlowOutput SeaRaft::Forward(const Tensor& image1_in, const Tensor& image2_in, co
       head = p.flow_head->forward(net);
       flow_8x = flow_8x + head.slice(1, 0, 2);
       info_8x = head.slice(1, 2, 6);  // replaced, not accumulated
-      emit(flow_8x, info_8x, head, net);
+      emit(flow_8x, info_8x, head, net, itr + 1 == iters);
     }
   }
   for (auto& f : out.flow_predictions) f = padder.Unpad(f);

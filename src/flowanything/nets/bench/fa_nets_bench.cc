@@ -2,10 +2,16 @@
 // checkpoint save/load times. Plain main; prints one line per measurement.
 //
 //   fa_nets_bench [--models raft,raft-small,sea-raft-s,flowformer++] [--sizes 368x496,440x1024] [--threads 1,2]
-//                 [--runs 3] [--on-demand] [--checkpoint FILE ...]
+//                 [--runs 3] [--on-demand] [--checkpoint FILE ...] [--profile PREFIX]
+//   fa_nets_bench --lookup [--sizes ..] [--threads ..] [--runs N]   the all-pairs window lookup alone
+//                 (RAFT's 4 levels, radius 4, C = 256): the fused inference lookup against
+//                 grid_sample per level (the path autograd takes), ms per lookup and CPU ms
+//   --profile PREFIX writes one more (untimed) pass per setting as a Chrome trace,
+//   PREFIX-MODEL-HxW-tN.json (LibTorch's profiler; tools/bench/profile_ops.py sums it per op)
 //   fa_nets_bench --save-dir DIR [--models ...]   saves each model's random weights (.pth + .safetensors)
 //   fa_nets_bench --convert IN OUT                 reads a checkpoint and writes it (.pth or .safetensors)
 #include <sys/resource.h>
+#include <torch/csrc/autograd/profiler_legacy.h>
 #include <torch/torch.h>
 
 #include <chrono>
@@ -18,6 +24,8 @@
 #include <vector>
 
 #include "flowanything/nets/checkpoint.h"
+#include "flowanything/nets/corr.h"
+#include "flowanything/nets/flow_ops.h"
 #include "flowanything/nets/flow_net.h"
 
 namespace {
@@ -48,6 +56,13 @@ void ResetPeak() {
   f << "5";
 }
 
+// CPU time of the whole process (all threads), ms.
+double CpuMs() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return (u.ru_utime.tv_sec + u.ru_stime.tv_sec) * 1e3 + (u.ru_utime.tv_usec + u.ru_stime.tv_usec) / 1e3;
+}
+
 double Ms(std::chrono::steady_clock::time_point a, std::chrono::steady_clock::time_point b) {
   return std::chrono::duration<double, std::milli>(b - a).count();
 }
@@ -61,7 +76,8 @@ int main(int argc, char** argv) {
   std::vector<std::string> checkpoints;
   int runs = 3;
   bool on_demand = false;
-  std::string save_dir;
+  std::string save_dir, profile;
+  bool lookup = false;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto next = [&]() -> std::string {
@@ -84,6 +100,10 @@ int main(int argc, char** argv) {
       on_demand = true;
     } else if (a == "--checkpoint") {
       checkpoints.push_back(next());
+    } else if (a == "--lookup") {
+      lookup = true;
+    } else if (a == "--profile") {
+      profile = next();
     } else if (a == "--save-dir") {
       save_dir = next();
     } else if (a == "--convert") {
@@ -110,6 +130,35 @@ int main(int argc, char** argv) {
         const std::string path = save_dir + "/" + model + ext;
         fa::nets::SaveWeights(*net, path);
         std::printf("saved %s\n", path.c_str());
+      }
+    }
+    return 0;
+  }
+  if (lookup) {
+    for (const auto& size : sizes) {
+      const auto hw = Split(size, 'x');
+      const int64_t h = std::stoll(hw.at(0)) / 8, w = std::stoll(hw.at(1)) / 8;
+      for (int th : threads) {
+        torch::set_num_threads(th);
+        const auto f1 = torch::randn({1, 256, h, w}), f2 = torch::randn({1, 256, h, w});
+        const auto coords = fa::nets::CoordsGrid(1, h, w, f1.options()) + torch::randn({1, 2, h, w}) * 4;
+        for (const bool grad : {false, true}) {
+          const auto a = grad ? f1.clone().requires_grad_(true) : f1;
+          const fa::nets::CorrBlock corr(a, f2, 4, 4, fa::nets::CorrPyramid::kPoolVolume, fa::nets::CorrImpl::kAllPairs);
+          corr(coords);  // warm-up
+          double ms = 0, cpu = 0;
+          for (int r = 0; r < runs; ++r) {
+            const double c0 = CpuMs();
+            auto t0 = std::chrono::steady_clock::now();
+            auto out = corr(coords);
+            auto t1 = std::chrono::steady_clock::now();
+            ms += Ms(t0, t1);
+            cpu += CpuMs() - c0;
+          }
+          std::printf("lookup %5lldx%-5lld threads %d %-26s: %8.2f ms per lookup, %8.2f CPU ms (mean of %d)\n",
+                      static_cast<long long>(h * 8), static_cast<long long>(w * 8), th,
+                      grad ? "grid_sample (autograd)" : "fused (inference)", ms / runs, cpu / runs, runs);
+        }
       }
     }
     return 0;
@@ -154,6 +203,14 @@ int main(int argc, char** argv) {
                     model.c_str(), static_cast<long long>(h), static_cast<long long>(w), th, net->DefaultIters(),
                     on_demand ? "on-demand" : "all-pairs", total / runs, runs, best, PeakRssMiB());
         std::fflush(stdout);
+        if (!profile.empty()) {
+          const std::string file = profile + "-" + model + "-" + size + "-t" + std::to_string(th) + ".json";
+          {
+            torch::autograd::profiler::RecordProfile guard(file);
+            fa::nets::Estimate(*net, img1, img2, eo);
+          }
+          std::printf("profile %s\n", file.c_str());
+        }
       }
     }
   }
