@@ -111,10 +111,10 @@ namespace {
 
 // The window lookup of every level in one pass, without autograd: for each query pixel q and level
 // l, the (2r+1)^2 bilinear samples of volume l (rows (N*H*W, 1, H_l, W_l)) at coords(q) / 2^l +
-// (dx, dy), zeros outside, written straight into the (N, levels * (2r+1)^2, H, W) output. The same
-// arithmetic as grid_sample (bilinear, align_corners = true, zeros) on the official normalised grid,
-// except that positions are not normalised and un-normalised again (a round trip that moves them by
-// float rounding).
+// (dx, dy), zeros outside, written straight into the (N, levels * (2r+1)^2, H, W) output. Bit for bit
+// what the official bilinear_sampler gives: each position goes through the same float operations
+// (normalised as 2x / (W - 1) - 1, then ATen's grid_sample un-normalisation (g + 1) * ((W - 1) / 2)),
+// and the same weights and sum order as ATen's CPU kernel (ApplyGridSample, bilinear, zeros).
 torch::Tensor FusedWindowLookup(const std::vector<torch::Tensor>& volumes, const torch::Tensor& coords_nchw,
                                 int64_t r) {
   const int64_t n = coords_nchw.size(0), h = coords_nchw.size(2), w = coords_nchw.size(3), hw = h * w;
@@ -133,25 +133,32 @@ torch::Tensor FusedWindowLookup(const std::vector<torch::Tensor>& volumes, const
       for (int64_t l = 0; l < levels; ++l) {
         const int64_t hl = volumes[l].size(2), wl = volumes[l].size(3);
         const float* v = vp[l] + q * hl * wl;
-        const float cx = x / static_cast<float>(int64_t{1} << l), cy = y / static_cast<float>(int64_t{1} << l);
+        const float scale = static_cast<float>(int64_t{1} << l);
+        const float cx = x / scale, cy = y / scale;
+        const float wm1 = static_cast<float>(wl - 1), hm1 = static_cast<float>(hl - 1);
+        const float sfx = wm1 / 2, sfy = hm1 / 2;  // ComputeLocationBase::scaling_factor
         for (int64_t a = 0; a < side; ++a) {
-          const float ix = cx + static_cast<float>(a - r);
+          const float gx = 2 * (cx + static_cast<float>(a - r)) / wm1 - 1;  // the official grid
+          const float ix = (gx + 1) * sfx;                                 // ATen's unnormalize
           const float fx0 = std::floor(ix);
           const int64_t x0 = static_cast<int64_t>(fx0);
-          const float wx1 = ix - fx0, wx0 = 1 - wx1;  // as ATen's kernel: w, e = 1 - w
-          const bool in_x0 = x0 >= 0 && x0 < wl, in_x1 = x0 + 1 >= 0 && x0 + 1 < wl;
+          const float wx = ix - fx0, ex = 1 - wx;  // distances to the west and east taps
+          const bool in_w = x0 >= 0 && x0 < wl, in_e = x0 + 1 >= 0 && x0 + 1 < wl;
           for (int64_t d = 0; d < side; ++d) {
-            const float iy = cy + static_cast<float>(d - r);
+            const float gy = 2 * (cy + static_cast<float>(d - r)) / hm1 - 1;
+            const float iy = (gy + 1) * sfy;
             const float fy0 = std::floor(iy);
             const int64_t y0 = static_cast<int64_t>(fy0);
-            const float wy1 = iy - fy0, wy0 = 1 - wy1;
-            const bool in_y0 = y0 >= 0 && y0 < hl, in_y1 = y0 + 1 >= 0 && y0 + 1 < hl;
-            float s = 0;  // grid_sample's order: nw, ne, sw, se
-            if (in_x0 && in_y0) s += v[y0 * wl + x0] * (wx0 * wy0);
-            if (in_x1 && in_y0) s += v[y0 * wl + x0 + 1] * (wx1 * wy0);
-            if (in_x0 && in_y1) s += v[(y0 + 1) * wl + x0] * (wx0 * wy1);
-            if (in_x1 && in_y1) s += v[(y0 + 1) * wl + x0 + 1] * (wx1 * wy1);
-            o[(l * win + a * side + d) * hw] = s;
+            const float ny = iy - fy0, sy = 1 - ny;
+            const bool in_n = y0 >= 0 && y0 < hl, in_s = y0 + 1 >= 0 && y0 + 1 < hl;
+            // Masked corners read 0, as mask_gather. ATen's vectorised kernels are built with FMA
+            // contraction: nw*v, then + ne*v, + sw*v, + se*v each fused (bit for bit on x86-64;
+            // where ATen runs its unvectorised kernel the sums differ by float rounding).
+            const float nw = in_w && in_n ? v[y0 * wl + x0] : 0.f, ne = in_e && in_n ? v[y0 * wl + x0 + 1] : 0.f;
+            const float sw = in_w && in_s ? v[(y0 + 1) * wl + x0] : 0.f;
+            const float se = in_e && in_s ? v[(y0 + 1) * wl + x0 + 1] : 0.f;
+            o[(l * win + a * side + d) * hw] =
+                std::fma(se, ny * wx, std::fma(sw, ny * ex, std::fma(ne, sy * wx, nw * (sy * ex))));
           }
         }
       }
@@ -170,7 +177,8 @@ torch::Tensor CorrBlock::LookupAllPairs(const torch::Tensor& coords_nchw) const 
       c10::GradMode::is_enabled() && (volumes_[0].requires_grad() || coords_nchw.requires_grad());
   if (!differentiable && volumes_[0].scalar_type() == torch::kFloat32 && volumes_[0].device().is_cpu() &&
       coords_nchw.scalar_type() == torch::kFloat32 && coords_nchw.device().is_cpu() &&
-      torch::isfinite(coords_nchw).all().item<bool>() && coords_nchw.abs().max().item<float>() < 1e6f) {
+      volumes_.back().size(-1) > 1 && volumes_.back().size(-2) > 1 && torch::isfinite(coords_nchw).all().item<bool>() &&
+      coords_nchw.abs().max().item<float>() < 1e6f) {
     return FusedWindowLookup(volumes_, coords_nchw, r);
   }
   const auto coords = coords_nchw.permute({0, 2, 3, 1});

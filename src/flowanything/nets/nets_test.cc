@@ -401,6 +401,29 @@ TEST(Api, ResolveDevice) {
   }
 }
 
+// The fused inference lookup (all levels in one pass) against grid_sample per level, the path
+// autograd takes and the official bilinear_sampler: bit for bit, for both pyramids, with windows
+// reaching outside the map and positions at integers, halves and anywhere.
+TEST(AllPairsCorr, FusedLookupIsGridSampleBitForBit) {
+  torch::manual_seed(5);
+  for (const auto pyramid : {CorrPyramid::kPoolVolume, CorrPyramid::kDownsampleFmap2}) {
+    for (const auto& hw : std::vector<std::pair<int64_t, int64_t>>{{16, 20}, {23, 37}}) {
+      const int64_t h = hw.first, w = hw.second;
+      const auto f1 = torch::randn({2, 256, h, w}), f2 = torch::randn({2, 256, h, w});
+      auto coords = CoordsGrid(2, h, w, f1.options()) + torch::randn({2, 2, h, w}) * 6;
+      coords.index_put_({0, torch::indexing::Slice(), 0, torch::indexing::Slice()}, 3.5);  // halves
+      coords.index_put_({1, 0, 1}, -7.0);  // windows wholly outside
+      const CorrBlock fused(f1, f2, 4, 4, pyramid, CorrImpl::kAllPairs);
+      const auto f1g = f1.clone().requires_grad_(true);
+      const CorrBlock sampled(f1g, f2, 4, 4, pyramid, CorrImpl::kAllPairs);
+      const auto a = fused(coords);
+      const auto b = sampled(coords).detach();
+      ASSERT_EQ(a.sizes(), b.sizes());
+      EXPECT_TRUE(torch::equal(a, b)) << "max |diff| " << (a - b).abs().max().item<double>() << " at " << h << "x" << w;
+    }
+  }
+}
+
 // Inference computes only the final prediction (no mask heads, no upsampling of the others): the
 // final flow is bit for bit the one of a pass that keeps every prediction.
 TEST(Api, EstimateFinalOnlyIsTheLastOfAllPredictions) {
