@@ -106,16 +106,17 @@ fa_module(models PUBLIC fa_depth fa_inpaint fa_mpi PRIVATE opencv_dnn)
 fa_module(eval PUBLIC fa_io)
 fa_module(viz PUBLIC fa_eval)
 fa_module(dataset PUBLIC fa_geometry fa_io nlohmann_json::nlohmann_json PRIVATE fa_viz)
-# The public benchmark folders (Sintel, KITTI) as pairs, for evaluation and training alike.
-fa_module(datasets PUBLIC fa_io)
+# Where a flow dataset's samples live (chairs, things, sintel, kitti, hd1k, spring, middlebury,
+# generated in every layout), for training, validation and evaluation alike.
+fa_module(datasets PUBLIC fa_io fa_dataset)
 fa_module(generator PUBLIC fa_dataset fa_depth fa_render fa_scene fa_inpaint fa_models)
 fa_module(controllers PUBLIC fa_generator fa_dataset fa_eval)
-fa_module(estimation PUBLIC fa_io fa_models PRIVATE fa_dataset fa_datasets opencv_video)
+fa_module(estimation PUBLIC fa_io fa_models PRIVATE opencv_video)
 fa_header_deps(estimation fa_nets)  # flow_network.h: the networks' torch-free options
 fa_module(report PUBLIC fa_dataset PRIVATE fa_eval fa_viz fa_train)
 # Training, torch-free half: options, data specs, dataset readers, augmentation, the batch loader.
-fa_module(train PUBLIC fa_io fa_dataset nlohmann_json::nlohmann_json PRIVATE fa_datasets)
-fa_module(cli PUBLIC fa_controllers fa_report fa_eval fa_viz fa_estimation fa_train PRIVATE CLI11::CLI11)
+fa_module(train PUBLIC fa_io fa_dataset fa_datasets nlohmann_json::nlohmann_json)
+fa_module(cli PUBLIC fa_controllers fa_report fa_eval fa_viz fa_estimation fa_train fa_datasets PRIVATE CLI11::CLI11)
 target_compile_definitions(fa_cli PRIVATE FLOWANYTHING_VERSION="${PROJECT_VERSION}")
 
 # OpenCV's imgcodecs (GDAL and ~140 libraries) only in a plugin for formats other than PNG/JPEG.
@@ -202,7 +203,7 @@ if(FLOWANYTHING_BUILD_TESTS)
   fa_module_test(generator DEPS fa_eval SPLIT "*ThroughTheCli" cli)
   fa_module_test(eval)
   fa_module_test(dataset)
-  fa_module_test(datasets DEPS fa_estimation fa_train)
+  fa_module_test(datasets)
   fa_module_test(report)
   fa_module_test(viz)
   fa_module_test(models EXCLUDE torchscript_engine_test.cc SPLIT "ModelCli.*" cli)

@@ -15,6 +15,7 @@
 
 #include "flowanything/cli/bench_contention.h"
 #include "flowanything/cli/commands.h"
+#include "flowanything/cli/option_parsing.h"
 #include "flowanything/estimation/flow_method.h"
 #include "flowanything/controllers/input_list.h"
 #include "flowanything/generator/pair_generator.h"
@@ -34,11 +35,8 @@ namespace {
 struct BenchArgs {
   std::vector<std::string> sizes = {"640x480", "1242x375"};
   std::vector<int> threads = {1, 2};
-  int planes = 64;
+  GeneratorFlags generator;  // --planes, --preset, --objects, --inpaint
   int repeat = 7;
-  std::string preset = "driving";
-  int objects = 0;
-  std::string inpaint = kDefaultInpainter;
   int dataset = 0;  // > 0: end-to-end runs over a folder of this many photos
   std::vector<std::string> models;  // flow models: ms per pair and peak RSS
   std::string weights;              // their checkpoint (else random weights: the timing is the same)
@@ -64,8 +62,9 @@ double PeakRssMiB() {
 int RunDatasetBench(const BenchArgs& a) {
   namespace fs = std::filesystem;
   const fs::path root = fs::temp_directory_path() / ("flowanything-dsbench-" + std::to_string(::getpid()));
-  std::printf("end-to-end: %d photos per size, 1 pair each, objects %d, inpaint %s, preset %s\n", a.dataset, a.objects,
-              a.inpaint.c_str(), a.preset.c_str());
+  const GeneratorOptions o = a.generator.Resolve();
+  std::printf("end-to-end: %d photos per size, 1 pair each, objects %d, inpaint %s, preset %s\n", a.dataset,
+              o.objects.pick.max_objects, a.generator.inpaint.c_str(), EnumToName(kMotionPresetNames, a.generator.preset));
   std::printf("%-9s %7s %10s %8s %8s %8s %10s\n", "size", "threads", "pairs/s", "load%", "render%", "write%", "ms/pair");
   for (const std::string& s : a.sizes) {
     int w = 0, h = 0;
@@ -81,11 +80,6 @@ int RunDatasetBench(const BenchArgs& a) {
       WritePfm((in / "depths" / (std::string(stem) + ".pfm")).string(), d.depth);
     }
     const std::vector<InputItem> items = ListInputs((in / "images").string(), (in / "depths").string());
-    GeneratorOptions o;
-    o.planes = a.planes;
-    o.ranges = MotionRanges::Preset(a.preset);
-    o.objects.pick.max_objects = a.objects;
-    o.inpainter = MakeInpainter(a.inpaint);
     const Intrinsics k = Intrinsics::FromHorizontalFov(w, h, 60);
     SceneInputs inputs;
     inputs.depth_kind = DepthKind::kDepth;
@@ -196,18 +190,15 @@ int RunBench(const BenchArgs& a) {
   if (a.dataset > 0) return RunDatasetBench(a);
   namespace fs = std::filesystem;
   const fs::path dir = fs::temp_directory_path() / ("flowanything-bench-" + std::to_string(::getpid()));
-  std::printf("objects %d, inpaint %s, preset %s\n", a.objects, a.inpaint.c_str(), a.preset.c_str());
+  const GeneratorOptions o = a.generator.Resolve();
+  std::printf("objects %d, inpaint %s, preset %s\n", o.objects.pick.max_objects, a.generator.inpaint.c_str(),
+              EnumToName(kMotionPresetNames, a.generator.preset));
   std::printf("%-9s %7s %6s %9s %9s %10s %9s %9s %7s\n", "size", "threads", "planes", "mpi_ms", "render_ms", "inpaint_ms",
               "write_ms", "total_ms", "holes%");
   for (const std::string& s : a.sizes) {
     int w = 0, h = 0;
     if (std::sscanf(s.c_str(), "%dx%d", &w, &h) != 2 || w < 16 || h < 16) throw Error("--sizes: bad size '" + s + "'");
     const DemoScene demo = MakeDemoScene(w, h);
-    GeneratorOptions o;
-    o.planes = a.planes;
-    o.ranges = MotionRanges::Preset(a.preset);
-    o.objects.pick.max_objects = a.objects;
-    o.inpainter = MakeInpainter(a.inpaint);
     for (int t : a.threads) {
       SetNumThreads(t);
       std::vector<double> mpi, render, inpaint, write, holes;
@@ -233,7 +224,7 @@ int RunBench(const BenchArgs& a) {
       const double m = Median(mpi), rn = Median(render), ip = Median(inpaint), wr = Median(write);
       double mean_holes = 0;
       for (double percent : holes) mean_holes += percent / holes.size();
-      std::printf("%-9s %7d %6d %9.2f %9.2f %10.2f %9.2f %9.2f %7.2f\n", s.c_str(), t, a.planes, m, rn, ip, wr,
+      std::printf("%-9s %7d %6d %9.2f %9.2f %10.2f %9.2f %9.2f %7.2f\n", s.c_str(), t, o.planes, m, rn, ip, wr,
                   m + rn + ip + wr, mean_holes);
       std::fflush(stdout);
     }
@@ -254,11 +245,12 @@ std::function<int()> AddBenchCommand(CLI::App& app) {
   CLI::App* c = app.add_subcommand("bench", "Time one pair per stage on the built-in scene (ms, median) and report peak memory");
   c->add_option("--sizes", args->sizes, "WxH sizes")->delimiter(',')->capture_default_str();
   c->add_option("--threads", args->threads, "Thread counts")->delimiter(',')->capture_default_str();
-  c->add_option("--planes", args->planes, "MPI planes")->capture_default_str();
+  GeneratorFlags& g = args->generator;
+  c->add_option("--planes", g.options.planes, "MPI planes")->capture_default_str();
   c->add_option("--repeat", args->repeat, "Runs per row")->capture_default_str();
-  c->add_option("--preset", args->preset, "Motion preset")->capture_default_str();
-  c->add_option("--objects", args->objects, "Moving objects (the demo scene has 3 boxes)")->capture_default_str();
-  c->add_option("--inpaint", args->inpaint, "Filler: " + InpainterNames())->capture_default_str();
+  AddEnumOption(c, "--preset", &g.preset, kMotionPresetNames, "Motion preset", "preset");
+  c->add_option("--objects", g.options.objects.pick.max_objects, "Moving objects (the demo scene has 3 boxes)")->capture_default_str();
+  c->add_option("--inpaint", g.inpaint, "Filler: " + InpainterNames())->capture_default_str();
   c->add_option("--dataset", args->dataset, "End-to-end pairs/s over a made folder of N photos per size (0: per-stage timing)")
       ->capture_default_str();
   c->add_option("--model", args->models, "Flow models to time instead (ms per pair, peak RSS): raft, raft-small, sea-raft-s|m|l, flowformer++, dis-medium, ... (repeatable)");

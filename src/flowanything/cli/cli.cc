@@ -36,6 +36,9 @@ int RunCli(int argc, char** argv) {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
+  } catch (const Error& e) {  // a bad value of an enum flag (cli/option_parsing.h AddEnumOption)
+    std::cerr << "flowanything: error: " << e.Spelled(FlagForField) << "\n";
+    return 1;
   }
   try {
     if (app.got_subcommand("generate")) return generate();

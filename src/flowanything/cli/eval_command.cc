@@ -8,11 +8,10 @@
 
 #include "flowanything/cli/commands.h"
 #include "flowanything/cli/option_parsing.h"
-#include "flowanything/estimation/benchmarks.h"
+#include "flowanything/datasets/benchmarks.h"
 #include "flowanything/estimation/flow_method.h"
+#include "flowanything/io/file_ref.h"
 #include "flowanything/io/flow_formats.h"
-#include "flowanything/io/flow_io.h"
-#include "flowanything/io/image_io.h"
 #include "flowanything/util/progress.h"
 #include "flowanything/eval/flow_eval.h"
 #include "flowanything/io/file.h"
@@ -35,7 +34,7 @@ struct EvalArgs {
 };
 
 // Runs the model on every pair of the benchmark, writing NAME.flo under pred_dir, and returns the
-// evaluation items (the same files `eval --pred` would read).
+// evaluation items (the predictions, and the benchmark's truth and masks where they are).
 std::vector<EvalItem> PredictBenchmark(const EvalArgs& a, const std::string& pred_dir) {
   // The official protocol for what the user left open (iterations, scale, padding, tiles).
   FlowMethodOptions m = a.method;
@@ -50,26 +49,18 @@ std::vector<EvalItem> PredictBenchmark(const EvalArgs& a, const std::string& pre
     std::cerr << "flowanything: " << m.model << " on " << a.benchmark << ": " << (m.iters ? std::to_string(m.iters) : "default")
               << " iterations" << (m.scale ? ", scale " + std::to_string(*m.scale) : "") << (m.kitti_padding ? ", KITTI padding" : "")
               << (m.tile_h ? ", tiles " + std::to_string(m.tile_h) + "x" + std::to_string(m.tile_w) : "") << "\n";
-  const std::string scratch = pred_dir + "/.samples";
-  std::error_code ec0;
-  fs::create_directories(scratch, ec0);
-  const std::vector<BenchmarkPair> pairs = ListBenchmark(ParseBenchmarkKind(a.benchmark), a.data, a.pass, scratch);
+  const std::vector<SampleRef> pairs = ListBenchmark(ParseBenchmarkKind(a.benchmark), a.data, a.pass);
   const std::unique_ptr<FlowMethod> method = MakeFlowMethod(m);
   ProgressBar progress(static_cast<long>(pairs.size()), "pairs", a.quiet);
   std::vector<EvalItem> items;
-  for (const BenchmarkPair& p : pairs) {
-    const fs::path pred = fs::path(pred_dir) / (p.name + ".flo");
+  for (const SampleRef& p : pairs) {
+    const fs::path pred = fs::path(pred_dir) / (p.id + ".flo");
     std::error_code ec;
     fs::create_directories(pred.parent_path(), ec);
-    const FlowEstimate e = method->Estimate(ReadPhoto(p.img1), ReadPhoto(p.img2));
+    // Files and tar members alike are read where they are (nothing is extracted).
+    const FlowEstimate e = method->Estimate(ReadPhotoRef(p.img1), ReadPhotoRef(p.img2));
     WriteFlowFile(pred.string(), e.flow);
-    EvalItem item{p.name, pred.string(), p.gt, p.valid, p.occ};
-    if (!p.noc_gt.empty()) {  // KITTI: occluded = valid in flow_occ but not in flow_noc
-      const FlowField all = ReadFlowFile(p.gt), noc = ReadFlowFile(p.noc_gt);
-      const fs::path occ = fs::path(pred_dir) / (p.name + "_occ.png");
-      WriteMaskPng(occ.string(), all.valid & ~noc.valid);
-      item.occ = occ.string();
-    }
+    EvalItem item{p.id, FileRef::File(pred.string()), p.flow, p.valid, p.occ, p.noc};
     items.push_back(item);
     progress.Add();
   }

@@ -3,11 +3,14 @@
 // against eval --pred, and a network checkpoint reproducing the official output through the CLI.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <map>
 
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -135,15 +138,23 @@ TEST(FlowCli, ForwardBackwardMaskFindsTrueOcclusions) {
   EXPECT_TRUE(fs::exists(d + "/f_backward.flo"));
 }
 
+// Every file and folder under `dir` (relative paths, sorted).
+std::vector<std::string> ListFiles(const std::string& dir) {
+  std::vector<std::string> out;
+  for (const auto& e : fs::recursive_directory_iterator(dir)) out.push_back(fs::relative(e.path(), dir).string());
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
 double JsonEpe(const std::string& path, const char* which) {
   const auto bytes = ReadFileBytes(path);
   const nlohmann::json j = nlohmann::json::parse(std::string(bytes.begin(), bytes.end()));
   return j["epe"][which].get<double>();
 }
 
-// eval --model on folders laid out like Sintel and like KITTI gives the numbers of eval --pred on
-// the flows that `flow` writes.
-TEST(FlowCli, EvalModelEqualsEvalPredOnSintelAndKittiLayouts) {
+// eval --model on folders laid out like Sintel, KITTI and Middlebury gives the numbers of eval
+// --pred on the flows that `flow` writes.
+TEST(FlowCli, EvalModelEqualsEvalPredOnSintelKittiAndMiddleburyLayouts) {
   FA_REQUIRE_SHARED_DATA(data);
   const std::string d = MakeTempDir("eval-model");
   const std::string s = data + "/flow_gt/sintel_alley/", k = data + "/flow_gt/kitti_pair/";
@@ -157,18 +168,25 @@ TEST(FlowCli, EvalModelEqualsEvalPredOnSintelAndKittiLayouts) {
   fs::copy_file(k + "frame2.png", d + "/kitti/training/image_2/000000_11.png");
   fs::copy_file(k + "flow_gt.png", d + "/kitti/training/flow_occ/000000_10.png");
   fs::copy_file(k + "flow_gt.png", d + "/kitti/training/flow_noc/000000_10.png");
+  const std::string m = data + "/flow_gt/middlebury_rubberwhale/";
+  fs::create_directories(d + "/middlebury/other-data/RubberWhale");
+  fs::create_directories(d + "/middlebury/other-gt-flow/RubberWhale");
+  fs::copy_file(m + "rubberwhale1.png", d + "/middlebury/other-data/RubberWhale/frame10.png");
+  fs::copy_file(m + "rubberwhale2.png", d + "/middlebury/other-data/RubberWhale/frame11.png");
+  fs::copy_file(m + "flow_gt_oftk.flo", d + "/middlebury/other-gt-flow/RubberWhale/flow10.flo");
   std::string err;
-  for (const char* bench : {"sintel", "kitti"}) {
+  for (const std::string bench : {"sintel", "kitti", "middlebury"}) {
     const std::string root = d + "/" + bench;
-    ASSERT_EQ(RunCliBinary(std::string("eval --model dis-medium --benchmark ") + bench + " --data " + root + " --json-out " +
-                               d + "/" + bench + "_model.json -q",
+    ASSERT_EQ(RunCliBinary("eval --model dis-medium --benchmark " + bench + " --data " + root + " --json-out " + d + "/" + bench +
+                               "_model.json -q",
                            &err),
               0)
         << err;
-    const bool sintel = std::string(bench) == "sintel";
-    const std::string img1 = sintel ? root + "/training/clean/alley_1/frame_0001.png" : root + "/training/image_2/000000_10.png";
-    const std::string img2 = sintel ? root + "/training/clean/alley_1/frame_0002.png" : root + "/training/image_2/000000_11.png";
-    const std::string gt = sintel ? root + "/training/flow/alley_1/frame_0001.flo" : root + "/training/flow_occ/000000_10.png";
+    const std::map<std::string, std::array<std::string, 3>> files = {
+        {"sintel", {"/training/clean/alley_1/frame_0001.png", "/training/clean/alley_1/frame_0002.png", "/training/flow/alley_1/frame_0001.flo"}},
+        {"kitti", {"/training/image_2/000000_10.png", "/training/image_2/000000_11.png", "/training/flow_occ/000000_10.png"}},
+        {"middlebury", {"/other-data/RubberWhale/frame10.png", "/other-data/RubberWhale/frame11.png", "/other-gt-flow/RubberWhale/flow10.flo"}}};
+    const std::string img1 = root + files.at(bench)[0], img2 = root + files.at(bench)[1], gt = root + files.at(bench)[2];
     ASSERT_EQ(RunCliBinary("flow " + img1 + " " + img2 + " --model dis-medium --out " + d + "/" + bench + "_pred.flo", &err), 0) << err;
     ASSERT_EQ(RunCliBinary("eval --pred " + d + "/" + bench + "_pred.flo --gt " + gt + " --json-out " + d + "/" + bench +
                                "_pred.json",
@@ -180,21 +198,42 @@ TEST(FlowCli, EvalModelEqualsEvalPredOnSintelAndKittiLayouts) {
   }
 }
 
-// eval --model reads generated datasets in every layout: the same samples give the same figures.
+// eval --model reads generated datasets in every layout: the same samples give the same figures
+// (every region: all, noc, occ). Webdataset members are read in place: the truth is named as
+// TAR:MEMBER and nothing is extracted (the predictions folder holds the predictions only).
 TEST(FlowCli, EvalModelOnGeneratedDatasetsOfEveryLayout) {
   const std::string d = MakeTempDir("eval-generated");
   std::string err;
-  std::vector<double> epe;
+  std::vector<nlohmann::json> regions;
   for (const char* layout : {"samples", "flat", "webdataset"}) {
     const std::string set = d + "/" + layout;
     ASSERT_EQ(RunCliBinary(std::string("generate --out ") + set + " --layout " + layout + " --pairs-per-image 2 -q", &err), 0) << err;
-    ASSERT_EQ(RunCliBinary("eval --model dis-fast --benchmark generated --data " + set + " -q --json-out " + set + ".json", &err), 0)
+    const auto dataset_before = ListFiles(set);
+    ASSERT_EQ(RunCliBinary("eval --model dis-fast --benchmark generated --data " + set + " -q --json-out " + set + ".json --pred-out " +
+                               set + "-pred",
+                           &err),
+              0)
         << layout << ": " << err;
-    epe.push_back(JsonEpe(set + ".json", "pooled"));
+    const auto bytes = ReadFileBytes(set + ".json");
+    const nlohmann::json j = nlohmann::json::parse(std::string(bytes.begin(), bytes.end()));
+    regions.push_back(j["regions"]);
+    ASSERT_EQ(j["per_image"].size(), 2u);
+    for (const nlohmann::json& im : j["per_image"]) {
+      const std::string gt = im["gt"];
+      if (std::string(layout) == "webdataset") {
+        EXPECT_NE(gt.find(".tar:"), std::string::npos) << gt;
+      }
+      EXPECT_EQ(im["pred"].get<std::string>(), set + "-pred/" + im["name"].get<std::string>() + ".flo");
+    }
+    EXPECT_EQ(ListFiles(set), dataset_before) << layout << ": the dataset folder changed";
+    const auto preds = ListFiles(set + "-pred");
+    EXPECT_EQ(preds.size(), 2u) << layout;  // NAME.flo each, no extracted members
+    for (const std::string& f : preds) EXPECT_EQ(fs::path(f).extension(), ".flo") << f;
   }
-  EXPECT_GT(epe[0], 0);
-  EXPECT_EQ(epe[0], epe[1]);
-  EXPECT_EQ(epe[0], epe[2]);
+  EXPECT_TRUE(regions[0].contains("occ"));
+  EXPECT_GT(regions[0]["all"]["epe"]["pooled"].get<double>(), 0);
+  EXPECT_EQ(regions[0], regions[1]);
+  EXPECT_EQ(regions[0], regions[2]);
 }
 
 // Max abs difference between a flow and a reference .npy: (1, 2, H, W) float32, C order, after a

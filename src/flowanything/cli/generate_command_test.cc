@@ -175,5 +175,37 @@ TEST(GenerateCli, BadInputFailsCleanlyNamingTheFile) {
   EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << err;
 }
 
+// A bad value of a closed-set flag, a range or an object motion: exit 1, one line naming the flag
+// and the value (the library's message, the field spelled as the flag), nothing written.
+TEST(GenerateCli, BadEnumRangeAndObjectMotionNameTheFlagAndTheValue) {
+  const std::string d = MakeTempDir("bad-values");
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"--depth-kind foo", "--depth-kind: unknown kind 'foo' (depth, disparity, inverse)"},
+      {"--depth-kind 2", "--depth-kind: unknown kind '2'"},
+      {"--object-order biggest", "--object-order: unknown order 'biggest' (largest, random)"},
+      {"--format png", "--format: unknown format 'png' (flo, kitti, both)"},
+      {"--layout tree", "--layout: unknown layout 'tree' (samples, flat, webdataset)"},
+      {"--missing-depth drop", "--missing-depth: unknown value 'drop' (complete, fill, farthest)"},
+      {"--preset city", "--preset: unknown preset 'city' (driving, general)"},
+      {"--range tx", "--range: expected NAME:LO,HI, got 'tx'"},
+      {"--range tx:1,0", "--range: LO and HI must be finite with LO <= HI, got 'tx:1,0'"},
+      {"--range tq:0,1", "--range: unknown component 'tq'"},
+      {"--range tx:a,1", "--range: 'a' is not a number"},
+      {"--objects 1 --object-motion x:0,0,0,0,0,0", "--object-motion: expected K:tx,ty,tz,ax,ay,az (K from 1), got 'x:0,0,0,0,0,0'"},
+      {"--objects 1 --object-motion 1:0,0", "--object-motion: need 6 numbers"},
+      {"--intrinsics 1,2,3", "--intrinsics: need fx,fy,cx,cy, all finite, with fx, fy > 0; got '1,2,3'"},
+  };
+  for (const auto& [flags, message] : cases) {
+    std::string err;
+    EXPECT_EQ(RunCliBinary("generate -q " + flags + " --out " + d + "/o", &err), 1) << flags << ": " << err;
+    EXPECT_NE(err.find("flowanything: error: " + message), std::string::npos) << flags << ": " << err;
+    EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << flags << ": " << err;
+    EXPECT_FALSE(fs::exists(d + "/o")) << flags;
+  }
+  std::string err;  // bench binds the same enum
+  EXPECT_EQ(RunCliBinary("bench --preset city --sizes 64x48 --threads 1 --repeat 1", &err), 1) << err;
+  EXPECT_NE(err.find("--preset: unknown preset 'city'"), std::string::npos) << err;
+}
+
 }  // namespace
 }  // namespace fa

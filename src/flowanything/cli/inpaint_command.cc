@@ -44,7 +44,7 @@ std::function<int()> AddInpaintCommand(CLI::App& app) {
       "inpaint",
       "Refine the filled pixels (hole.png) of every img2 of a generated dataset in place, with a network or an external "
       "command (e.g. tools/inpaint/sd2_inpaint.py); only fill pixels change; resumable (DATASET/inpaint-done.txt)");
-  c->add_option("dataset", a.dataset, "Dataset folder (samples or flat layout, with manifest.jsonl)")->required();
+  c->add_option("dataset", a.dataset, "Dataset folder (any layout, with manifest.jsonl)")->required();
   c->add_option("--inpaint-command", a.options.command,
                 "Shell command per sample: 'CMD {image} {mask} {out}' (mask 255 = fill; {image} has the fill pixels zeroed), or "
                 "with {list}: per batch, a file of 'IMAGE<TAB>MASK<TAB>OUT' lines");

@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <map>
 #include <set>
 #include <vector>
 
@@ -17,9 +18,12 @@
 #include "flowanything/dataset/manifest.h"
 #include "flowanything/dataset/manifest_record.h"
 #include "flowanything/io/file.h"
+#include "flowanything/io/file_ref.h"
 #include "flowanything/io/flow_formats.h"
 #include "flowanything/io/image_codec.h"
 #include "flowanything/io/image_io.h"
+#include "flowanything/io/tar_reader.h"
+#include "flowanything/io/tar_writer.h"
 #include "flowanything/util/dir_lock.h"
 #include "flowanything/util/error.h"
 
@@ -47,10 +51,21 @@ void RunShell(const std::string& cmd, const std::string& what) {
 }
 
 struct Job {
-  std::string id, img2_path, hole_path;
+  std::string id;
+  FileRef img2_ref, hole_ref;  // files, or members of the sample's webdataset tar
   cv::Mat3b img2;
   cv::Mat1b hole;
   std::string image, mask, out;  // exchange files
+};
+
+// The webdataset tar being refined: its samples' refined img2 go in when the pass moves on to the
+// next tar (or ends), in one rewrite of the tar, and only then are their ids recorded.
+struct OpenShard {
+  std::string name;                                              // the manifest's "shard" ("" = none open)
+  std::string path;                                              // the tar
+  std::map<std::string, TarMember> index;                        // its members
+  std::map<std::string, std::vector<unsigned char>> refined;     // member -> refined img2 PNG
+  std::vector<std::string> ids;                                  // the refined samples, in order
 };
 
 }  // namespace
@@ -105,6 +120,7 @@ RefineSummary RefineDataset(const std::string& dataset, const RefinePassOptions&
   if (!record) throw FileError(record_path, "cannot write");
   RefineSummary summary;
   std::vector<Job> jobs;
+  OpenShard shard;
   const std::string img_ext = "." + o.exchange_ext, mask_ext = o.exchange_ext == "ppm" ? ".pgm" : ".png";
 
   auto finish = [&](Job& j, const cv::Mat3b& result) {
@@ -113,10 +129,23 @@ RefineSummary RefineDataset(const std::string& dataset, const RefinePassOptions&
                   std::to_string(result.rows) + ", img2 is " + std::to_string(j.img2.cols) + "x" + std::to_string(j.img2.rows));
     cv::Mat3b refined = j.img2.clone();
     result.copyTo(refined, j.hole);  // only fill pixels change
-    WriteFileAtomically(j.img2_path, EncodePng(refined));
+    ++summary.refined;
+    if (j.img2_ref.IsMember()) {  // recorded once its tar is rewritten
+      shard.refined[j.img2_ref.member] = EncodePng(refined);
+      shard.ids.push_back(j.id);
+      return;
+    }
+    WriteFileAtomically(j.img2_ref.path, EncodePng(refined));
     std::fprintf(record, "%s\n", j.id.c_str());
     std::fflush(record);
-    ++summary.refined;
+  };
+  // The open tar's refined members go in (one atomic rewrite), then their ids into the record: a
+  // kill before the rename leaves the tar as it was, and those samples are redone.
+  auto close_shard = [&]() {
+    if (!shard.refined.empty()) ReplaceTarMembers(shard.path, shard.refined);
+    for (const std::string& id : shard.ids) std::fprintf(record, "%s\n", id.c_str());
+    std::fflush(record);
+    shard = OpenShard{};
   };
   auto run_batch = [&]() {
     if (jobs.empty()) return;
@@ -146,21 +175,36 @@ RefineSummary RefineDataset(const std::string& dataset, const RefinePassOptions&
     for (const ManifestRecord& r : records) {
       if (o.limit >= 0 && summary.refined + static_cast<long>(jobs.size()) >= o.limit) break;
       const std::string& id = r.id;
-      // Its files are members of r.shard's tar, which this pass does not rewrite.
-      if (!r.shard.empty()) throw FileError(manifest, "webdataset layout: the inpaint pass needs the samples or flat layout");
+      const std::string where = manifest + " (" + id + ")";
+      if (r.shard != shard.name) {  // webdataset: the samples of the tar before are finished first
+        run_batch();
+        close_shard();
+        if (!r.shard.empty()) {
+          shard.name = r.shard;
+          shard.path = ResolveInside(dataset, r.shard, where);
+          shard.index = IndexTar(shard.path);
+        }
+      }
       if (done.count(id)) {
         ++summary.skipped;
         continue;
       }
       const auto img2 = r.files.find("img2"), hole = r.files.find("hole");
       if (img2 == r.files.end() || hole == r.files.end()) throw FileError(manifest, "sample " + id + " lists no img2 or hole file");
+      // A file of the dataset, or a member of the sample's tar, read in place.
+      auto ref = [&](const std::string& rel) {
+        if (shard.name.empty()) return FileRef::File(ResolveInside(dataset, rel, where));
+        const auto m = shard.index.find(rel);
+        if (m == shard.index.end()) throw FileError(shard.path, "has no member " + rel + " (sample " + id + ")");
+        return FileRef{shard.path, m->second.offset, m->second.size, rel};
+      };
       Job j;
       j.id = id;
-      j.img2_path = ResolveInside(dataset, img2->second, manifest + " (" + id + ")");
-      j.hole_path = ResolveInside(dataset, hole->second, manifest + " (" + id + ")");
-      j.img2 = ReadPhoto(j.img2_path);
-      const cv::Mat1b h = ReadMaskFile(j.hole_path);
-      if (h.size() != j.img2.size()) throw FileError(j.hole_path, "fill mask and img2 sizes differ");
+      j.img2_ref = ref(img2->second);
+      j.hole_ref = ref(hole->second);
+      j.img2 = ReadPhotoRef(j.img2_ref);
+      const cv::Mat1b h = ReadMaskRef(j.hole_ref);
+      if (h.size() != j.img2.size()) throw FileError(j.hole_ref.Describe(), "fill mask and img2 sizes differ");
       j.hole = h != 0;
       if (cv::countNonZero(j.hole) == 0) {
         ++summary.empty;
@@ -189,6 +233,7 @@ RefineSummary RefineDataset(const std::string& dataset, const RefinePassOptions&
       if (o.command.find("{list}") == std::string::npos || static_cast<int>(jobs.size()) >= o.batch) run_batch();
     }
     run_batch();
+    close_shard();
   } catch (...) {
     std::fclose(record);
     throw;

@@ -1,9 +1,12 @@
 #pragma once
 // The generative inpainting pass (`flowanything inpaint DATASET`, docs/realism.md): refines the
 // filled pixels (hole.png) of every img2 of an existing dataset in place, with a network
-// inpainter or an external command, sample by sample. Only fill-mask pixels ever change. Each
-// sample is written to a temporary file and renamed over img2.png, then its id is appended to
-// DATASET/inpaint-done.txt, so a killed pass continues where it stopped. The inpainter sees img2
+// inpainter or an external command, sample by sample, in any layout (the manifest names the
+// files; webdataset members are read in place). Only fill-mask pixels ever change. Each sample is
+// written to a temporary file and renamed over img2.png, then its id is appended to
+// DATASET/inpaint-done.txt, so a killed pass continues where it stopped; in a webdataset the
+// refined img2 members of one tar go in by one rewrite of that tar (TAR.partial renamed over it),
+// and only then are its samples' ids appended. The inpainter sees img2
 // with the fill pixels zeroed (the LaMa and Stable Diffusion convention), so a sample redone after
 // a kill gives the same result as an uninterrupted pass.
 #include <memory>
@@ -23,7 +26,7 @@ struct RefinePassOptions {
   std::string exchange_ext = "png";          // image files handed to the command: png | ppm (mask .pgm)
   long limit = -1;                           // stop after this many refined samples (-1: all)
   bool quiet = false;
-  void Check() const;                        // throws fa::Error naming the flag
+  void Check() const;                        // throws OptionError naming the field
 };
 
 struct RefineSummary {

@@ -6,11 +6,13 @@
 
 #include <filesystem>
 #include <fstream>
+#include <set>
 
 #include <opencv2/imgcodecs.hpp>
 
 #include "flowanything/dataset/manifest.h"
 #include "flowanything/io/file.h"
+#include "flowanything/io/tar_reader.h"
 #include "flowanything/testing/test_data.h"
 
 namespace fs = std::filesystem;
@@ -109,20 +111,68 @@ TEST(InpaintPass, BadInputFailsCleanly) {
   EXPECT_NE(err.find("{image}"), std::string::npos) << err;
 }
 
-// Manifest lines are read as records (dataset/manifest.h): a webdataset dataset (its files are tar
-// members) and a line that is not a record are errors naming the manifest; nothing is changed.
-TEST(InpaintPass, WebDatasetAndBadManifestLinesAreClearErrors) {
+// A webdataset dataset is refined in place too: img2 and hole are read from the tar, the refined
+// img2 members go back by one rewrite of each tar (every other member as it was), and they are the
+// bytes the same samples get in the samples layout. A pass killed inside a tar leaves it as it was
+// and resumes to the files of an uninterrupted pass.
+TEST(InpaintPass, WebDatasetTarsAreRefinedInPlace) {
+  if (!fs::exists("/usr/bin/python3")) GTEST_SKIP() << "/usr/bin/python3 is absent: stand-in inpainter test skipped";
+  const std::string dir = testing::MakeTempDir("inpaint-wds");
+  const std::string script = dir + "/standin.py";
+  {
+    std::ofstream f(script);
+    f << kStandIn;
+  }
+  std::string err;
+  const std::string gen = "generate --pairs-per-image 3 --range tz:-0.3,-0.2 -q --out " + dir;
+  ASSERT_EQ(testing::RunCliBinary(gen + "/s", &err), 0) << err;
+  ASSERT_EQ(testing::RunCliBinary(gen + "/a --layout webdataset", &err), 0) << err;
+  fs::copy(dir + "/a", dir + "/b", fs::copy_options::recursive);
+  const auto orig = FilesUnder(dir + "/a");
+  const std::string cmd = "--exchange-format ppm --inpaint-command '/usr/bin/python3 " + script + " {image} {mask} {out}";
+  ASSERT_EQ(testing::RunCliBinary("inpaint " + dir + "/s " + cmd + "'", &err), 0) << err;
+  ASSERT_EQ(testing::RunCliBinary("inpaint " + dir + "/a " + cmd + "'", &err), 0) << err;
+  EXPECT_NE(err.find("3 refined"), std::string::npos) << err;
+
+  const std::vector<nlohmann::json> lines = ReadManifestFile(dir + "/a/manifest.jsonl");
+  ASSERT_EQ(lines.size(), 3u);
+  const std::string shard = lines[0]["shard"];
+  std::map<std::string, std::vector<unsigned char>> before, after;
+  for (auto& [name, data] : ReadTar(dir + "/b/" + shard)) before[name] = data;  // b: not refined yet
+  for (auto& [name, data] : ReadTar(dir + "/a/" + shard)) after[name] = data;
+  ASSERT_EQ(before.size(), after.size());
+  std::map<std::string, std::string> samples_img2;  // id -> img2 in the samples layout
+  for (const nlohmann::json& j : ReadManifestFile(dir + "/s/manifest.jsonl")) samples_img2[j["id"]] = j["files"]["img2"];
+  std::set<std::string> img2s;
+  for (const nlohmann::json& j : lines) {
+    const std::string img2 = j["files"]["img2"];
+    img2s.insert(img2);
+    ASSERT_TRUE(samples_img2.count(j["id"])) << j["id"];
+    EXPECT_EQ(after[img2], ReadFileBytes(dir + "/s/" + samples_img2[j["id"]])) << img2;
+    EXPECT_NE(after[img2], before[img2]) << img2;
+  }
+  for (const auto& [name, data] : before)
+    if (!img2s.count(name)) {
+      EXPECT_EQ(after[name], data) << name << " changed";
+    }
+
+  // Killed during its third sample: the tar is untouched and nothing is recorded; the rerun
+  // gives the uninterrupted pass's files.
+  EXPECT_NE(testing::RunCliBinary("inpaint " + dir + "/b " + cmd + " " + dir + "/kill-3'", &err), 0);
+  auto b = FilesUnder(dir + "/b");
+  EXPECT_EQ(b[shard], orig.at(shard));
+  EXPECT_TRUE(b["inpaint-done.txt"].empty());
+  ASSERT_EQ(testing::RunCliBinary("inpaint " + dir + "/b " + cmd + "'", &err), 0) << err;
+  EXPECT_EQ(FilesUnder(dir + "/a"), FilesUnder(dir + "/b")) << "resumed pass differs from the uninterrupted one";
+  ASSERT_EQ(testing::RunCliBinary("inpaint " + dir + "/a " + cmd + "'", &err), 0) << err;
+  EXPECT_NE(err.find("0 refined, 3 already done"), std::string::npos) << err;
+}
+
+// A manifest line that is not a record (dataset/manifest.h) is an error naming the manifest and
+// line; nothing is changed.
+TEST(InpaintPass, BadManifestLinesAreClearErrors) {
   const std::string dir = testing::MakeTempDir("inpaint-records");
   std::string err;
-  ASSERT_EQ(testing::RunCliBinary("generate --pairs-per-image 1 --layout webdataset --out " + dir + "/wds -q", &err), 0) << err;
-  const auto before = FilesUnder(dir + "/wds");
-  EXPECT_EQ(testing::RunCliBinary("inpaint " + dir + "/wds --inpaint-command 'cp {image} {out}; true {mask}'", &err), 1);
-  EXPECT_NE(err.find(dir + "/wds/manifest.jsonl"), std::string::npos) << err;
-  EXPECT_NE(err.find("webdataset layout"), std::string::npos) << err;
-  auto after = FilesUnder(dir + "/wds");
-  after.erase("inpaint-done.txt");
-  EXPECT_EQ(before, after);
-
   fs::create_directories(dir + "/bad");
   {
     std::ofstream f(dir + "/bad/manifest.jsonl");

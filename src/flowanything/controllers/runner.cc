@@ -63,6 +63,7 @@ std::string OutOfMemory(const InputItem& it, const std::string& stage) {
 }  // namespace
 
 void RunOptions::Check() const {
+  writer.Check();
   if (workers < 0 || workers > 4096)
     throw OptionError("workers", ": must be in 0..4096 (0: one per thread), got " + std::to_string(workers));
   if (pairs_per_image < 1 || pairs_per_image > 1000000)

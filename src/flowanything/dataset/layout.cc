@@ -12,15 +12,6 @@
 
 namespace fa {
 
-namespace {
-
-constexpr EnumName<Layout> kLayoutNames[] = {
-    {Layout::kSamples, "samples"}, {Layout::kFlat, "flat"}, {Layout::kWebDataset, "webdataset"}};
-constexpr EnumName<FlowFormat> kFlowFormatNames[] = {
-    {FlowFormat::kFlo, "flo"}, {FlowFormat::kKitti, "kitti"}, {FlowFormat::kBoth, "both"}};
-
-}  // namespace
-
 Layout ParseLayout(const std::string& s) { return EnumFromName(kLayoutNames, s, "layout", "layout"); }
 
 const char* LayoutName(Layout layout) { return EnumToName(kLayoutNames, layout); }

@@ -3,6 +3,8 @@
 // Every reader and writer asks this file where a sample's file lives.
 #include <string>
 
+#include "flowanything/util/enum_names.h"
+
 namespace fa {
 
 enum class Layout {
@@ -11,6 +13,10 @@ enum class Layout {
   kWebDataset,  // KEY.ROLE.EXT members of .tar shards, KEY = ID without dots
 };
 enum class FlowFormat { kFlo, kKitti, kBoth };
+inline constexpr EnumName<Layout> kLayoutNames[] = {
+    {Layout::kSamples, "samples"}, {Layout::kFlat, "flat"}, {Layout::kWebDataset, "webdataset"}};
+inline constexpr EnumName<FlowFormat> kFlowFormatNames[] = {
+    {FlowFormat::kFlo, "flo"}, {FlowFormat::kKitti, "kitti"}, {FlowFormat::kBoth, "both"}};
 
 Layout ParseLayout(const std::string& name);       // samples | flat | webdataset; OptionError("layout")
 const char* LayoutName(Layout layout);

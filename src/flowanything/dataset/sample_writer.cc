@@ -60,7 +60,15 @@ ManifestRecord MakeRecord(const Pair& pair, const SampleInfo& info, const std::v
 
 }  // namespace
 
+void WriterOptions::Check() const {
+  if (EnumToName(kFlowFormatNames, format)[0] == '?')
+    throw OptionError("format", ": not a known format (" + EnumNameList(kFlowFormatNames) + ")");
+  if (EnumToName(kLayoutNames, layout)[0] == '?')
+    throw OptionError("layout", ": not a known layout (" + EnumNameList(kLayoutNames) + ")");
+}
+
 SampleWriter::SampleWriter(std::string out_dir, WriterOptions options) : out_dir_(std::move(out_dir)), options_(options) {
+  options_.Check();
   std::error_code ec;
   fs::create_directories(out_dir_, ec);
   if (ec || !fs::is_directory(out_dir_)) throw FileError(out_dir_, "cannot create output folder (" + ec.message() + ")");

@@ -22,6 +22,8 @@ struct WriterOptions {
   Layout layout = Layout::kSamples;
   bool save_depth = false;
   bool preview = false;  // also a preview.png sheet (img1, img2, flow colour, masks)
+  // format and layout known values; throws fa::OptionError("format" / "layout"). SampleWriter calls it.
+  void Check() const;
 };
 
 // What the manifest records about a sample besides its pixels.

@@ -15,13 +15,6 @@
 
 namespace fa {
 
-namespace {
-
-constexpr EnumName<DepthKind> kDepthKindNames[] = {
-    {DepthKind::kDepth, "depth"}, {DepthKind::kDisparity, "disparity"}, {DepthKind::kInverse, "inverse"}};
-
-}  // namespace
-
 DepthKind ParseDepthKind(const std::string& name) { return EnumFromName(kDepthKindNames, name, "depth_kind", "kind"); }
 
 const char* DepthKindName(DepthKind kind) { return EnumToName(kDepthKindNames, kind); }

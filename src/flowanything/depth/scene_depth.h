@@ -5,6 +5,8 @@
 
 #include <opencv2/core.hpp>
 
+#include "flowanything/util/enum_names.h"
+
 namespace fa {
 
 enum class DepthKind {
@@ -12,7 +14,9 @@ enum class DepthKind {
   kDisparity,  // metric disparity p = 1/z (file value * scale)
   kInverse,    // relative inverse depth as monocular networks output: larger = nearer, affine-free
 };
-DepthKind ParseDepthKind(const std::string& name);  // "depth" | "disparity" | "inverse"
+inline constexpr EnumName<DepthKind> kDepthKindNames[] = {
+    {DepthKind::kDepth, "depth"}, {DepthKind::kDisparity, "disparity"}, {DepthKind::kInverse, "inverse"}};
+DepthKind ParseDepthKind(const std::string& name);  // "depth" | "disparity" | "inverse"; OptionError("depth_kind")
 const char* DepthKindName(DepthKind kind);
 
 // What the MPI needs: a complete disparity map and the disparity range its planes span.

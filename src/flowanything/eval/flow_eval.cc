@@ -6,6 +6,7 @@
 #include <map>
 #include <sstream>
 
+#include "flowanything/io/file_ref.h"
 #include "flowanything/io/flow_formats.h"
 #include "flowanything/util/error.h"
 #include "flowanything/util/parallel.h"
@@ -76,7 +77,8 @@ std::vector<EvalItem> MatchEvalInputs(const std::string& pred, const std::string
       if (fs::is_directory(*m, ec) != gt_dir)
         throw FileError(*m, gt_dir ? "must be a folder of masks, as " + FieldRef("gt") + " is a folder" : "must be one mask file, as " + FieldRef("gt") + " is a file");
     }
-  if (!gt_dir) return {{fs::path(gt).filename().string(), pred, gt, valid, occ}};
+  if (!gt_dir)
+    return {{fs::path(gt).filename().string(), FileRef::File(pred), FileRef::File(gt), FileRef::File(valid), FileRef::File(occ), {}}};
 
   const auto gts = ListByStem(gt, &IsFlowFileName);
   const auto preds = ListByStem(pred, &IsFlowFileName);
@@ -86,19 +88,21 @@ std::vector<EvalItem> MatchEvalInputs(const std::string& pred, const std::string
   if (!occ.empty()) occs = ListByStem(occ, &IsImagePath);
   std::vector<EvalItem> items;
   for (const auto& [key, gt_path] : gts) {
-    EvalItem it{key, "", gt_path, "", ""};
+    EvalItem it;
+    it.name = key;
+    it.gt = FileRef::File(gt_path);
     const auto p = preds.find(key);
     if (p == preds.end()) throw FileError(gt_path, "no prediction named " + key + ".* in " + pred);
-    it.pred = p->second;
+    it.pred = FileRef::File(p->second);
     if (!valid.empty()) {
       const auto v = valids.find(key);
       if (v == valids.end()) throw FileError(gt_path, "no valid mask named " + key + ".* in " + valid);
-      it.valid = v->second;
+      it.valid = FileRef::File(v->second);
     }
     if (!occ.empty()) {
       const auto o = occs.find(key);
       if (o == occs.end()) throw FileError(gt_path, "no occlusion mask named " + key + ".* in " + occ);
-      it.occ = o->second;
+      it.occ = FileRef::File(o->second);
     }
     items.push_back(std::move(it));
   }
@@ -108,25 +112,33 @@ std::vector<EvalItem> MatchEvalInputs(const std::string& pred, const std::string
 }
 
 EvalImage EvaluateItem(const EvalItem& item) {
-  const FlowField gt = ReadFlowFile(item.gt);
-  const FlowField pred = ReadFlowFile(item.pred);
-  CheckSize(item.pred, pred.flow.size(), "the ground truth " + item.gt, gt.flow.size());
+  const FlowField gt = ReadFlowRef(item.gt);
+  const FlowField pred = ReadFlowRef(item.pred);
+  const std::string truth = "the ground truth " + item.gt.Describe();
+  CheckSize(item.pred.Describe(), pred.flow.size(), truth, gt.flow.size());
   cv::Mat1b mask = gt.valid.clone();
   if (!item.valid.empty()) {
-    const cv::Mat1b v = ReadMaskFile(item.valid);
-    CheckSize(item.valid, v.size(), "the ground truth " + item.gt, gt.flow.size());
+    const cv::Mat1b v = ReadMaskRef(item.valid);
+    CheckSize(item.valid.Describe(), v.size(), truth, gt.flow.size());
     mask &= v;
   }
   const cv::Mat1b missing = mask & (pred.valid == 0);
   if (const int n = cv::countNonZero(missing); n > 0)
-    throw FileError(item.pred, "prediction has no flow (unknown or not finite) at " + std::to_string(n) + " of the " +
-                                   std::to_string(cv::countNonZero(mask)) + " evaluated pixels");
+    throw FileError(item.pred.Describe(), "prediction has no flow (unknown or not finite) at " + std::to_string(n) + " of the " +
+                                              std::to_string(cv::countNonZero(mask)) + " evaluated pixels");
   EvalImage r;
   r.item = item;
   r.all = CountFlowErrors(pred.flow, gt.flow, mask);
+  cv::Mat1b o;
   if (!item.occ.empty()) {
-    const cv::Mat1b o = ReadMaskFile(item.occ);
-    CheckSize(item.occ, o.size(), "the ground truth " + item.gt, gt.flow.size());
+    o = ReadMaskRef(item.occ);
+    CheckSize(item.occ.Describe(), o.size(), truth, gt.flow.size());
+  } else if (!item.noc.empty()) {  // KITTI: occluded = valid in flow_occ but not in flow_noc
+    const FlowField noc = ReadFlowRef(item.noc);
+    CheckSize(item.noc.Describe(), noc.flow.size(), truth, gt.flow.size());
+    o = gt.valid & (noc.valid == 0);
+  }
+  if (!o.empty()) {
     r.noc = CountFlowErrors(pred.flow, gt.flow, mask & (o == 0));
     r.occ = CountFlowErrors(pred.flow, gt.flow, mask & o);
   }
@@ -139,7 +151,7 @@ EvalResult Evaluate(const std::vector<EvalItem>& items) {
   ParallelFor(static_cast<int>(items.size()), 1, [&](int b, int e) {
     for (int i = b; i < e; ++i) r.images[i] = EvaluateItem(items[i]);
   });
-  r.has_occ = !items.empty() && !items[0].occ.empty();
+  r.has_occ = !items.empty() && (!items[0].occ.empty() || !items[0].noc.empty());
   std::vector<FlowCounts> all, noc, occ;
   for (const EvalImage& im : r.images) {
     all.push_back(im.all);
@@ -167,8 +179,8 @@ nlohmann::json EvalJson(const EvalResult& r) {
   for (const EvalImage& im : r.images) {
     nlohmann::json e = ImageJson(im.all);
     e["name"] = im.item.name;
-    e["pred"] = im.item.pred;
-    e["gt"] = im.item.gt;
+    e["pred"] = im.item.pred.Describe();
+    e["gt"] = im.item.gt.Describe();
     if (r.has_occ) {
       e["noc"] = ImageJson(im.noc);
       e["occ"] = ImageJson(im.occ);

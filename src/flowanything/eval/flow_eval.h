@@ -7,13 +7,19 @@
 #include <nlohmann/json.hpp>
 
 #include "flowanything/eval/metrics.h"
+#include "flowanything/io/file_ref.h"
 
 namespace fa {
 
-// One image: its prediction, truth and optional masks (empty = none).
+// One image: its prediction, truth and optional masks (empty = none), each a file or a member of a
+// webdataset tar read in place (io/file_ref.h).
 struct EvalItem {
-  std::string name;  // relative path without extension (folders) or the truth's file name
-  std::string pred, gt, valid, occ;
+  std::string name;  // relative path without extension (folders), the truth's file name, or the pair's id
+  FileRef pred;      // predicted flow
+  FileRef gt;        // ground-truth flow (its own valid pixels are the evaluated ones)
+  FileRef valid;     // optional mask: evaluate only where non-zero
+  FileRef occ;       // optional occlusion mask: non-zero = occluded (noc / occ results)
+  FileRef noc;       // optional, instead of occ: KITTI's flow_noc; occluded = valid in gt but not in noc
 };
 
 // Two files, or two folders matched by relative path without extension (so a .flo prediction
@@ -35,7 +41,7 @@ struct EvalResult {
 };
 
 // Evaluated pixels: the truth's own valid pixels, and --valid's non-zero pixels when given; occ
-// masks are non-zero where occluded. Size mismatches and predictions without a flow at an
+// masks are non-zero where occluded (or, with `noc`, where the truth is valid and noc is not). Size mismatches and predictions without a flow at an
 // evaluated pixel are errors naming the prediction file.
 EvalImage EvaluateItem(const EvalItem& item);
 EvalResult Evaluate(const std::vector<EvalItem>& items);

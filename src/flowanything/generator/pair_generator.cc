@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <stdexcept>
 #include <string>
 
 #include "flowanything/mpi/rgbd_mpi.h"
@@ -30,9 +31,19 @@ Rigid3 SegmentMotion(const Rigid3& camera, const Rigid3& own, const cv::Vec3d& c
 }  // namespace
 
 MissingDepth ParseMissingDepth(const std::string& name) {
-  static constexpr EnumName<MissingDepth> kNames[] = {
-      {MissingDepth::kComplete, "complete"}, {MissingDepth::kFill, "fill"}, {MissingDepth::kFarthest, "farthest"}};
-  return EnumFromName(kNames, name, "missing_depth", "value");
+  return EnumFromName(kMissingDepthNames, name, "missing_depth", "value");
+}
+
+void ObjectOptions::AddExplicitOwn(const std::string& text, const std::string& field) {
+  const size_t colon = text.find(':');
+  int k = 0;
+  try {
+    k = std::stoi(text.substr(0, colon));
+  } catch (const std::logic_error&) {
+  }
+  if (colon == std::string::npos || k < 1)
+    throw OptionError(field, ": expected K:tx,ty,tz,ax,ay,az (K from 1), got '" + text + "'");
+  explicit_own[k] = ParseRigid3(text.substr(colon + 1), field);
 }
 
 namespace {
@@ -49,6 +60,7 @@ void GeneratorOptions::Check() const {
   InRange("objects", objects.pick.max_objects, 0, 254, "in 0..254");
   InRange("min_object_area", objects.pick.min_area_fraction, 0, 1, "in 0..1 (a share of the image)");
   InRange("object_scale", objects.motion_scale, 0, 1e3, "finite, in 0..1000");
+  if (EnumToName(kObjectOrderNames, objects.pick.order)[0] == '?') throw OptionError("object_order", ": not a known order");
   if (!objects.explicit_own.empty() && objects.pick.max_objects == 0)
     throw OptionError("object_motion", " needs moving objects (objects > 0)");
   for (const auto& [k, m] : objects.explicit_own)
@@ -58,6 +70,7 @@ void GeneratorOptions::Check() const {
   if (!inpainter) throw OptionError("inpaint", ": no filler given");
   InRange("hole_coverage", hole_coverage, 1e-6, 1, "in (0, 1]");
   InRange("max_magnification", max_magnification, 1, 1e6, "at least 1");
+  if (EnumToName(kMissingDepthNames, missing_depth)[0] == '?') throw OptionError("missing_depth", ": not a known policy");
   InRange("completion_radius", completion_radius, 0, 64, "in 0..64 px");
   InRange("close_gap", close_gap, 0, 1024, "in 0..1024 plane steps");
   InRange("crack_radius", crack_radius, 0, 8, "in 0..8 px");
@@ -81,7 +94,7 @@ ImageScene::ImageScene(cv::Mat3b image, SceneDepth depth, const Intrinsics& intr
     instances_ = instances.empty() ? ProposeObjects(image_, depth_.disparity, depth_.p_min, depth_.p_max, po) : instances;
     if (instances_.size() != image_.size()) throw Error("instance mask and image sizes differ");
   }
-  if (!options_.objects.pick.random_order) {
+  if (options_.objects.pick.order == ObjectOrder::kLargest) {
     const Segmentation s = Pick(0);
     for (const auto& [k, m] : options_.objects.explicit_own)
       if (k < 1 || k > s.count())
@@ -149,7 +162,7 @@ ImageScene::Segmented ImageScene::Build(const Segmentation& s) const {
 
 std::shared_ptr<const ImageScene::Segmented> ImageScene::SegmentsFor(uint64_t seed) const {
   std::lock_guard<std::mutex> lock(mutex_);
-  if (segmented_ && (!options_.objects.pick.random_order || segmented_seed_ == seed)) return segmented_;
+  if (segmented_ && (options_.objects.pick.order == ObjectOrder::kLargest || segmented_seed_ == seed)) return segmented_;
   segmented_ = std::make_shared<const Segmented>(Build(Pick(seed)));
   segmented_seed_ = seed;
   return segmented_;
@@ -161,7 +174,7 @@ PairMotion ImageScene::MotionFor(uint64_t seed) const {
   Rng rng(seed);
   const double scale = depth_.NearestDepth();
   m.camera = options_.motion ? *options_.motion : fa::SampleMotion(options_.ranges, scale, rng);
-  const int count = options_.objects.pick.random_order ? Pick(seed).count() : segmented_->segmentation.count();
+  const int count = options_.objects.pick.order == ObjectOrder::kRandom ? Pick(seed).count() : segmented_->segmentation.count();
   const MotionRanges object_ranges = options_.ranges.Scaled(options_.objects.motion_scale);
   for (const auto& [k, own] : options_.objects.explicit_own)
     if (k > count) throw OptionError("object_motion", " " + std::to_string(k) + ": only " + std::to_string(count) + " objects were chosen");

@@ -22,6 +22,7 @@
 #include "flowanything/scene/fill_budget.h"
 #include "flowanything/scene/motion_sampler.h"
 #include "flowanything/scene/segments.h"
+#include "flowanything/util/enum_names.h"
 
 namespace fa {
 
@@ -29,6 +30,9 @@ struct ObjectOptions {
   ObjectPick pick;                     // how many objects and which
   double motion_scale = 0.5;           // object motion ranges = camera ranges * this (DESIGN.md 6)
   std::map<int, Rigid3> explicit_own;  // own motion of chosen object k (1-based) instead of sampling
+  // Adds one explicit own motion from option text "K:MOTION" (K from 1; MOTION as ParseRigid3);
+  // else OptionError(field, ...) quoting it.
+  void AddExplicitOwn(const std::string& text, const std::string& field);
 };
 
 enum class MissingDepth {
@@ -37,7 +41,9 @@ enum class MissingDepth {
   kFill,      // not rendered: what they show in img2 is filled and marked, their flow invalid
   kFarthest,  // rendered at the farthest valid neighbour's depth (MakeSceneDepth's completion)
 };
-MissingDepth ParseMissingDepth(const std::string& name);  // "complete" | "fill" | "farthest"
+inline constexpr EnumName<MissingDepth> kMissingDepthNames[] = {
+    {MissingDepth::kComplete, "complete"}, {MissingDepth::kFill, "fill"}, {MissingDepth::kFarthest, "farthest"}};
+MissingDepth ParseMissingDepth(const std::string& name);  // "complete" | "fill" | "farthest"; OptionError("missing_depth")
 
 struct GeneratorOptions {
   int planes = 64;
@@ -61,8 +67,8 @@ struct GeneratorOptions {
   std::optional<Intrinsics> second_intrinsics;  // img2's camera when it differs from img1's (realism against stereo pairs)
 
   // Every field in range, the filler's name known; throws fa::OptionError naming the field
-  // ("planes", "objects", "min_object_area", "object_scale", "object_motion", "inpaint", "max_fill",
-  // "close_gap", "crack_radius", ...). ImageScene calls it; callers may call it before loading.
+  // ("planes", "objects", "min_object_area", "object_order", "object_scale", "object_motion",
+  // "inpaint", "missing_depth", "max_fill", "close_gap", "crack_radius", ...). ImageScene calls it; callers may call it before loading.
   void Check() const;
 };
 

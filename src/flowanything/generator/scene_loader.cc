@@ -11,8 +11,10 @@
 namespace fa {
 
 void SceneInputs::Check() const {
+  if (DepthKindName(depth_kind)[0] == '?') throw OptionError("depth_kind", ": not a known kind");
   if (!(std::isfinite(depth_scale) && depth_scale > 0))
     throw OptionError("depth_scale", ": must be finite and > 0, got " + FormatNumber(depth_scale));
+  if (intrinsics) CheckIntrinsics(*intrinsics, "intrinsics");
   if (!(std::isfinite(fov_deg) && fov_deg > 0 && fov_deg < 180))
     throw OptionError("fov", ": must be a finite angle in degrees with 0 < fov < 180, got " + FormatNumber(fov_deg));
   if (!(std::isfinite(max_megapixels) && max_megapixels >= 0 && max_megapixels <= 1e4))

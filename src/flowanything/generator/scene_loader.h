@@ -38,7 +38,7 @@ struct SceneInputs {
   std::optional<Intrinsics> intrinsics;        // else from fov_deg, centred
   double fov_deg = kDefaultFovDeg;             // horizontal field of view without intrinsics
   double max_megapixels = 40;                  // larger photos are refused (0: no limit)
-  // Throws fa::OptionError naming the field (depth_scale, fov, max_megapixels).
+  // Throws fa::OptionError naming the field (depth_kind, depth_scale, intrinsics, fov, max_megapixels).
   void Check() const;
 };
 

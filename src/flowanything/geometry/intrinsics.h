@@ -1,5 +1,7 @@
 #pragma once
 // Pinhole intrinsics K = [[fx,0,cx],[0,fy,cy],[0,0,1]], pixel centres at integer coordinates.
+#include <string>
+
 #include <opencv2/core/matx.hpp>
 
 namespace fa {
@@ -17,5 +19,10 @@ struct Intrinsics {
 
 // The default horizontal field of view when the user gives none (a typical phone / dashcam lens).
 inline constexpr double kDefaultFovDeg = 60.0;
+
+// fx, fy, cx, cy all finite with fx, fy > 0; else OptionError(field, ...) naming the values.
+void CheckIntrinsics(const Intrinsics& k, const std::string& field);
+// "fx,fy,cx,cy" as option text, checked by CheckIntrinsics; else OptionError(field, ...).
+Intrinsics ParseIntrinsics(const std::string& text, const std::string& field);
 
 }  // namespace fa

@@ -1,5 +1,7 @@
 #pragma once
 // Rigid motion X_t = R X_s + t mapping source-camera coordinates to target-camera coordinates.
+#include <string>
+
 #include <opencv2/core/matx.hpp>
 
 namespace fa {
@@ -20,5 +22,9 @@ struct Rigid3 {
 };
 
 cv::Matx33d RotationFromEuler(double ax, double ay, double az);
+
+// A motion as option text: tx,ty,tz,ax,ay,az (radians, FromEuler) or 12 numbers (R row-major,
+// then t); finite, |t| <= 1e6, |angle| <= 2 pi, R a rotation. Else OptionError(field, ...).
+Rigid3 ParseRigid3(const std::string& text, const std::string& field);
 
 }  // namespace fa

@@ -115,8 +115,9 @@ FlowField DecodeKittiFlow(const std::vector<unsigned char>& bytes, const std::st
   return f;
 }
 
-cv::Mat1b ReadMaskFile(const std::string& path) {
-  const cv::Mat img = DecodeImageFile(path);
+cv::Mat1b ReadMaskFile(const std::string& path) { return MaskFromDecoded(DecodeImageFile(path)); }
+
+cv::Mat1b MaskFromDecoded(const cv::Mat& img) {
   std::vector<cv::Mat> channels;
   cv::split(img, channels);
   cv::Mat1b any(img.size(), uchar(0));

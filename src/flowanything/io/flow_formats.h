@@ -46,6 +46,8 @@ FlowField DecodeKittiFlow(const std::vector<unsigned char>& bytes, const std::st
 
 // A mask image (PNG or any 8/16-bit image OpenCV reads): 1 where any channel is non-zero.
 cv::Mat1b ReadMaskFile(const std::string& path);
+// The same of pixels already decoded (io/image_io.h DecodeImageBytes: a tar member).
+cv::Mat1b MaskFromDecoded(const cv::Mat& image);
 
 // NumPy .npy (format versions 1-3).
 std::vector<unsigned char> EncodeNpyFlow(const cv::Mat2f& flow, const cv::Mat1b& valid = cv::Mat1b());

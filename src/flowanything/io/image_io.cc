@@ -73,27 +73,33 @@ cv::Mat DecodeImageFile(const std::string& path, std::vector<unsigned char>* kee
   return img;
 }
 
-cv::Mat3b ReadPhoto(const std::string& path, std::string* note, std::vector<unsigned char>* png, double max_megapixels) {
-  std::vector<unsigned char> bytes;
-  cv::Mat img = DecodeImageFile(path, png ? &bytes : nullptr, max_megapixels);
-  std::string what;
+cv::Mat3b PhotoFromDecoded(cv::Mat img, const std::string& what, std::string* conversions) {
+  std::string done;
   if (img.depth() == CV_16U) {
     img.convertTo(img, CV_8U, 1.0 / 257.0);
-    what += "16-bit reduced to 8-bit; ";
+    done += "16-bit reduced to 8-bit; ";
   } else if (img.depth() != CV_8U) {
-    throw FileError(path, "unsupported pixel type (expected 8- or 16-bit integer channels)");
+    throw FileError(what, "unsupported pixel type (expected 8- or 16-bit integer channels)");
   }
   cv::Mat3b out;
   switch (img.channels()) {
-    case 1: cv::cvtColor(img, out, cv::COLOR_GRAY2BGR); what += "grey replicated to 3 channels; "; break;
+    case 1: cv::cvtColor(img, out, cv::COLOR_GRAY2BGR); done += "grey replicated to 3 channels; "; break;
     case 3: out = img; break;
-    case 4: cv::cvtColor(img, out, cv::COLOR_BGRA2BGR); what += "alpha channel dropped; "; break;
-    default: throw FileError(path, "unsupported channel count " + std::to_string(img.channels()));
+    case 4: cv::cvtColor(img, out, cv::COLOR_BGRA2BGR); done += "alpha channel dropped; "; break;
+    default: throw FileError(what, "unsupported channel count " + std::to_string(img.channels()));
   }
-  if (note && !what.empty()) *note = path + ": " + what.substr(0, what.size() - 2);
+  if (conversions) *conversions = done.empty() ? "" : done.substr(0, done.size() - 2);
+  return out;
+}
+
+cv::Mat3b ReadPhoto(const std::string& path, std::string* note, std::vector<unsigned char>* png, double max_megapixels) {
+  std::vector<unsigned char> bytes;
+  std::string conversions;
+  const cv::Mat3b out = PhotoFromDecoded(DecodeImageFile(path, png ? &bytes : nullptr, max_megapixels), path, &conversions);
+  if (note && !conversions.empty()) *note = path + ": " + conversions;
   if (png) {
     png->clear();
-    if (what.empty() && StartsWith(bytes, {0x89, 'P', 'N', 'G'})) *png = std::move(bytes);
+    if (conversions.empty() && StartsWith(bytes, {0x89, 'P', 'N', 'G'})) *png = std::move(bytes);
   }
   return out;
 }

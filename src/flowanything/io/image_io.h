@@ -24,6 +24,11 @@ cv::Mat DecodeImageBytes(const std::vector<unsigned char>& bytes, const std::str
 cv::Mat3b ReadPhoto(const std::string& path, std::string* note = nullptr, std::vector<unsigned char>* png = nullptr,
                     double max_megapixels = 0);
 
+// ReadPhoto's conversion of pixels already decoded (DecodeImageBytes: a tar member) to 8-bit BGR;
+// `what` names them in errors, *conversions (when given) gets "grey replicated to 3 channels; ..."
+// or "" when none was needed.
+cv::Mat3b PhotoFromDecoded(cv::Mat img, const std::string& what, std::string* conversions = nullptr);
+
 // Encodes (our deflate, io/deflate.h) and writes; throws fa::Error naming the file on failure.
 void WritePng(const std::string& path, const cv::Mat& image);
 // The PNG bytes of an image (lossless; zlib level 1 with Huffman-only coding, which on photos is

@@ -3,6 +3,8 @@
 #include <cerrno>
 #include <cstring>
 
+#include "flowanything/io/file.h"
+#include "flowanything/io/tar_reader.h"
 #include "flowanything/util/error.h"
 
 namespace fa {
@@ -61,6 +63,25 @@ void TarWriter::Finish() {
   if (std::fflush(f_) != 0) throw FileError(path_, "write failed (disk full?)");
   std::fclose(f_);
   f_ = nullptr;
+}
+
+void ReplaceTarMembers(const std::string& path, const std::map<std::string, std::vector<unsigned char>>& replaced) {
+  const std::vector<TarMember> members = ListTar(path);
+  for (const auto& [name, data] : replaced) {
+    bool found = false;
+    for (const TarMember& m : members) found = found || m.name == name;
+    if (!found) throw FileError(path, "has no member " + name);
+  }
+  AtomicFile out(path);
+  {
+    TarWriter w(out.temp_path());
+    for (const TarMember& m : members) {
+      const auto r = replaced.find(m.name);
+      w.Add(m.name, r != replaced.end() ? r->second : ReadFileRange(path, m.offset, m.size, uint64_t{1} << 34, path + ":" + m.name));
+    }
+    w.Finish();
+  }
+  out.Commit();
 }
 
 }  // namespace fa

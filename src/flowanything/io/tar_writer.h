@@ -2,6 +2,7 @@
 // A minimal POSIX ustar writer for dataset shards: regular files only, fixed owner and time so that
 // the same members give the same bytes. Readable with plain `tar` and the `webdataset` library.
 #include <cstdio>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -25,6 +26,12 @@ class TarWriter {
   std::string path_;
   FILE* f_ = nullptr;
 };
+
+// Rewrites the tar at `path` whole (as PATH.partial, then renamed: io/file.h) with the data of the
+// members named in `replaced` swapped for the given bytes; every other member, and the order of
+// all, stay as they were. Members must be regular files named in at most 100 bytes (TarWriter's
+// tars are). Throws fa::Error naming the file; on an error the original is left untouched.
+void ReplaceTarMembers(const std::string& path, const std::map<std::string, std::vector<unsigned char>>& replaced);
 
 // Reading tars: io/tar_reader.h.
 

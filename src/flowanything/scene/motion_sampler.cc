@@ -5,6 +5,7 @@
 #include <numbers>
 
 #include "flowanything/util/error.h"
+#include "flowanything/util/format.h"
 
 namespace fa {
 
@@ -14,18 +15,22 @@ double Range::Sample(Rng& rng) const {
 }
 
 MotionRanges MotionRanges::Preset(const std::string& name) {
+  return Preset(EnumFromName(kMotionPresetNames, name, "preset", "preset"));
+}
+
+MotionRanges MotionRanges::Preset(MotionPreset preset) {
   constexpr double pi = std::numbers::pi;
   MotionRanges r;
-  if (name == "driving") {
+  if (preset == MotionPreset::kDriving) {
     r.c = {Range{Range::kUniform, -0.2, 0.2}, Range{Range::kUniform, -0.2, 0.2},
            Range{Range::kUniform, 0.1, 0.35}, Range{Range::kUniform, -pi / 90, pi / 90},
            Range{Range::kUniform, -pi / 90, pi / 90}, Range{Range::kUniform, -pi / 90, pi / 90}};
-  } else if (name == "general") {
+  } else if (preset == MotionPreset::kGeneral) {
     const Range t{Range::kSymmetric, 0.1, 0.2};
     const Range a{Range::kSymmetric, 0.0, pi / 36 * 0.4};
     r.c = {t, t, t, a, a, a};
   } else {
-    throw OptionError("preset", ": unknown preset '" + name + "' (driving, general)");
+    throw OptionError("preset", ": unknown preset " + std::to_string(static_cast<int>(preset)));
   }
   return r;
 }
@@ -49,6 +54,20 @@ void MotionRanges::Override(const std::string& component, double lo, double hi) 
     }
   }
   throw OptionError("range", ": unknown component '" + component + "' (tx ty tz ax ay az)");
+}
+
+void MotionRanges::Override(const std::string& text, const std::string& field) {
+  const size_t colon = text.find(':');
+  if (colon == std::string::npos) throw OptionError(field, ": expected NAME:LO,HI, got '" + text + "'");
+  const std::vector<double> v = ParseNumbers(text.substr(colon + 1), field);
+  if (v.size() != 2) throw OptionError(field, ": expected NAME:LO,HI, got '" + text + "'");
+  if (!std::isfinite(v[0]) || !std::isfinite(v[1]) || v[0] > v[1])
+    throw OptionError(field, ": LO and HI must be finite with LO <= HI, got '" + text + "'");
+  try {
+    Override(text.substr(0, colon), v[0], v[1]);
+  } catch (const OptionError& e) {
+    throw OptionError(field, e.rest());
+  }
 }
 
 double MotionRanges::MaxTranslation() const {

@@ -4,6 +4,7 @@
 #include <string>
 
 #include "flowanything/geometry/rigid3.h"
+#include "flowanything/util/enum_names.h"
 #include "flowanything/util/rng.h"
 
 namespace fa {
@@ -16,16 +17,24 @@ struct Range {
   double Sample(Rng& rng) const;
 };
 
+// The presets of DESIGN.md section 6: "driving" (the paper) and "general" (MPI-Flow).
+enum class MotionPreset { kDriving, kGeneral };
+inline constexpr EnumName<MotionPreset> kMotionPresetNames[] = {{MotionPreset::kDriving, "driving"},
+                                                                {MotionPreset::kGeneral, "general"}};
+
 // Ranges for tx, ty, tz (in units of the nearest scene depth, see docs) and ax, ay, az (radians).
 struct MotionRanges {
   std::array<Range, 6> c;
 
-  // "driving" (the paper) or "general" (MPI-Flow); throws fa::Error for an unknown name.
+  static MotionRanges Preset(MotionPreset preset);
+  // By name ("driving", "general"); OptionError("preset") for an unknown one.
   static MotionRanges Preset(const std::string& name);
   // The preset scaled by `factor` (object motions are the camera ranges scaled by 0.5).
   MotionRanges Scaled(double factor) const;
   // Overrides one component, e.g. Override("tz", -0.1, 0.1). Names: tx ty tz ax ay az.
   void Override(const std::string& component, double lo, double hi);
+  // The same from option text "NAME:LO,HI" (LO, HI finite); else OptionError(field, ...) quoting it.
+  void Override(const std::string& text, const std::string& field);
 
   // The largest |translation| and |angle| any sample can have, for sizing background bands.
   double MaxTranslation() const;

@@ -77,7 +77,7 @@ Segmentation PickObjects(const cv::Mat1i& instances, const ObjectPick& pick, uin
   std::vector<ObjectInfo> candidates;
   for (const auto& [id, a] : area)
     if (a >= std::max(1, min_area)) candidates.push_back({id, a});
-  if (pick.random_order) {
+  if (pick.order == ObjectOrder::kRandom) {
     Rng rng(seed ^ 0x6f626a6563747321ull);
     for (size_t i = candidates.size(); i > 1; --i) std::swap(candidates[i - 1], candidates[rng.NextU64() % i]);
   } else {

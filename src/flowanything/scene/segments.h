@@ -6,6 +6,8 @@
 
 #include <opencv2/core.hpp>
 
+#include "flowanything/util/enum_names.h"
+
 namespace fa {
 
 // Instance mask file: one channel (8 or 16 bit; grey stored as RGB is accepted), 0 = background,
@@ -19,10 +21,17 @@ cv::Mat1i ReadInstanceMask(const std::string& path, cv::Size size);
 // Returns an instance image, instances numbered by decreasing area.
 cv::Mat1i ProposeObjectsFromDepth(const cv::Mat1f& disparity, double p_min, double p_max);
 
+// Which K of the eligible instances become the moving objects.
+enum class ObjectOrder {
+  kLargest,  // the K largest (ties: smaller id first)
+  kRandom,   // K of them chosen with the pair seed
+};
+inline constexpr EnumName<ObjectOrder> kObjectOrderNames[] = {{ObjectOrder::kLargest, "largest"}, {ObjectOrder::kRandom, "random"}};
+
 struct ObjectPick {
   int max_objects = 0;               // K; 0 turns objects off
   double min_area_fraction = 0.005;  // instances smaller than this share of the image are skipped
-  bool random_order = false;         // false: largest first; true: a random subset by seed
+  ObjectOrder order = ObjectOrder::kLargest;
 };
 
 struct ObjectInfo {
@@ -37,7 +46,7 @@ struct Segmentation {
 };
 
 // The rule: drop instances below the minimum area, then take the K largest (ties: smaller id
-// first) or, with random_order, K of them chosen with `seed`; chosen objects are numbered 1..K in
+// first) or, with ObjectOrder::kRandom, K of them chosen with `seed`; chosen objects are numbered 1..K in
 // that order.
 Segmentation PickObjects(const cv::Mat1i& instances, const ObjectPick& pick, uint64_t seed);
 

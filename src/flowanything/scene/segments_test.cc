@@ -55,7 +55,7 @@ TEST(Segments, PicksByMinimumAreaThenLargestOrRandom) {
   EXPECT_EQ(s.labels(5, 5), 0);
   pick.max_objects = 10;
   EXPECT_EQ(PickObjects(inst, pick, 0).count(), 3) << "the 4-pixel instance is below the minimum area";
-  pick.random_order = true;
+  pick.order = ObjectOrder::kRandom;
   pick.max_objects = 1;
   std::set<int> chosen;
   for (uint64_t seed = 0; seed < 20; ++seed) chosen.insert(PickObjects(inst, pick, seed).objects[0].instance);

@@ -13,15 +13,17 @@
 #include <thread>
 
 #include "flowanything/dataset/jsonl.h"
-#include "flowanything/estimation/benchmarks.h"
+#include "flowanything/datasets/benchmarks.h"
 #include "flowanything/estimation/flow_method.h"
 #include "flowanything/eval/metrics.h"
 #include "flowanything/io/file.h"
+#include "flowanything/io/file_ref.h"
 #include "flowanything/io/flow_formats.h"
 #include "flowanything/io/image_io.h"
 #include "flowanything/torch/trainer.h"
 #include "flowanything/nets/checkpoint.h"
 #include "flowanything/nets/flow_net.h"
+#include "flowanything/nets/memory_policy.h"
 #include "flowanything/nets/raft.h"
 #include "flowanything/nets/tiling.h"
 #include "flowanything/nets/training.h"
@@ -75,11 +77,10 @@ torch::Tensor BgrToRgbTensor(const cv::Mat3b& bgr) {
 
 // ---- validation -------------------------------------------------------------------------------
 
-// The pairs of a validation set (listed when the run starts, so that a bad folder fails at once).
-std::vector<BenchmarkPair> ValidationPairs(const train::ValidationSet& set, int max_pairs, const fs::path& scratch) {
-  std::error_code ec;
-  fs::create_directories(scratch, ec);
-  std::vector<BenchmarkPair> pairs = ListBenchmark(ParseBenchmarkKind(set.kind), set.path, "clean", scratch.string());
+// The pairs of a validation set (listed when the run starts, so that a bad folder fails at once):
+// the pairs `flowanything eval --model` reads, webdataset members in place.
+std::vector<SampleRef> ValidationPairs(const train::ValidationSet& set, int max_pairs) {
+  std::vector<SampleRef> pairs = ListBenchmark(ParseBenchmarkKind(set.kind), set.path, "clean");
   if (max_pairs > 0 && static_cast<int>(pairs.size()) > max_pairs) pairs.resize(max_pairs);
   return pairs;
 }
@@ -92,7 +93,7 @@ int ValidationIters(const nets::FlowNet& net, BenchmarkKind kind, int requested)
   return net.DefaultIters();
 }
 
-train::ValLogLine Validate(nets::FlowNet& net, const train::ValidationSet& set, const std::vector<BenchmarkPair>& pairs,
+train::ValLogLine Validate(nets::FlowNet& net, const train::ValidationSet& set, const std::vector<SampleRef>& pairs,
                         int requested_iters) {
   const BenchmarkKind kind = ParseBenchmarkKind(set.kind);
   std::vector<FlowCounts> counts;
@@ -105,18 +106,18 @@ train::ValLogLine Validate(nets::FlowNet& net, const train::ValidationSet& set, 
   nets::TileOptions tiles;
   tiles.tile_h = protocol.tile_h;
   tiles.tile_w = protocol.tile_w;
-  for (const BenchmarkPair& p : pairs) {
-    const cv::Mat3b a = ReadPhoto(p.img1), b = ReadPhoto(p.img2);
-    const FlowField gt = ReadFlowFile(p.gt);
-    if (gt.flow.size() != a.size() || b.size() != a.size()) throw FileError(p.gt, "size differs from its images");
+  for (const SampleRef& p : pairs) {
+    const cv::Mat3b a = ReadPhotoRef(p.img1), b = ReadPhotoRef(p.img2);
+    const FlowField gt = ReadFlowRef(p.flow);
+    if (gt.flow.size() != a.size() || b.size() != a.size()) throw FileError(p.flow.Describe(), "size differs from its images");
     cv::Mat1b mask = gt.valid.clone();
-    if (!p.valid.empty()) cv::bitwise_and(mask, ReadMaskFile(p.valid), mask);
+    if (!p.valid.empty()) cv::bitwise_and(mask, ReadMaskRef(p.valid), mask);
     nets::FlowOutput out;
     try {
       out = protocol.tile_h > 0 ? nets::EstimateTiled(net, BgrToRgbTensor(a), BgrToRgbTensor(b), tiles, eo)
                                 : nets::Estimate(net, BgrToRgbTensor(a), BgrToRgbTensor(b), eo);
     } catch (const std::exception& ex) {
-      throw FileError(p.img1, "validation: " + FirstLine(ex.what()));
+      throw FileError(p.img1.Describe(), "validation: " + FirstLine(ex.what()));
     }
     const torch::Tensor f = out.flow[0].permute({1, 2, 0}).contiguous();
     const cv::Mat2f pred(a.rows, a.cols, reinterpret_cast<cv::Vec2f*>(f.data_ptr<float>()));
@@ -232,6 +233,7 @@ class Trainer {
     threads_ = o_.threads > 0 ? o_.threads
                               : std::max(1, static_cast<int>(std::thread::hardware_concurrency()) / env_.local_world_size);
     torch::set_num_threads(threads_);
+    nets::KeepFreedMemoryForReuse();
     SetupData();
     SetupModel();
     if (group_) {
@@ -381,7 +383,7 @@ class Trainer {
       data_.emplace(dopt);
       if (rank0_)
         for (size_t i = 0; i < o_.val.size(); ++i)
-          val_pairs_[i] = ValidationPairs(o_.val[i], o_.val_max_pairs, fs::path(o_.out) / ".val-scratch");
+          val_pairs_[i] = ValidationPairs(o_.val[i], o_.val_max_pairs);
     });
   }
 
@@ -439,7 +441,7 @@ class Trainer {
   std::unique_ptr<DataParallelGroup> group_;
   std::optional<RunFolder> folder_;  // rank 0
   std::optional<train::TrainingData> data_;
-  std::vector<std::vector<BenchmarkPair>> val_pairs_;
+  std::vector<std::vector<SampleRef>> val_pairs_;
   std::shared_ptr<nets::FlowNet> net_;
   std::optional<nets::AdamW> opt_;
   bool freeze_ = false;

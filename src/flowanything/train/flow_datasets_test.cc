@@ -69,11 +69,11 @@ TEST(Datasets, ChairsPpmPairsAndTrainSplit) {
     WriteFlo(root + "/data/" + id + "_flow.flo", ConstFlow(static_cast<float>(i), 0.5f));
   }
   // Without a split file: all three.
-  EXPECT_EQ(Tags(ListSamples({"chairs", root, 1})), (std::vector<std::array<int, 3>>{{10, 11, 1}, {20, 21, 2}, {30, 31, 3}}));
+  EXPECT_EQ(Tags(ListSamples("chairs", root)), (std::vector<std::array<int, 3>>{{10, 11, 1}, {20, 21, 2}, {30, 31, 3}}));
   {
     std::ofstream(root + "/chairs_split.txt") << "1\n2\n1\n";
   }
-  const auto refs = ListSamples({"chairs", root + "/data", 1});  // the data folder itself works too
+  const auto refs = ListSamples("chairs", root + "/data");  // the data folder itself works too
   EXPECT_EQ(Tags(refs), (std::vector<std::array<int, 3>>{{10, 11, 1}, {30, 31, 3}}));
   const RawSample s = LoadRawSample(refs[0]);
   EXPECT_EQ(s.img1(3, 5), cv::Vec3b(10, 5, 3));  // PPM is RGB and stays RGB
@@ -82,7 +82,7 @@ TEST(Datasets, ChairsPpmPairsAndTrainSplit) {
   EXPECT_FALSE(s.sparse);
   // A split of the wrong length is an error naming the folder.
   { std::ofstream(root + "/chairs_split.txt") << "1\n2\n"; }
-  EXPECT_THROW(ListSamples({"chairs", root, 1}), Error);
+  EXPECT_THROW(ListSamples("chairs", root), Error);
 }
 
 // The official FlyingChairs_release download names its split FlyingChairs_train_val.txt (RAFT's
@@ -99,7 +99,7 @@ TEST(Datasets, ChairsSplitUnderTheDownloadsNameAndAWarningWithout) {
     WriteFlo(root + "/data/" + id + "_flow.flo", ConstFlow(static_cast<float>(i), 0));
   }
   std::vector<std::string> notes;
-  EXPECT_EQ(ListSamples({"chairs", root, 1}, &notes).size(), 4u);
+  EXPECT_EQ(ListSamples("chairs", root, &notes).size(), 4u);
   ASSERT_EQ(notes.size(), 1u);
   EXPECT_NE(notes[0].find("FlyingChairs_train_val.txt"), std::string::npos) << notes[0];
   EXPECT_NE(notes[0].find("validation"), std::string::npos) << notes[0];
@@ -112,13 +112,13 @@ TEST(Datasets, ChairsSplitUnderTheDownloadsNameAndAWarningWithout) {
   { std::ofstream(root + "/FlyingChairs_train_val.txt") << "1\n2\n2\n1\n"; }
   for (const std::string& r : {root, root + "/data", root + "/data/"}) {  // ROOT or its data/ folder
     notes.clear();
-    EXPECT_EQ(Tags(ListSamples({"chairs", r, 1}, &notes)), (std::vector<std::array<int, 3>>{{10, 11, 1}, {40, 41, 4}})) << r;
+    EXPECT_EQ(Tags(ListSamples("chairs", r, &notes)), (std::vector<std::array<int, 3>>{{10, 11, 1}, {40, 41, 4}})) << r;
     EXPECT_TRUE(notes.empty()) << r << ": " << notes[0];
   }
   // Of the wrong length, it is an error that names it.
   { std::ofstream(root + "/FlyingChairs_train_val.txt") << "1\n2\n"; }
   try {
-    ListSamples({"chairs", root, 1});
+    ListSamples("chairs", root);
     ADD_FAILURE() << "a split of 2 lines for 4 pairs was accepted";
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("FlyingChairs_train_val.txt"), std::string::npos) << e.what();
@@ -137,10 +137,10 @@ TEST(Datasets, ThingsFutureAndPastPairs) {
   }
   // RAFT FlyingThings3D: into_future (i, i+1) with flow i, into_past (i+1, i) with flow i+1.
   const std::vector<std::array<int, 3>> clean = {{6, 7, 6}, {7, 8, 7}, {7, 6, -7}, {8, 7, -8}};
-  EXPECT_EQ(Tags(ListSamples({"things-clean", root, 1})), clean);
+  EXPECT_EQ(Tags(ListSamples("things-clean", root)), clean);
   std::vector<std::array<int, 3>> both = clean;
   for (auto t : clean) both.push_back({t[0] + 100, t[1] + 100, t[2]});
-  const auto refs = ListSamples({"things", root, 1});
+  const auto refs = ListSamples("things", root);
   EXPECT_EQ(Tags(refs), both);
   EXPECT_EQ(refs[0].dataset, "things");
 }
@@ -151,14 +151,14 @@ TEST(Datasets, SintelPassesAndRoots) {
     for (int i = 1; i <= 3; ++i)
       WriteTaggedPng(root + "/training/" + pass + "/alley_1/frame_000" + std::to_string(i) + ".png", (pass == "clean" ? 0 : 50) + i);
   for (int i = 1; i <= 2; ++i) WriteFlow(root + "/training/flow/alley_1/frame_000" + std::to_string(i) + ".flo", ConstFlow(i, 0));
-  EXPECT_EQ(Tags(ListSamples({"sintel", root, 1})),
+  EXPECT_EQ(Tags(ListSamples("sintel", root)),
             (std::vector<std::array<int, 3>>{{1, 2, 1}, {2, 3, 2}, {51, 52, 1}, {52, 53, 2}}));
-  EXPECT_EQ(Tags(ListSamples({"sintel-final", root + "/training", 1})), (std::vector<std::array<int, 3>>{{51, 52, 1}, {52, 53, 2}}));
-  EXPECT_EQ(ListSamples({"sintel-clean", root, 1}).size(), 2u);
+  EXPECT_EQ(Tags(ListSamples("sintel-final", root + "/training")), (std::vector<std::array<int, 3>>{{51, 52, 1}, {52, 53, 2}}));
+  EXPECT_EQ(ListSamples("sintel-clean", root).size(), 2u);
   // A missing flow is an error naming it.
   std::filesystem::remove(root + "/training/flow/alley_1/frame_0002.flo");
   try {
-    ListSamples({"sintel", root, 1});
+    ListSamples("sintel", root);
     ADD_FAILURE();
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("frame_0002.flo"), std::string::npos);
@@ -189,7 +189,7 @@ TEST(Datasets, KittiIsSparseWithItsValidMask) {
     MakeDirs(root + "/training/flow_occ");
     WriteKittiFlow(root + "/training/flow_occ/" + std::string(id) + "_10.png", flow, valid);
   }
-  const auto refs = ListSamples({"kitti", root, 1});
+  const auto refs = ListSamples("kitti", root);
   ASSERT_EQ(refs.size(), 2u);
   EXPECT_TRUE(refs[0].sparse);
   const RawSample s = LoadRawSample(refs[1]);
@@ -219,7 +219,7 @@ TEST(Datasets, Hd1kSequencesDropTheLastFlow) {
       WriteKittiFlow(root + "/hd1k_flow_gt/flow_occ/" + name, cv::Mat2f(flow + cv::Scalar(10 * seq + i, 0)), valid);
     }
   // RAFT HD1K: pairs (i, i+1) with flow i for i < #flows - 1 in each sequence.
-  const auto refs = ListSamples({"hd1k", root, 1});
+  const auto refs = ListSamples("hd1k", root);
   std::vector<std::array<int, 3>> want = {{0, 1, 0}, {1, 2, 1}, {10, 11, 10}};
   ASSERT_EQ(refs.size(), want.size());
   for (size_t i = 0; i < refs.size(); ++i) {
@@ -235,7 +235,7 @@ TEST(Datasets, SpringForwardBackwardAndSubsampling) {
   const std::string root = fa::testing::MakeTempDir("spring");
   const std::string scene = root + "/train/0001";
   for (int i = 1; i <= 3; ++i) WriteTaggedPng(scene + "/frame_left/frame_left_000" + std::to_string(i) + ".png", i);
-  const auto refs = ListSamples({"spring", root, 1});
+  const auto refs = ListSamples("spring", root);
   // SEA-RAFT Spring: forward (1,2) FW_0001, (2,3) FW_0002; backward (3,2) BW_0003, (2,1) BW_0002.
   ASSERT_EQ(refs.size(), 4u);
   const std::vector<std::pair<std::string, std::string>> want = {
@@ -303,7 +303,7 @@ class GeneratedLayouts : public ::testing::TestWithParam<Layout> {};
 
 TEST_P(GeneratedLayouts, ReadsEverySampleWithItsValidMask) {
   const std::string dir = MakeGenerated(GetParam());
-  const auto refs = ListSamples({"fa", dir, 1});
+  const auto refs = ListSamples("fa", dir);
   ASSERT_EQ(refs.size(), 3u);
   for (int i = 0; i < 3; ++i) {
     if (GetParam() == Layout::kWebDataset) {
@@ -327,7 +327,7 @@ INSTANTIATE_TEST_SUITE_P(Layouts, GeneratedLayouts, ::testing::Values(Layout::kS
 
 TEST(Datasets, GeneratedKittiFlowInATar) {
   const std::string dir = MakeGenerated(Layout::kWebDataset, FlowFormat::kKitti);
-  const auto refs = ListSamples({"generated", dir, 1});
+  const auto refs = ListSamples("generated", dir);
   const RawSample s = LoadRawSample(refs[2]);
   EXPECT_NEAR(s.flow(5, 10)[0], 2.25f, 1e-6);
   EXPECT_EQ(s.valid(5, 3), 0.f);
@@ -337,7 +337,7 @@ TEST(Datasets, GeneratedKittiFlowInATar) {
 TEST(Datasets, TruncatedFilesAreErrorsNamingThem) {
   for (Layout layout : {Layout::kSamples, Layout::kWebDataset}) {
     const std::string dir = MakeGenerated(layout);
-    auto refs = ListSamples({"fa", dir, 1});
+    auto refs = ListSamples("fa", dir);
     if (layout == Layout::kSamples) {
       testing::Truncate(refs[1].img2.path, 60);
     } else {
@@ -363,7 +363,7 @@ TEST(Datasets, DenseValidRuleAndImageConversions) {
   flow(0, 4) = cv::Vec2f(INFINITY, 0);
   for (int i = 1; i <= 2; ++i) WriteTaggedPng(root + "/training/clean/s/frame_000" + std::to_string(i) + ".png", i);
   WriteFlow(root + "/training/flow/s/frame_0001.flo", flow);
-  auto refs = ListSamples({"sintel-clean", root, 1});
+  auto refs = ListSamples("sintel-clean", root);
   ASSERT_EQ(refs.size(), 1u);
   RawSample s = LoadRawSample(refs[0]);
   EXPECT_EQ(s.valid(0, 0), 0.f);
@@ -393,13 +393,13 @@ TEST(Datasets, EmptyOrMissingFoldersAreErrors) {
   const std::string root = fa::testing::MakeTempDir("empty");
   for (const char* kind : {"chairs", "things", "sintel", "kitti", "hd1k", "spring", "fa"}) {
     try {
-      ListSamples({kind, root, 1});
+      ListSamples(kind, root);
       ADD_FAILURE() << kind;
     } catch (const Error& e) {
       EXPECT_NE(std::string(e.what()).find(root), std::string::npos) << e.what();
     }
   }
-  EXPECT_THROW(ListSamples({"kitti", root + "/nope", 1}), Error);
+  EXPECT_THROW(ListSamples("kitti", root + "/nope"), Error);
 }
 
 TEST(TarIndex, MembersReadInPlaceMatchReadTar) {

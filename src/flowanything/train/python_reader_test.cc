@@ -53,7 +53,7 @@ TEST(PythonReader, SameArraysAsTheCppReaderInEveryLayout) {
     const std::string cmd = "PYTHONDONTWRITEBYTECODE=1 PYTHONPATH=" + std::string(FA_SOURCE_DIR) + "/python /usr/bin/python3 " + tmp + "/dump.py " + d +
                             " " + out + " > " + out + "/count.txt";
     ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
-    const std::vector<SampleRef> refs = ListSamples({"fa", d, 1});
+    const std::vector<SampleRef> refs = ListSamples("fa", d);
     ASSERT_EQ(refs.size(), 2u);
     for (const SampleRef& ref : refs) {
       const std::string id = ref.name.substr(ref.name.find('/') + 1);  // "fa/ID"

@@ -13,7 +13,7 @@
 namespace fa::train {
 
 struct ValidationSet {
-  std::string kind;  // sintel | kitti | generated (estimation/benchmarks.h)
+  std::string kind;  // sintel | kitti | middlebury | generated (datasets/benchmarks.h)
   std::string path;
 };
 

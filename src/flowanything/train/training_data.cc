@@ -90,7 +90,7 @@ TrainingData::TrainingData(const TrainingDataOptions& options) : impl_(std::make
   const bool only_kitti = std::all_of(kinds.begin(), kinds.end(), [](const std::string& k) { return k == "kitti"; });
   const bool mixed = std::any_of(kinds.begin(), kinds.end(), [&](const std::string& k) { return k != kinds[0]; });
   for (const DataSpecItem& item : d.items) {
-    d.samples.push_back(ListSamples(item, &d.notes));
+    d.samples.push_back(ListSamples(item.kind, item.path, &d.notes));
     AugmentOptions a = DefaultAugmentFor(item.kind, options.crop_h, options.crop_w);
     // The official stage mixes: KITTI alone is RAFT's / SEA-RAFT's kitti fine-tuning stage (scale
     // -0.2..0.4, no flip); Things within a mix is the 'sintel' stage's C+T+K+S+H (-0.2..0.6).

@@ -1,9 +1,10 @@
 #pragma once
 // A closed set of names for an enum, from one table: the parser, the printer and the list of
 // choices in the error message all read it, so they cannot drift apart (COLMAP's MAKE_ENUM_CLASS,
-// without the macro). A table is a plain array in the enum's .cc file:
+// without the macro). A table is a plain array beside the enum, in its header, so that the CLI
+// binds the flag through it too (cli/option_parsing.h AddEnumOption):
 //
-//   constexpr EnumName<Layout> kLayoutNames[] = {{Layout::kSamples, "samples"}, {Layout::kFlat, "flat"}};
+//   inline constexpr EnumName<Layout> kLayoutNames[] = {{Layout::kSamples, "samples"}, {Layout::kFlat, "flat"}};
 //   Layout ParseLayout(const std::string& s) { return EnumFromName(kLayoutNames, s, "layout", "layout"); }
 #include <cstddef>
 #include <string>

@@ -1,17 +1,17 @@
-// Lister of our generated datasets (`flowanything generate`), every layout: the manifest names each
-// sample's files; for webdataset the "shard" tar is indexed once and members are referred to by byte
-// range, so nothing is extracted.
+// Our generated datasets (`flowanything generate`), every layout: the manifest names each sample's
+// files; for webdataset the "shard" tar is indexed once and members are referred to by byte range,
+// so nothing is extracted.
 #include <map>
 
 #include "flowanything/dataset/dataset_reader.h"
 #include "flowanything/dataset/layout.h"
-#include "flowanything/train/dataset_lists.h"
+#include "flowanything/datasets/listers.h"
 #include "flowanything/io/tar_reader.h"
 #include "flowanything/util/error.h"
 
-namespace fa::train {
+namespace fa {
 
-std::vector<SampleRef> ListGenerated(const std::string& root, const std::string& kind) {
+std::vector<SampleRef> ListGenerated(const std::string& root) {
   std::vector<SampleRef> out;
   std::map<std::string, std::map<std::string, TarMember>> tars;  // shard -> its index
   for (const ManifestLine& l : ReadManifest(root)) {
@@ -30,21 +30,22 @@ std::vector<SampleRef> ListGenerated(const std::string& root, const std::string&
         if (required) throw Error(where + ": names no '" + role + "' file");
         return {};
       }
-      if (!index) return FileRef{ResolveInside(root, f->second, where), -1, 0, ""};
+      if (!index) return FileRef::File(ResolveInside(root, f->second, where));
       const auto m = index->find(f->second);
       if (m == index->end()) throw Error(where + ": " + tar_path + " has no member " + f->second);
       return FileRef{tar_path, m->second.offset, m->second.size, f->second};
     };
     SampleRef s;
     s.name = "fa/" + l.id;
-    s.dataset = kind;
+    s.id = l.id;
     s.img1 = file("img1", true);
     s.img2 = file("img2", true);
     s.flow = file("flow", true);
     s.valid = file("valid", false);
+    s.occ = file("occ", false);
     out.push_back(std::move(s));
   }
   return out;
 }
 
-}  // namespace fa::train
+}  // namespace fa
