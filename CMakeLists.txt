@@ -158,13 +158,13 @@ if(FLOWANYTHING_WITH_TORCH)
   find_library(GLOO_LIBRARY gloo)
   target_include_directories(flowanything_torch PRIVATE ${GLOO_INCLUDE_DIR})
   target_compile_definitions(flowanything_torch PRIVATE USE_C10D_GLOO)
-  target_link_libraries(flowanything_torch PRIVATE fa_nets fa_train fa_estimation fa_eval ${TORCH_LIBRARIES} ${CMAKE_DL_LIBS}
+  target_link_libraries(flowanything_torch PRIVATE fa_nets fa_train fa_datasets fa_estimation fa_eval ${TORCH_LIBRARIES} ${CMAKE_DL_LIBS}
                         opencv_core opencv_imgproc)
   if(GLOO_LIBRARY)
     target_link_libraries(flowanything_torch PRIVATE ${GLOO_LIBRARY})
   endif()
   target_link_libraries(flowanything_torch PRIVATE fa_warnings)
-  fa_plugin_folder(torch fa_nets fa_train fa_estimation fa_eval)
+  fa_plugin_folder(torch fa_nets fa_train fa_datasets fa_estimation fa_eval)
   set_target_properties(flowanything_torch PROPERTIES CXX_VISIBILITY_PRESET hidden PREFIX "lib")
 endif()
 

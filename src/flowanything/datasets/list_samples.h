@@ -21,7 +21,7 @@ namespace fa {
 
 // True for the kinds above.
 bool IsDatasetKind(const std::string& kind);
-// The kinds, "fa|generated|chairs|...", for messages.
+// The kinds, "fa, generated, chairs, ...", for messages.
 const char* DatasetKindList();
 // What a folder of that kind holds, for messages: "KITTI 2015 (training/image_2/*_10.png, ...)".
 const char* DatasetLayout(const std::string& kind);

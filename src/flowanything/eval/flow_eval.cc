@@ -146,12 +146,22 @@ EvalImage EvaluateItem(const EvalItem& item) {
 }
 
 EvalResult Evaluate(const std::vector<EvalItem>& items) {
+  // The noc / occ figures pool every image or none: a set where only some images have an
+  // occlusion mask (a partial flow_noc or occlusions folder) would report them over a subset.
+  const auto has_mask = [](const EvalItem& it) { return !it.occ.empty() || !it.noc.empty(); };
+  for (const EvalItem& it : items) {
+    if (has_mask(it) != has_mask(items.front())) {
+      const EvalItem& lacking = has_mask(it) ? items.front() : it;
+      throw FileError(lacking.gt.Describe(), "has no occlusion mask (occ, or KITTI flow_noc) where other images of "
+                                             "the set have one: give every image one, or none");
+    }
+  }
   EvalResult r;
   r.images.resize(items.size());
   ParallelFor(static_cast<int>(items.size()), 1, [&](int b, int e) {
     for (int i = b; i < e; ++i) r.images[i] = EvaluateItem(items[i]);
   });
-  r.has_occ = !items.empty() && (!items[0].occ.empty() || !items[0].noc.empty());
+  r.has_occ = !items.empty() && has_mask(items.front());
   std::vector<FlowCounts> all, noc, occ;
   for (const EvalImage& im : r.images) {
     all.push_back(im.all);

@@ -178,6 +178,25 @@ TEST(Metrics, MismatchesAreErrorsNamingTheFile) {
   }
 }
 
+// Occlusion masks for some images of a set but not all: the noc / occ figures would pool a subset,
+// so the set is refused, naming the image without one.
+TEST(Metrics, OcclusionMasksForSomeImagesOnlyAreRefused) {
+  const std::string root = testing::MakeTempDir("eval-occ");
+  for (const char* n : {"a", "b"}) WriteFlowFile(root + "/" + n + ".flo", cv::Mat2f(4, 5, cv::Vec2f(1, 1)));
+  WritePng(root + "/a_occ.png", cv::Mat1b(4, 5, uchar(0)));
+  std::vector<EvalItem> items(2);
+  items[0] = {"a", FileRef::File(root + "/a.flo"), FileRef::File(root + "/a.flo"), {}, FileRef::File(root + "/a_occ.png"), {}};
+  items[1] = {"b", FileRef::File(root + "/b.flo"), FileRef::File(root + "/b.flo"), {}, {}, {}};
+  try {
+    Evaluate(items);
+    FAIL() << "mixed occlusion masks accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("b.flo"), std::string::npos) << e.what();
+  }
+  items[1].occ = FileRef::File(root + "/a_occ.png");
+  EXPECT_TRUE(Evaluate(items).has_occ);
+}
+
 // The three real pairs: each truth read by ReadFlowFile must explain its frames. Warping frame 2
 // by it brings the photometric error far below zero flow (data/README.md: KITTI 16.4 vs 41.2,
 // Sintel 2.61 vs 10.09, RubberWhale 1.40 vs 5.71 mean absolute error on 0..255), and the truth

@@ -46,7 +46,8 @@ TEST(GeneratorOptionsCheck, ExplicitObjectMotionFromText) {
   o.AddExplicitOwn("2:0.1,0,0,0,0,0", "object_motion");
   ASSERT_EQ(o.explicit_own.count(2), 1u);
   EXPECT_DOUBLE_EQ(o.explicit_own[2].t[0], 0.1);
-  for (const char* text : {"0:0,0,0,0,0,0", "x:0,0,0,0,0,0", "0,0,0,0,0,0", "1:0,0,0,0,0,99", "1:0,0"}) {
+  for (const char* text : {"0:0,0,0,0,0,0", "x:0,0,0,0,0,0", "0,0,0,0,0,0", "1:0,0,0,0,0,99", "1:0,0",
+                           "1x:0,0,0,0,0,0", "+1:0,0,0,0,0,0", "2:0,0,0,0,0,0"}) {  // the last: K 2 twice
     try {
       o.AddExplicitOwn(text, "object_motion");
       ADD_FAILURE() << text;

@@ -36,13 +36,13 @@ MissingDepth ParseMissingDepth(const std::string& name) {
 
 void ObjectOptions::AddExplicitOwn(const std::string& text, const std::string& field) {
   const size_t colon = text.find(':');
+  const std::string key = text.substr(0, colon);
   int k = 0;
-  try {
-    k = std::stoi(text.substr(0, colon));
-  } catch (const std::logic_error&) {
-  }
+  const bool digits = !key.empty() && key.size() <= 6 && key.find_first_not_of("0123456789") == std::string::npos;
+  if (digits) k = std::stoi(key);
   if (colon == std::string::npos || k < 1)
     throw OptionError(field, ": expected K:tx,ty,tz,ax,ay,az (K from 1), got '" + text + "'");
+  if (explicit_own.count(k)) throw OptionError(field, ": object " + key + " is given twice ('" + text + "')");
   explicit_own[k] = ParseRigid3(text.substr(colon + 1), field);
 }
 

@@ -18,7 +18,6 @@ FileRef FileRef::File(const std::string& path) { return FileRef{path, -1, 0, ""}
 
 std::string FileRef::Describe() const { return IsMember() ? path + ":" + member : path; }
 
-std::string FileRef::Extension() const { return LowerExtension(IsMember() ? member : path); }
 
 std::vector<unsigned char> ReadFileRefBytes(const FileRef& ref, uint64_t max_bytes) {
   if (!ref.IsMember()) return ReadFileBytes(ref.path, max_bytes);
@@ -38,12 +37,14 @@ cv::Mat3b ReadPhotoRef(const FileRef& ref) {
 FlowField ReadFlowRef(const FileRef& ref) {
   if (!ref.IsMember()) return ReadFlowFile(ref.path);
   const std::string what = ref.Describe();
-  const std::string ext = ref.Extension();
-  if (ext == ".png") return DecodeKittiFlow(ReadFileRefBytes(ref, kMaxImageFileBytes), what);
   FlowField f;
-  if (ext == ".flo") f.flow = DecodeFlo(ReadFileRefBytes(ref, kMaxFlowBytes), what);
-  else if (ext == ".npy") f.flow = DecodeNpyFlow(ReadFileRefBytes(ref, kMaxFlowBytes), what);
-  else throw FileError(what, "flow members of a tar must be .flo, .png (KITTI) or .npy");
+  switch (FlowFormatOf(what)) {  // the extensions of flow_formats.h
+    case FlowFileFormat::kKittiPng: return DecodeKittiFlow(ReadFileRefBytes(ref, kMaxImageFileBytes), what);
+    case FlowFileFormat::kFlo: f.flow = DecodeFlo(ReadFileRefBytes(ref, kMaxFlowBytes), what); break;
+    case FlowFileFormat::kNpy: f.flow = DecodeNpyFlow(ReadFileRefBytes(ref, kMaxFlowBytes), what); break;
+    case FlowFileFormat::kPfm:
+    case FlowFileFormat::kFlo5: throw FileError(what, "flow members of a tar must be .flo, .png (KITTI) or .npy");
+  }
   f.valid = KnownFlowMask(f.flow);
   return f;
 }

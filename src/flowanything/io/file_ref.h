@@ -23,7 +23,6 @@ struct FileRef {
   bool empty() const { return path.empty(); }
   bool IsMember() const { return offset >= 0; }
   std::string Describe() const;  // "path" or "path:member"
-  std::string Extension() const;  // lower-case extension of the file or member name (".png")
   bool operator==(const FileRef&) const = default;
 };
 

@@ -60,9 +60,10 @@ void TarWriter::Add(const std::string& name, const std::vector<unsigned char>& d
 void TarWriter::Finish() {
   static const char zeros[2 * kBlock] = {};
   Write(zeros, sizeof zeros);
-  if (std::fflush(f_) != 0) throw FileError(path_, "write failed (disk full?)");
-  std::fclose(f_);
+  const bool flushed = std::fflush(f_) == 0;
+  const bool closed = std::fclose(f_) == 0;  // a late write error (quota, NFS) shows here
   f_ = nullptr;
+  if (!flushed || !closed) throw FileError(path_, "write failed (disk full?)");
 }
 
 void ReplaceTarMembers(const std::string& path, const std::map<std::string, std::vector<unsigned char>>& replaced) {

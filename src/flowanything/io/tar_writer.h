@@ -30,7 +30,9 @@ class TarWriter {
 // Rewrites the tar at `path` whole (as PATH.partial, then renamed: io/file.h) with the data of the
 // members named in `replaced` swapped for the given bytes; every other member, and the order of
 // all, stay as they were. Members must be regular files named in at most 100 bytes (TarWriter's
-// tars are). Throws fa::Error naming the file; on an error the original is left untouched.
+// tars are); entries of other types (directories, links, pax globals) are not kept, and the new
+// tar is a regular file with the default mode (a symlinked shard is replaced by the file). Throws
+// fa::Error naming the file; on an error the original is left untouched.
 void ReplaceTarMembers(const std::string& path, const std::map<std::string, std::vector<unsigned char>>& replaced);
 
 // Reading tars: io/tar_reader.h.

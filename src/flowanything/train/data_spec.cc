@@ -3,13 +3,12 @@
 #include <cctype>
 #include <cstring>
 
+#include "flowanything/datasets/list_samples.h"
 #include "flowanything/util/error.h"
 
 namespace fa::train {
 namespace {
 
-constexpr const char* kKinds[] = {"fa",     "generated",    "chairs",       "things", "things-clean", "sintel",
-                                  "sintel-clean", "sintel-final", "kitti", "hd1k",   "spring"};
 constexpr int kMaxWeight = 1000000;
 
 // "KIND" of "KIND:PATH" looks like a kind name (so "kind:path" with an unknown kind is an error, not
@@ -41,8 +40,8 @@ DataSpecItem ParseItem(const std::string& text) {
   const size_t colon = rest.find(':');
   if (colon != std::string::npos && LooksLikeKind(rest.substr(0, colon))) {
     item.kind = rest.substr(0, colon);
-    if (!IsDataKind(item.kind))
-      throw OptionError("data", where + ": unknown kind '" + item.kind + "' (" + DataKindList() + ")");
+    if (!IsDatasetKind(item.kind))
+      throw OptionError("data", where + ": unknown kind '" + item.kind + "' (" + DatasetKindList() + ")");
     item.path = rest.substr(colon + 1);
   } else {
     item.kind = "fa";
@@ -54,15 +53,7 @@ DataSpecItem ParseItem(const std::string& text) {
 
 }  // namespace
 
-bool IsDataKind(const std::string& kind) {
-  for (const char* k : kKinds)
-    if (kind == k) return true;
-  return false;
-}
 
-const char* DataKindList() {
-  return "fa, generated, chairs, things, things-clean, sintel, sintel-clean, sintel-final, kitti, hd1k, spring";
-}
 
 std::vector<DataSpecItem> ParseDataSpec(const std::string& spec) {
   if (spec.empty()) throw OptionError("data", ": is empty (give a data spec, e.g. fa:out/set)");

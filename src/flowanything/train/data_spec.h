@@ -28,10 +28,7 @@ struct DataSpecItem {
   bool operator==(const DataSpecItem&) const = default;
 };
 
-// True for the kinds above.
-bool IsDataKind(const std::string& kind);
-// The kinds, "fa|generated|chairs|...", for messages.
-const char* DataKindList();
+// The kinds are datasets/list_samples.h's (IsDatasetKind, DatasetKindList).
 
 // Throws fa::OptionError("data", ...) naming the item for an unknown kind, an empty path or a bad
 // weight. Does not touch the file system.
