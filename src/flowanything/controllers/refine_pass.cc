@@ -84,163 +84,197 @@ void RefinePassOptions::Check() const {
 
 std::string RefineRecordPath(const std::string& dataset) { return dataset + "/inpaint-done.txt"; }
 
-RefineSummary RefineDataset(const std::string& dataset, const RefinePassOptions& o) {
-  o.Check();
-  const std::string manifest = dataset + "/" + ManifestFileName("");
-  if (!fs::exists(manifest)) throw FileError(manifest, "missing: not a generated dataset (sharded runs: flowanything merge first)");
-  const DirLock lock(dataset);  // one pass (or generate run) at a time in a folder
-  // Leniently, as a resumed generate run reads it: a last line cut short by a kill is not a sample.
-  const std::vector<ManifestRecord> records = ReadManifestRecords(manifest, JsonLinesMode::kLenient);
-  // Complete lines of the record only: a line cut short by a kill does not count.
+namespace {
+
+// The ids in the pass's record, complete lines only: a line cut short by a kill does not count and
+// is dropped from the file, so that appends start on a fresh line.
+std::set<std::string> ReadDoneIds(const std::string& record_path) {
   std::set<std::string> done;
-  const std::string record_path = RefineRecordPath(dataset);
-  if (fs::exists(record_path)) {
-    const std::vector<unsigned char> bytes = ReadFileBytes(record_path);
-    std::string line;
-    for (unsigned char c : bytes) {
-      if (c == '\n') {
-        if (!line.empty()) done.insert(line);
-        line.clear();
-      } else {
-        line.push_back(static_cast<char>(c));
-      }
-    }
-    if (!line.empty()) {  // drop the cut-short tail so that appends start on a fresh line
-      std::string kept;
-      for (const std::string& d : done) kept += d + "\n";
-      WriteFileBytes(record_path, kept.data(), kept.size());
+  if (!fs::exists(record_path)) return done;
+  std::string line;
+  for (unsigned char c : ReadFileBytes(record_path)) {
+    if (c == '\n') {
+      if (!line.empty()) done.insert(line);
+      line.clear();
+    } else {
+      line.push_back(static_cast<char>(c));
     }
   }
-  // Leftovers of a killed run (exchange files, half-written images) go.
-  const std::string work = dataset + "/.inpaint-work";
-  std::error_code ec;
-  fs::remove_all(work, ec);
-  fs::create_directories(work);
-  std::FILE* record = std::fopen(record_path.c_str(), "ab");
-  if (!record) throw FileError(record_path, "cannot write");
-  RefineSummary summary;
-  std::vector<Job> jobs;
-  OpenShard shard;
-  const std::string img_ext = "." + o.exchange_ext, mask_ext = o.exchange_ext == "ppm" ? ".pgm" : ".png";
+  if (!line.empty()) {
+    std::string kept;
+    for (const std::string& d : done) kept += d + "\n";
+    WriteFileBytes(record_path, kept.data(), kept.size());
+  }
+  return done;
+}
 
-  auto finish = [&](Job& j, const cv::Mat3b& result) {
-    if (result.size() != j.img2.size())
-      throw Error("inpaint: result for sample " + j.id + " is " + std::to_string(result.cols) + "x" +
-                  std::to_string(result.rows) + ", img2 is " + std::to_string(j.img2.cols) + "x" + std::to_string(j.img2.rows));
-    cv::Mat3b refined = j.img2.clone();
-    result.copyTo(refined, j.hole);  // only fill pixels change
-    ++summary.refined;
-    if (j.img2_ref.IsMember()) {  // recorded once its tar is rewritten
-      shard.refined[j.img2_ref.member] = EncodePng(refined);
-      shard.ids.push_back(j.id);
-      return;
+// One pass over a dataset: samples are prepared in manifest order, sent to the model or the
+// command (singly or in batches), and each refined img2 is written back: a file atomically, or a
+// tar member with the rest of its tar (CloseShard). Every finished id goes into the record.
+class RefineRun {
+ public:
+  RefineRun(const std::string& dataset, const RefinePassOptions& o)
+      : dataset_(dataset), o_(o), manifest_(dataset + "/" + ManifestFileName("")), work_(dataset + "/.inpaint-work"),
+        img_ext_("." + o.exchange_ext), mask_ext_(o.exchange_ext == "ppm" ? ".pgm" : ".png"),
+        batched_(o.command.find("{list}") != std::string::npos) {}
+  ~RefineRun() {
+    if (record_) std::fclose(record_);
+  }
+
+  RefineSummary Run() {
+    if (!fs::exists(manifest_))
+      throw FileError(manifest_, "missing: not a generated dataset (sharded runs: flowanything merge first)");
+    const DirLock lock(dataset_);  // one pass (or generate run) at a time in a folder
+    // Leniently, as a resumed generate run reads it: a last line cut short by a kill is not a sample.
+    const std::vector<ManifestRecord> records = ReadManifestRecords(manifest_, JsonLinesMode::kLenient);
+    const std::string record_path = RefineRecordPath(dataset_);
+    const std::set<std::string> done = ReadDoneIds(record_path);
+    std::error_code ec;
+    fs::remove_all(work_, ec);  // leftovers of a killed run (exchange files, half-written images)
+    fs::create_directories(work_);
+    record_ = std::fopen(record_path.c_str(), "ab");
+    if (!record_) throw FileError(record_path, "cannot write");
+    for (const ManifestRecord& r : records) {
+      if (o_.limit >= 0 && summary_.refined + static_cast<long>(jobs_.size()) >= o_.limit) break;
+      if (r.shard != shard_.name) OpenTar(r);
+      if (done.count(r.id)) {
+        ++summary_.skipped;
+        continue;
+      }
+      Submit(r);
     }
-    WriteFileAtomically(j.img2_ref.path, EncodePng(refined));
-    std::fprintf(record, "%s\n", j.id.c_str());
-    std::fflush(record);
-  };
+    RunBatch();
+    CloseShard();
+    fs::remove_all(work_, ec);
+    return summary_;
+  }
+
+ private:
+  void Record(const std::string& id) {
+    std::fprintf(record_, "%s\n", id.c_str());
+    std::fflush(record_);
+  }
+
+  // webdataset: the samples of the tar before are finished first.
+  void OpenTar(const ManifestRecord& r) {
+    RunBatch();
+    CloseShard();
+    if (r.shard.empty()) return;
+    shard_.name = r.shard;
+    shard_.path = ResolveInside(dataset_, r.shard, manifest_ + " (" + r.id + ")");
+    shard_.index = IndexTar(shard_.path);
+  }
+
   // The open tar's refined members go in (one atomic rewrite), then their ids into the record: a
   // kill before the rename leaves the tar as it was, and those samples are redone.
-  auto close_shard = [&]() {
-    if (!shard.refined.empty()) ReplaceTarMembers(shard.path, shard.refined);
-    for (const std::string& id : shard.ids) std::fprintf(record, "%s\n", id.c_str());
-    std::fflush(record);
-    shard = OpenShard{};
-  };
-  auto run_batch = [&]() {
-    if (jobs.empty()) return;
-    if (o.command.find("{list}") != std::string::npos) {
-      const std::string list = work + "/batch.txt";
-      std::string text;
-      for (const Job& j : jobs) text += j.image + "\t" + j.mask + "\t" + j.out + "\n";
-      WriteFileBytes(list, text.data(), text.size());
-      RunShell(Replace(o.command, "{list}", ShellQuote(list)), "the batch from sample " + jobs.front().id);
+  void CloseShard() {
+    if (!shard_.refined.empty()) ReplaceTarMembers(shard_.path, shard_.refined);
+    for (const std::string& id : shard_.ids) Record(id);
+    shard_ = OpenShard{};
+  }
+
+  // A file of the dataset, or a member of the sample's tar, read in place.
+  FileRef Ref(const std::string& rel, const std::string& id) const {
+    if (shard_.name.empty()) return FileRef::File(ResolveInside(dataset_, rel, manifest_ + " (" + id + ")"));
+    const auto m = shard_.index.find(rel);
+    if (m == shard_.index.end()) throw FileError(shard_.path, "has no member " + rel + " (sample " + id + ")");
+    return FileRef{shard_.path, m->second.offset, m->second.size, rel};
+  }
+
+  // Reads the sample, and fills it with the model at once or queues it for the command.
+  void Submit(const ManifestRecord& r) {
+    const auto img2 = r.files.find("img2"), hole = r.files.find("hole");
+    if (img2 == r.files.end() || hole == r.files.end())
+      throw FileError(manifest_, "sample " + r.id + " lists no img2 or hole file");
+    Job j;
+    j.id = r.id;
+    j.img2_ref = Ref(img2->second, r.id);
+    j.hole_ref = Ref(hole->second, r.id);
+    j.img2 = ReadPhotoRef(j.img2_ref);
+    const cv::Mat1b h = ReadMaskRef(j.hole_ref);
+    if (h.size() != j.img2.size()) throw FileError(j.hole_ref.Describe(), "fill mask and img2 sizes differ");
+    j.hole = h != 0;
+    if (cv::countNonZero(j.hole) == 0) {
+      ++summary_.empty;
+      Record(r.id);
+      return;
     }
-    for (Job& j : jobs) {
-      if (o.command.find("{list}") == std::string::npos)
-        RunShell(Replace(Replace(Replace(o.command, "{image}", ShellQuote(j.image)), "{mask}", ShellQuote(j.mask)), "{out}",
+    cv::Mat3b input = j.img2.clone();
+    input.setTo(cv::Scalar(0, 0, 0), j.hole);  // the inpainter never sees earlier fills
+    if (o_.model) {
+      Finish(j, o_.model->Fill(input, j.hole / 255, cv::Mat1f(input.size(), 0.f)));
+      return;
+    }
+    std::string stem = r.id;
+    for (char& c : stem)
+      if (c == '/') c = '_';
+    j.image = work_ + "/" + stem + ".image" + img_ext_;
+    j.mask = work_ + "/" + stem + ".mask" + mask_ext_;
+    j.out = work_ + "/" + stem + ".out" + img_ext_;
+    auto encode = [](const cv::Mat& m, const std::string& ext) { return ext == ".png" ? EncodePng(m) : EncodeWithPlugin(m, ext); };
+    WriteFileBytes(j.image, encode(input, img_ext_));
+    WriteFileBytes(j.mask, encode(j.hole, mask_ext_));
+    jobs_.push_back(std::move(j));
+    if (!batched_ || static_cast<int>(jobs_.size()) >= o_.batch) RunBatch();
+  }
+
+  // Runs the command on the queued samples (one call per sample, or one for the batch's list).
+  void RunBatch() {
+    if (jobs_.empty()) return;
+    if (batched_) {
+      const std::string list = work_ + "/batch.txt";
+      std::string text;
+      for (const Job& j : jobs_) text += j.image + "\t" + j.mask + "\t" + j.out + "\n";
+      WriteFileBytes(list, text.data(), text.size());
+      RunShell(Replace(o_.command, "{list}", ShellQuote(list)), "the batch from sample " + jobs_.front().id);
+    }
+    std::error_code ec;
+    for (Job& j : jobs_) {
+      if (!batched_)
+        RunShell(Replace(Replace(Replace(o_.command, "{image}", ShellQuote(j.image)), "{mask}", ShellQuote(j.mask)), "{out}",
                          ShellQuote(j.out)),
                  "sample " + j.id);
       if (!fs::exists(j.out)) throw Error("the inpaint command wrote no " + j.out + " for sample " + j.id);
-      const cv::Mat out = ReadPhoto(j.out);
-      finish(j, out);
+      Finish(j, ReadPhoto(j.out));
       fs::remove(j.image, ec);
       fs::remove(j.mask, ec);
       fs::remove(j.out, ec);
     }
-    jobs.clear();
-  };
-
-  try {
-    for (const ManifestRecord& r : records) {
-      if (o.limit >= 0 && summary.refined + static_cast<long>(jobs.size()) >= o.limit) break;
-      const std::string& id = r.id;
-      const std::string where = manifest + " (" + id + ")";
-      if (r.shard != shard.name) {  // webdataset: the samples of the tar before are finished first
-        run_batch();
-        close_shard();
-        if (!r.shard.empty()) {
-          shard.name = r.shard;
-          shard.path = ResolveInside(dataset, r.shard, where);
-          shard.index = IndexTar(shard.path);
-        }
-      }
-      if (done.count(id)) {
-        ++summary.skipped;
-        continue;
-      }
-      const auto img2 = r.files.find("img2"), hole = r.files.find("hole");
-      if (img2 == r.files.end() || hole == r.files.end()) throw FileError(manifest, "sample " + id + " lists no img2 or hole file");
-      // A file of the dataset, or a member of the sample's tar, read in place.
-      auto ref = [&](const std::string& rel) {
-        if (shard.name.empty()) return FileRef::File(ResolveInside(dataset, rel, where));
-        const auto m = shard.index.find(rel);
-        if (m == shard.index.end()) throw FileError(shard.path, "has no member " + rel + " (sample " + id + ")");
-        return FileRef{shard.path, m->second.offset, m->second.size, rel};
-      };
-      Job j;
-      j.id = id;
-      j.img2_ref = ref(img2->second);
-      j.hole_ref = ref(hole->second);
-      j.img2 = ReadPhotoRef(j.img2_ref);
-      const cv::Mat1b h = ReadMaskRef(j.hole_ref);
-      if (h.size() != j.img2.size()) throw FileError(j.hole_ref.Describe(), "fill mask and img2 sizes differ");
-      j.hole = h != 0;
-      if (cv::countNonZero(j.hole) == 0) {
-        ++summary.empty;
-        std::fprintf(record, "%s\n", id.c_str());
-        std::fflush(record);
-        continue;
-      }
-      cv::Mat3b input = j.img2.clone();
-      input.setTo(cv::Scalar(0, 0, 0), j.hole);  // the inpainter never sees earlier fills
-      if (o.model) {
-        finish(j, o.model->Fill(input, j.hole / 255, cv::Mat1f(input.size(), 0.f)));
-        continue;
-      }
-      std::string stem = id;
-      for (char& c : stem)
-        if (c == '/') c = '_';
-      j.image = work + "/" + stem + ".image" + img_ext;
-      j.mask = work + "/" + stem + ".mask" + mask_ext;
-      j.out = work + "/" + stem + ".out" + img_ext;
-      auto encode = [](const cv::Mat& m, const std::string& ext) {
-        return ext == ".png" ? EncodePng(m) : EncodeWithPlugin(m, ext);
-      };
-      WriteFileBytes(j.image, encode(input, img_ext));
-      WriteFileBytes(j.mask, encode(j.hole, mask_ext));
-      jobs.push_back(std::move(j));
-      if (o.command.find("{list}") == std::string::npos || static_cast<int>(jobs.size()) >= o.batch) run_batch();
-    }
-    run_batch();
-    close_shard();
-  } catch (...) {
-    std::fclose(record);
-    throw;
+    jobs_.clear();
   }
-  std::fclose(record);
-  fs::remove_all(work, ec);
-  return summary;
+
+  // Only fill pixels change; a file is replaced at once, a tar member with its tar.
+  void Finish(Job& j, const cv::Mat3b& result) {
+    if (result.size() != j.img2.size())
+      throw Error("inpaint: result for sample " + j.id + " is " + std::to_string(result.cols) + "x" +
+                  std::to_string(result.rows) + ", img2 is " + std::to_string(j.img2.cols) + "x" + std::to_string(j.img2.rows));
+    cv::Mat3b refined = j.img2.clone();
+    result.copyTo(refined, j.hole);
+    ++summary_.refined;
+    if (j.img2_ref.IsMember()) {  // recorded once its tar is rewritten
+      shard_.refined[j.img2_ref.member] = EncodePng(refined);
+      shard_.ids.push_back(j.id);
+      return;
+    }
+    WriteFileAtomically(j.img2_ref.path, EncodePng(refined));
+    Record(j.id);
+  }
+
+  const std::string dataset_;
+  const RefinePassOptions& o_;
+  const std::string manifest_, work_, img_ext_, mask_ext_;
+  const bool batched_;  // the command takes a {list} of samples
+  std::FILE* record_ = nullptr;
+  RefineSummary summary_;
+  std::vector<Job> jobs_;
+  OpenShard shard_;
+};
+
+}  // namespace
+
+RefineSummary RefineDataset(const std::string& dataset, const RefinePassOptions& o) {
+  o.Check();
+  return RefineRun(dataset, o).Run();
 }
 
 }  // namespace fa
