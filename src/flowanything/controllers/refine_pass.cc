@@ -178,7 +178,7 @@ class RefineRun {
     if (shard_.name.empty()) return FileRef::File(ResolveInside(dataset_, rel, manifest_ + " (" + id + ")"));
     const auto m = shard_.index.find(rel);
     if (m == shard_.index.end()) throw FileError(shard_.path, "has no member " + rel + " (sample " + id + ")");
-    return FileRef{shard_.path, m->second.offset, m->second.size, rel};
+    return FileRef::Member(shard_.path, m->second);
   }
 
   // Reads the sample, and fills it with the model at once or queues it for the command.

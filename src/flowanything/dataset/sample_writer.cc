@@ -61,9 +61,9 @@ ManifestRecord MakeRecord(const Pair& pair, const SampleInfo& info, const std::v
 }  // namespace
 
 void WriterOptions::Check() const {
-  if (EnumToName(kFlowFormatNames, format)[0] == '?')
+  if (!IsKnownEnum(kFlowFormatNames, format))
     throw OptionError("format", ": not a known format (" + EnumNameList(kFlowFormatNames) + ")");
-  if (EnumToName(kLayoutNames, layout)[0] == '?')
+  if (!IsKnownEnum(kLayoutNames, layout))
     throw OptionError("layout", ": not a known layout (" + EnumNameList(kLayoutNames) + ")");
 }
 

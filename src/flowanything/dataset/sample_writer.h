@@ -20,7 +20,7 @@ namespace fa {
 struct WriterOptions {
   FlowFormat format = FlowFormat::kFlo;
   Layout layout = Layout::kSamples;
-  bool save_depth = false;
+  bool save_depth = false;  // also both views' depth (depth1.pfm, depth2.pfm) of each sample
   bool preview = false;  // also a preview.png sheet (img1, img2, flow colour, masks)
   // format and layout known values; throws fa::OptionError("format" / "layout"). SampleWriter calls it.
   void Check() const;

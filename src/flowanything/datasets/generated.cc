@@ -33,7 +33,7 @@ std::vector<SampleRef> ListGenerated(const std::string& root) {
       if (!index) return FileRef::File(ResolveInside(root, f->second, where));
       const auto m = index->find(f->second);
       if (m == index->end()) throw Error(where + ": " + tar_path + " has no member " + f->second);
-      return FileRef{tar_path, m->second.offset, m->second.size, f->second};
+      return FileRef::Member(tar_path, m->second);
     };
     SampleRef s;
     s.name = "fa/" + l.id;

@@ -60,7 +60,7 @@ void GeneratorOptions::Check() const {
   InRange("objects", objects.pick.max_objects, 0, 254, "in 0..254");
   InRange("min_object_area", objects.pick.min_area_fraction, 0, 1, "in 0..1 (a share of the image)");
   InRange("object_scale", objects.motion_scale, 0, 1e3, "finite, in 0..1000");
-  if (EnumToName(kObjectOrderNames, objects.pick.order)[0] == '?') throw OptionError("object_order", ": not a known order");
+  if (!IsKnownEnum(kObjectOrderNames, objects.pick.order)) throw OptionError("object_order", ": not a known order");
   if (!objects.explicit_own.empty() && objects.pick.max_objects == 0)
     throw OptionError("object_motion", " needs moving objects (objects > 0)");
   for (const auto& [k, m] : objects.explicit_own)
@@ -70,7 +70,7 @@ void GeneratorOptions::Check() const {
   if (!inpainter) throw OptionError("inpaint", ": no filler given");
   InRange("hole_coverage", hole_coverage, 1e-6, 1, "in (0, 1]");
   InRange("max_magnification", max_magnification, 1, 1e6, "at least 1");
-  if (EnumToName(kMissingDepthNames, missing_depth)[0] == '?') throw OptionError("missing_depth", ": not a known policy");
+  if (!IsKnownEnum(kMissingDepthNames, missing_depth)) throw OptionError("missing_depth", ": not a known policy");
   InRange("completion_radius", completion_radius, 0, 64, "in 0..64 px");
   InRange("close_gap", close_gap, 0, 1024, "in 0..1024 plane steps");
   InRange("crack_radius", crack_radius, 0, 8, "in 0..8 px");

@@ -16,6 +16,8 @@ constexpr uint64_t kMaxFlowBytes = uint64_t{1} << 30;
 
 FileRef FileRef::File(const std::string& path) { return FileRef{path, -1, 0, ""}; }
 
+FileRef FileRef::Member(const std::string& tar, const TarMember& m) { return FileRef{tar, m.offset, m.size, m.name}; }
+
 std::string FileRef::Describe() const { return IsMember() ? path + ":" + member : path; }
 
 

@@ -10,6 +10,7 @@
 #include <opencv2/core.hpp>
 
 #include "flowanything/io/flow_formats.h"
+#include "flowanything/io/tar_reader.h"
 
 namespace fa {
 
@@ -20,6 +21,7 @@ struct FileRef {
   std::string member;   // the member's name (members only: messages and the decoder's format)
 
   static FileRef File(const std::string& path);  // a file on disk ("" stays no file)
+  static FileRef Member(const std::string& tar, const TarMember& m);  // a member of the tar at `tar`
   bool empty() const { return path.empty(); }
   bool IsMember() const { return offset >= 0; }
   std::string Describe() const;  // "path" or "path:member"

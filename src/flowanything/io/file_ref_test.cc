@@ -25,7 +25,7 @@ bool Same(const cv::Mat& a, const cv::Mat& b) {
 FileRef MemberRef(const std::string& tar, const std::string& name) {
   const auto index = IndexTar(tar);
   const TarMember& m = index.at(name);
-  return FileRef{tar, m.offset, m.size, name};
+  return FileRef::Member(tar, m);
 }
 
 TEST(FileRef, TarMembersReadAsTheSameFiles) {

@@ -46,4 +46,12 @@ const char* EnumToName(const EnumName<T> (&table)[N], T value) {
   return "?";
 }
 
+// True when `value` is in the table (an enum field set from an out-of-range int is not).
+template <typename T, size_t N>
+bool IsKnownEnum(const EnumName<T> (&table)[N], T value) {
+  for (const EnumName<T>& e : table)
+    if (e.value == value) return true;
+  return false;
+}
+
 }  // namespace fa
