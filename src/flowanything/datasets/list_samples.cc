@@ -71,11 +71,12 @@ const char* DatasetLayout(const std::string& kind) {
 }
 
 std::vector<SampleRef> ListSamples(const std::string& kind, const std::string& root, std::vector<std::string>* notes) {
-  if (!IsDatasetKind(kind)) throw OptionError("data", ": unknown kind '" + kind + "' (" + DatasetKindList() + ")");
+  const KindEntry* entry = Find(kind);
+  if (!entry) throw OptionError("data", ": unknown kind '" + kind + "' (" + DatasetKindList() + ")");
   std::error_code ec;
   if (!std::filesystem::is_directory(root, ec)) throw FileError(root, "not a folder (data kind " + kind + ")");
-  std::vector<SampleRef> v = Find(kind)->list(root, notes);
-  if (v.empty()) throw FileError(root, std::string("holds no samples laid out as ") + DatasetLayout(kind));
+  std::vector<SampleRef> v = entry->list(root, notes);
+  if (v.empty()) throw FileError(root, std::string("holds no samples laid out as ") + entry->layout);
   for (SampleRef& s : v) s.dataset = kind;
   return v;
 }

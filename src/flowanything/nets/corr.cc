@@ -123,19 +123,28 @@ torch::Tensor FusedWindowLookup(const std::vector<torch::Tensor>& volumes, const
   torch::Tensor out = torch::empty({n, levels * win, h, w}, coords.options());
   const float* cp = coords.data_ptr<float>();
   float* op = out.data_ptr<float>();
+  // Per level, once: the data, its size (H_l, W_l) and W_l - 1, H_l - 1 as floats.
   std::vector<const float*> vp;
-  for (const auto& v : volumes) vp.push_back(v.data_ptr<float>());
+  std::vector<int64_t> hls, wls;
+  std::vector<float> wm1s, hm1s;
+  for (const auto& v : volumes) {
+    vp.push_back(v.data_ptr<float>());
+    hls.push_back(v.size(2));
+    wls.push_back(v.size(3));
+    wm1s.push_back(static_cast<float>(v.size(3) - 1));
+    hm1s.push_back(static_cast<float>(v.size(2) - 1));
+  }
   at::parallel_for(0, n * hw, 16, [&](int64_t begin, int64_t end) {
     for (int64_t q = begin; q < end; ++q) {
       const int64_t b = q / hw, p = q % hw;
       const float x = cp[(b * 2) * hw + p], y = cp[(b * 2 + 1) * hw + p];
       float* o = op + b * levels * win * hw + p;
       for (int64_t l = 0; l < levels; ++l) {
-        const int64_t hl = volumes[l].size(2), wl = volumes[l].size(3);
+        const int64_t hl = hls[l], wl = wls[l];
         const float* v = vp[l] + q * hl * wl;
         const float scale = static_cast<float>(int64_t{1} << l);
         const float cx = x / scale, cy = y / scale;
-        const float wm1 = static_cast<float>(wl - 1), hm1 = static_cast<float>(hl - 1);
+        const float wm1 = wm1s[l], hm1 = hm1s[l];
         const float sfx = wm1 / 2, sfy = hm1 / 2;  // ComputeLocationBase::scaling_factor
         for (int64_t a = 0; a < side; ++a) {
           const float gx = 2 * (cx + static_cast<float>(a - r)) / wm1 - 1;  // the official grid
