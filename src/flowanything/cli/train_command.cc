@@ -91,7 +91,7 @@ int RunTrain(TrainArgs& a, CLI::App& c) {
     for (const CLI::Option* opt : c.get_options())
       if (opt->count() > 0 && !opt->get_lnames().empty()) {
         const std::string& n = opt->get_lnames()[0];
-        if (n != "out" && n != "resume" && n != "threads" && n != "workers" && n != "quiet" && n != "help")
+        if (n != "out" && n != "resume" && n != "threads" && n != "workers" && n != "device" && n != "quiet" && n != "help")
           ignored += (ignored.empty() ? "--" : ", --") + n;
       }
     if (!ignored.empty())

@@ -199,9 +199,23 @@ std::vector<uint8_t> PthBytes(const StateDict& state, const std::string& stem) {
   std::vector<PickledTensor> pickled;
   std::vector<std::pair<std::string, torch::Tensor>> storages;  // key -> contiguous bytes
   std::map<const void*, std::string> key_of;                     // StorageImpl -> key
+  // A tensor on another device (a GPU) as the same view of a CPU copy of its whole storage, copied
+  // once per storage: aliases keep sharing one storage, so the file is the one the CPU writes.
+  std::map<const void*, torch::Tensor> host_storage;
+  auto on_host = [&](const torch::Tensor& in) {
+    const torch::Tensor d = in.detach();
+    if (d.device().is_cpu()) return d;
+    auto it = host_storage.find(d.storage().unsafeGetStorageImpl());
+    if (it == host_storage.end()) {
+      const int64_t n = static_cast<int64_t>(d.storage().nbytes() / d.element_size());
+      const torch::Tensor whole = torch::empty({0}, d.options()).set_(d.storage(), 0, {n}, {1});
+      it = host_storage.emplace(d.storage().unsafeGetStorageImpl(), whole.cpu()).first;
+    }
+    return it->second.as_strided(d.sizes(), d.strides(), d.storage_offset());
+  };
   for (const auto& [name, tensor_in] : state.entries) {
     if (!tensor_in.defined()) throw CheckpointError(stem + ": tensor '" + name + "' is undefined");
-    const torch::Tensor t = tensor_in.device().is_cpu() ? tensor_in.detach() : tensor_in.detach().cpu();
+    const torch::Tensor t = on_host(tensor_in);
     const StorageKind* kind = nullptr;
     for (const auto& k : kStorageKinds) {
       if (k.dtype == t.scalar_type()) kind = &k;

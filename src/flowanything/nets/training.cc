@@ -133,7 +133,42 @@ void AdamW::SetState(std::vector<ParamState> state) {
         (s.exp_avg.defined() && (s.exp_avg.sizes() != params_[i].sizes() || s.exp_avg_sq.sizes() != params_[i].sizes())))
       throw std::invalid_argument("AdamW state: entry " + std::to_string(i) + " does not match its parameter's shape");
   }
+  for (size_t i = 0; i < state.size(); ++i) {
+    auto& s = state[i];
+    if (!s.exp_avg.defined() || s.exp_avg.device() == params_[i].device()) continue;
+    s.exp_avg = s.exp_avg.to(params_[i].device());
+    s.exp_avg_sq = s.exp_avg_sq.to(params_[i].device());
+  }
   state_ = std::move(state);
+}
+
+bool LossScaler::Unscale(const std::vector<torch::Tensor>& params) const {
+  torch::NoGradGuard no_grad;
+  std::vector<torch::Tensor> finite;
+  for (const auto& p : params) {
+    if (!p.grad().defined()) continue;
+    p.grad().detach().mul_(1.0 / scale_);  // GradScaler multiplies by the reciprocal too
+    finite.push_back(torch::isfinite(p.grad()).all());
+  }
+  return finite.empty() || torch::stack(finite).all().item<bool>();
+}
+
+void LossScaler::Update(bool found_inf) {
+  if (found_inf) {
+    scale_ *= options_.backoff_factor;
+    growth_tracker_ = 0;
+  } else if (++growth_tracker_ == options_.growth_interval) {
+    scale_ *= options_.growth_factor;
+    growth_tracker_ = 0;
+  }
+}
+
+void LossScaler::SetState(double scale, int64_t growth_tracker) {
+  if (!(scale > 0) || !std::isfinite(scale) || growth_tracker < 0)
+    throw std::invalid_argument("loss scaler state: scale " + std::to_string(scale) + ", growth " +
+                                std::to_string(growth_tracker));
+  scale_ = scale;
+  growth_tracker_ = growth_tracker;
 }
 
 }  // namespace fa::nets

@@ -48,6 +48,37 @@ double OneCycleLr(int64_t step, int64_t total_steps, double max_lr, double pct_s
 // Returns the total norm before clipping; the gradients are scaled in place.
 double ClipGradNorm(const std::vector<torch::Tensor>& params, double max_norm);
 
+// torch.cuda.amp.GradScaler (PyTorch 1.13 / 2.x defaults) for --precision fp16: the loss is
+// multiplied by the scale before backward, the gradients divided by it before clipping; a step
+// whose gradients hold an inf or NaN is skipped and halves the scale, and every `growth_interval`
+// finite steps in a row double it. The state (scale, growth count) goes into checkpoints.
+class LossScaler {
+ public:
+  struct Options {
+    double init_scale = 65536.0;  // 2^16
+    double growth_factor = 2.0;
+    double backoff_factor = 0.5;
+    int64_t growth_interval = 2000;
+  };
+  LossScaler() : LossScaler(Options{}) {}
+  explicit LossScaler(Options options) : options_(options), scale_(options.init_scale) {}
+
+  torch::Tensor Scale(const torch::Tensor& loss) const { return loss * scale_; }
+  // Divides every defined gradient by the scale in place; returns true when all are finite.
+  bool Unscale(const std::vector<torch::Tensor>& params) const;
+  // After the step (taken or skipped): backoff on `found_inf`, else growth every growth_interval.
+  void Update(bool found_inf);
+
+  double scale() const { return scale_; }
+  int64_t growth_tracker() const { return growth_tracker_; }
+  void SetState(double scale, int64_t growth_tracker);  // std::invalid_argument unless scale > 0
+
+ private:
+  Options options_;
+  double scale_;
+  int64_t growth_tracker_ = 0;
+};
+
 struct AdamWOptions {
   double beta1 = 0.9, beta2 = 0.999, eps = 1e-8, weight_decay = 1e-2;
 };
@@ -68,7 +99,8 @@ class AdamW {
     int64_t step = 0;
   };
   const std::vector<ParamState>& state() const { return state_; }
-  // Replaces the state (sizes and shapes checked; std::invalid_argument otherwise).
+  // Replaces the state (sizes and shapes checked; std::invalid_argument otherwise), moved to the
+  // device of its parameter (checkpoints are read on the CPU).
   void SetState(std::vector<ParamState> state);
 
  private:

@@ -1,8 +1,14 @@
 #include "flowanything/torch/distributed.h"
 
+#if defined(FA_WITH_GLOO)
 #include <torch/csrc/distributed/c10d/ProcessGroupGloo.hpp>
+#endif
 #include <torch/csrc/distributed/c10d/TCPStore.hpp>
 #include <torch/torch.h>
+#if defined(FA_WITH_NCCL)
+#include <c10/cuda/CUDAFunctions.h>
+#include <torch/csrc/distributed/c10d/ProcessGroupNCCL.hpp>
+#endif
 
 #include <chrono>
 #include <cstdlib>
@@ -50,13 +56,21 @@ DistributedEnv DistributedEnv::FromEnvironment() {
       if (n >= 1 && n <= e.world_size) e.local_world_size = n;
     }
   }
+  e.local_rank = e.rank % e.local_world_size;
+  if (Env("LOCAL_RANK", &v)) {
+    e.local_rank = EnvInt("LOCAL_RANK", 0, 0, e.world_size - 1);
+  } else if (Env("SLURM_LOCALID", &v) && !std::getenv("WORLD_SIZE")) {
+    e.local_rank = EnvInt("SLURM_LOCALID", 0, 0, e.world_size - 1);
+  }
   if (Env("MASTER_ADDR", &v)) e.master_addr = v;
   e.master_port = EnvInt("MASTER_PORT", 29500, 1, 65535);
   // All processes on this machine when rank 0 is local and nobody said otherwise (the default
   // thread count divides the cores by it).
   if (!std::getenv("LOCAL_WORLD_SIZE") && !std::getenv("SLURM_NTASKS_PER_NODE") &&
-      (e.master_addr == "127.0.0.1" || e.master_addr == "localhost"))
+      (e.master_addr == "127.0.0.1" || e.master_addr == "localhost")) {
     e.local_world_size = e.world_size;
+    if (!std::getenv("LOCAL_RANK") && !std::getenv("SLURM_LOCALID")) e.local_rank = e.rank;
+  }
   e.timeout_s = EnvInt("FLOWANYTHING_DIST_TIMEOUT", 3600, 10, 7 * 24 * 3600);
   if (e.world_size > 1 && !std::getenv("MASTER_ADDR"))
     throw Error("data-parallel run (" + std::to_string(e.world_size) +
@@ -66,10 +80,47 @@ DistributedEnv DistributedEnv::FromEnvironment() {
 
 struct DataParallelGroup::Impl {
   c10::intrusive_ptr<c10d::TCPStore> store;
-  c10::intrusive_ptr<c10d::ProcessGroupGloo> group;
+#if defined(FA_WITH_GLOO)
+  c10::intrusive_ptr<c10d::ProcessGroupGloo> gloo;
+#endif
+#if defined(FA_WITH_NCCL)
+  c10::intrusive_ptr<c10d::ProcessGroupNCCL> nccl;
+#endif
+  torch::Device device = torch::kCPU;  // where the collectives' tensors live
+
+  // `f(group)` on the group in use (the c10d classes share these calls, not a base class in
+  // every LibTorch version: 1.13 c10d::ProcessGroup, 2.x c10d::Backend).
+  template <typename F>
+  void With(F&& f) {
+#if defined(FA_WITH_NCCL)
+    if (nccl) return f(*nccl);
+#endif
+#if defined(FA_WITH_GLOO)
+    f(*gloo);
+#endif
+  }
+  // Runs `op` on tensors on the group's device (copies there and back when needed).
+  template <typename Op>
+  void OnDevice(torch::Tensor& t, Op&& op) {
+    if (t.device() == device) return op(t);
+    torch::Tensor there = t.to(device);
+    op(there);
+    t.copy_(there);
+  }
 };
 
-DataParallelGroup::DataParallelGroup(const DistributedEnv& env) : env_(env), impl_(new Impl) {
+DataParallelGroup::DataParallelGroup(const DistributedEnv& env, const torch::Device& device)
+    : env_(env), impl_(new Impl) {
+#if !defined(FA_WITH_NCCL)
+  if (device.is_cuda())
+    throw Error("data-parallel training on " + device.str() +
+                ": this build has no NCCL (build against a CUDA LibTorch; docs/training.md)");
+#endif
+#if !defined(FA_WITH_GLOO)
+  if (!device.is_cuda())
+    throw Error("data-parallel training on the CPU: this build has no Gloo (its headers were not found; docs/training.md)");
+#endif
+  impl_->device = device;
   const std::chrono::milliseconds timeout(static_cast<int64_t>(env.timeout_s) * 1000);
   const std::string where = env.master_addr + ":" + std::to_string(env.master_port);
   try {
@@ -80,6 +131,16 @@ DataParallelGroup::DataParallelGroup(const DistributedEnv& env) : env_(env), imp
     so.waitWorkers = true;
     so.timeout = timeout;
     impl_->store = c10::make_intrusive<c10d::TCPStore>(env.master_addr, so);
+#if defined(FA_WITH_NCCL)
+    if (device.is_cuda()) {
+      c10::cuda::set_device(device.index());
+      auto options = c10d::ProcessGroupNCCL::Options::create();
+      options->timeout = timeout;
+      impl_->nccl = c10::make_intrusive<c10d::ProcessGroupNCCL>(impl_->store, env.rank, env.world_size, options);
+      return;
+    }
+#endif
+#if defined(FA_WITH_GLOO)
     auto options = c10d::ProcessGroupGloo::Options::create(timeout);
     std::string ifname;
     if (Env("GLOO_SOCKET_IFNAME", &ifname)) {
@@ -89,7 +150,8 @@ DataParallelGroup::DataParallelGroup(const DistributedEnv& env) : env_(env), imp
     } else {
       options->devices.push_back(c10d::ProcessGroupGloo::createDefaultDevice());
     }
-    impl_->group = c10::make_intrusive<c10d::ProcessGroupGloo>(impl_->store, env.rank, env.world_size, options);
+    impl_->gloo = c10::make_intrusive<c10d::ProcessGroupGloo>(impl_->store, env.rank, env.world_size, options);
+#endif
   } catch (const std::exception& ex) {
     throw Error("data-parallel rendezvous at " + where + " (rank " + std::to_string(env.rank) + " of " +
                 std::to_string(env.world_size) + ") failed: " + FirstLine(ex.what()));
@@ -99,18 +161,24 @@ DataParallelGroup::DataParallelGroup(const DistributedEnv& env) : env_(env), imp
 DataParallelGroup::~DataParallelGroup() = default;
 
 void DataParallelGroup::AllreduceSum(torch::Tensor& flat) {
-  std::vector<torch::Tensor> t{flat};
-  impl_->group->allreduce(t)->wait();
+  impl_->OnDevice(flat, [&](torch::Tensor& x) {
+    std::vector<torch::Tensor> t{x};
+    impl_->With([&](auto& g) { g.allreduce(t)->wait(); });
+  });
 }
 
 void DataParallelGroup::Broadcast(std::vector<torch::Tensor>& tensors) {
   for (auto& t : tensors) {
-    std::vector<torch::Tensor> one{t};
-    impl_->group->broadcast(one)->wait();
+    impl_->OnDevice(t, [&](torch::Tensor& x) {
+      std::vector<torch::Tensor> one{x};
+      impl_->With([&](auto& g) { g.broadcast(one)->wait(); });
+    });
   }
 }
 
-void DataParallelGroup::Barrier() { impl_->group->barrier()->wait(); }
+void DataParallelGroup::Barrier() {
+  impl_->With([&](auto& g) { g.barrier()->wait(); });
+}
 
 void OnAllRanks(DataParallelGroup* group, const char* what, const std::function<void()>& f) {
   std::exception_ptr failure;
@@ -132,11 +200,14 @@ StepFigures AverageGradients(DataParallelGroup& group, const std::vector<torch::
                              const StepFigures& mine) {
   torch::NoGradGuard ng;
   std::vector<torch::Tensor> parts;
-  for (const auto& p : params) parts.push_back(p.grad().defined() ? p.grad().reshape(-1) : torch::zeros({p.numel()}));
+  const torch::Device device = params.empty() ? torch::Device(torch::kCPU) : params.front().device();
+  for (const auto& p : params)
+    parts.push_back(p.grad().defined() ? p.grad().reshape(-1) : torch::zeros({p.numel()}, p.options()));
   parts.push_back(torch::tensor({mine.loss, mine.epe, mine.px1, mine.px3, mine.px5, static_cast<double>(mine.skipped),
                                  mine.stop ? 1.0 : 0.0},
                                 torch::kDouble)
-                      .to(torch::kFloat));
+                      .to(torch::kFloat)
+                      .to(device));
   torch::Tensor flat = torch::cat(parts);
   group.AllreduceSum(flat);
   const int64_t ngrad = flat.numel() - 7;

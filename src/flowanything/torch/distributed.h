@@ -4,8 +4,10 @@
 //   SLURM_PROCID, SLURM_NTASKS (+ MASTER_ADDR/PORT)  (srun; see docs/training.md)
 //   LOCAL_WORLD_SIZE / SLURM_NTASKS_PER_NODE          processes on this machine
 // Without WORLD_SIZE / SLURM_NTASKS (or with 1) the run is one process and nothing is opened.
-// GLOO_SOCKET_IFNAME picks the network interface, as in PyTorch. A CUDA build would put
-// ProcessGroupNCCL behind the same class (same c10d API).
+//   LOCAL_RANK / SLURM_LOCALID                        this process's index on its machine (its GPU)
+// GLOO_SOCKET_IFNAME picks the network interface, as in PyTorch. The group is ProcessGroupGloo on
+// the CPU and ProcessGroupNCCL when the run's device is a GPU (builds against a CUDA LibTorch,
+// compiled with FA_WITH_NCCL; NCCL_SOCKET_IFNAME etc. are NCCL's own).
 #pragma once
 
 #include <torch/types.h>
@@ -20,6 +22,7 @@ namespace fa {
 
 struct DistributedEnv {
   int rank = 0, world_size = 1, local_world_size = 1;
+  int local_rank = 0;  // LOCAL_RANK / SLURM_LOCALID, else rank % local_world_size
   std::string master_addr = "127.0.0.1";
   int master_port = 29500;
   // FLOWANYTHING_DIST_TIMEOUT (s, default 3600): how long a collective waits for the slowest rank,
@@ -31,12 +34,14 @@ struct DistributedEnv {
 
 class DataParallelGroup {
  public:
-  // Connects all ranks (blocks until every rank has joined, up to env.timeout_s).
-  explicit DataParallelGroup(const DistributedEnv& env);
+  // Connects all ranks (blocks until every rank has joined, up to env.timeout_s). `device`: the
+  // run's device; a CUDA device selects NCCL (fa::Error in a build without it), the CPU Gloo.
+  DataParallelGroup(const DistributedEnv& env, const torch::Device& device);
   ~DataParallelGroup();
   int rank() const { return env_.rank; }
   int world_size() const { return env_.world_size; }
   // Sums `flat` (one contiguous float tensor) over all ranks in place: the one collective per step.
+  // Tensors on another device than the group's go through a copy (Gloo: CPU, NCCL: the GPU).
   void AllreduceSum(torch::Tensor& flat);
   // Copies rank 0's tensors into every rank's (initial weights).
   void Broadcast(std::vector<torch::Tensor>& tensors);

@@ -26,6 +26,7 @@
 #include "flowanything/nets/memory_policy.h"
 #include "flowanything/nets/raft.h"
 #include "flowanything/nets/tiling.h"
+#include "flowanything/nets/torch_compat.h"
 #include "flowanything/nets/training.h"
 #include "flowanything/torch/distributed.h"
 #include "flowanything/torch/run_folder.h"
@@ -60,7 +61,9 @@ torch::Tensor ValidTensor(const cv::Mat1f& valid) {
 struct BatchTensors {
   torch::Tensor image1, image2, flow, valid;
 };
-BatchTensors ToTensors(const train::Batch& b) {
+// The batch on `device`: on a GPU through pinned host memory, copied asynchronously (the copies
+// queue ahead of the forward pass on the same stream).
+BatchTensors ToTensors(const train::Batch& b, const torch::Device& device) {
   std::vector<torch::Tensor> i1, i2, fl, va;
   for (const auto& s : b.samples) {
     i1.push_back(ImageTensor(s.img1));
@@ -68,7 +71,11 @@ BatchTensors ToTensors(const train::Batch& b) {
     fl.push_back(FlowTensor(s.flow));
     va.push_back(ValidTensor(s.valid));
   }
-  return {torch::stack(i1), torch::stack(i2), torch::stack(fl), torch::stack(va)};
+  auto put = [&](const std::vector<torch::Tensor>& parts) {
+    torch::Tensor t = torch::stack(parts);
+    return device.is_cpu() ? t : t.pin_memory().to(device, /*non_blocking=*/true);
+  };
+  return {put(i1), put(i2), put(fl), put(va)};
 }
 
 torch::Tensor BgrToRgbTensor(const cv::Mat3b& bgr) {
@@ -119,7 +126,7 @@ train::ValLogLine Validate(nets::FlowNet& net, const train::ValidationSet& set, 
     } catch (const std::exception& ex) {
       throw FileError(p.img1.Describe(), "validation: " + FirstLine(ex.what()));
     }
-    const torch::Tensor f = out.flow[0].permute({1, 2, 0}).contiguous();
+    const torch::Tensor f = out.flow[0].permute({1, 2, 0}).cpu().contiguous();
     const cv::Mat2f pred(a.rows, a.cols, reinterpret_cast<cv::Vec2f*>(f.data_ptr<float>()));
     counts.push_back(CountFlowErrors(pred, gt.flow, mask));
   }
@@ -193,6 +200,7 @@ TrainOptions ResolveResume(const TrainOptions& given) {
   o.resume = true;
   if (given.threads > 0) o.threads = given.threads;
   o.workers = given.workers;
+  o.device = given.device;  // checkpoints are the same files on every device
   return o;
 }
 
@@ -226,7 +234,8 @@ class Trainer {
   // the rendezvous, the run folder, threads, data and validation lists, the model (resumed or
   // initialised), agreement on the start, the run files.
   void Setup() {
-    if (env_.world_size > 1) group_ = std::make_unique<DataParallelGroup>(env_);
+    SetupDevice();
+    if (env_.world_size > 1) group_ = std::make_unique<DataParallelGroup>(env_, device_);
     OnAllRanks(group_.get(), "the run folder", [&] {
       if (rank0_) folder_.emplace(o_.out, o_.resume);
     });
@@ -263,35 +272,48 @@ class Trainer {
     return train::BatchLoader(*data_, start_, o_.batch, env_.rank * per_rank_, per_rank_, o_.workers, 2);
   }
 
-  // Forward, sequence loss, backward, (data-parallel) gradient averaging, clipping, and the update
+  // Forward (under autocast with --precision bf16/fp16), sequence loss in float32, backward (of the
+  // scaled loss with fp16), (data-parallel) gradient averaging, unscaling, clipping, and the update
   // at the OneCycle rate, unless the loss or gradient is not finite: then the update is skipped on
-  // every rank (they reduced the same figures), and 20 such steps in a row are an error.
+  // every rank (they reduced the same figures), and 20 such steps in a row are an error. With fp16
+  // a non-finite gradient of a finite loss is the loss scaler's overflow: the step is skipped and
+  // the scale halved, as GradScaler does, and it does not count towards the 20.
   StepResult Step(const train::Batch& batch, bool stop_requested) {
     StepResult r;
     r.lr = nets::OneCycleLr(step_, schedule_total_, o_.lr);
     r.figures.skipped = static_cast<int64_t>(batch.skipped.size());
     r.figures.stop = stop_requested;
     const std::vector<torch::Tensor>& params = opt_->params();
+    bool scaler_overflow = false;
     try {
-      const BatchTensors bt = ToTensors(batch);
+      const BatchTensors bt = ToTensors(batch, device_);
       opt_->ZeroGrad();
-      nets::SequenceLoss l = nets::ComputeSequenceLoss(*net_, net_->Forward(bt.image1, bt.image2, fo_), bt.flow, bt.valid, lo_);
-      l.loss.backward();
+      nets::FlowOutput out;
+      {
+        nets::compat::AutocastScope autocast(device_.type(), amp_dtype_);
+        out = net_->Forward(bt.image1, bt.image2, fo_);
+      }
+      nets::SequenceLoss l = nets::ComputeSequenceLoss(*net_, out, bt.flow, bt.valid, lo_);
+      (scaler_ ? scaler_->Scale(l.loss) : l.loss).backward();
       r.figures.loss = l.loss.item<double>();
       r.figures.epe = l.metrics.epe;
       r.figures.px1 = l.metrics.px1;
       r.figures.px3 = l.metrics.px3;
       r.figures.px5 = l.metrics.px5;
       if (group_) r.figures = AverageGradients(*group_, params, r.figures);
+      if (scaler_) scaler_overflow = !scaler_->Unscale(params);
       r.grad_norm = nets::ClipGradNorm(params, o_.clip > 0 ? o_.clip : 1e30);
     } catch (const c10::Error& ex) {
       throw Error("step " + std::to_string(step_ + 1) + " (" + std::to_string(per_rank_) + " samples of " +
                   std::to_string(o_.crop_h) + "x" + std::to_string(o_.crop_w) + "): " + FirstLine(ex.what()));
     }
-    r.finite = std::isfinite(r.figures.loss) && std::isfinite(r.grad_norm);
+    r.finite = std::isfinite(r.figures.loss) && std::isfinite(r.grad_norm) && !scaler_overflow;
+    if (scaler_) scaler_->Update(!r.finite);
     if (r.finite) {
       opt_->Step(r.lr);
       nonfinite_in_a_row_ = 0;
+    } else if (std::isfinite(r.figures.loss) && scaler_) {
+      // the scaler's overflow (the scale was halved)
     } else if (++nonfinite_in_a_row_ >= 20) {
       throw Error("step " + std::to_string(step_ + 1) + ": 20 steps in a row had a non-finite loss or gradient");
     }
@@ -353,6 +375,10 @@ class Trainer {
     state.samples_seen = step_ * o_.batch;
     state.skipped = skipped_total_;
     state.world_size = env_.world_size;
+    if (scaler_) {
+      state.loss_scale = scaler_->scale();
+      state.loss_scale_growth = scaler_->growth_tracker();
+    }
     folder_->WriteCheckpoint(state, *net_, *opt_, o_.keep_checkpoints);
   }
 
@@ -368,6 +394,26 @@ class Trainer {
  private:
   void Info(const std::string& s) const {
     if (rank0_ && cb_.info) cb_.info(s);
+  }
+
+  // --device and --precision: the device (data-parallel CUDA runs: cuda:LOCAL_RANK unless a GPU is
+  // named) and the autocast type, checked before anything is read or connected.
+  void SetupDevice() {
+    std::string name = o_.device;
+    if (env_.world_size > 1 && (name == "cuda" || (name == "auto" && nets::ResolveDevice("auto").is_cuda())))
+      name = "cuda:" + std::to_string(env_.local_rank);
+    try {
+      device_ = nets::ResolveDevice(name);
+    } catch (const std::invalid_argument& ex) {
+      throw OptionError("device", ": " + FirstLine(ex.what()));
+    }
+    if (o_.precision == "bf16") amp_dtype_ = at::kBFloat16;
+    if (o_.precision == "fp16") {
+      if (!device_.is_cuda())
+        throw OptionError("precision", ": fp16 needs a CUDA device (--device cuda); on the CPU autocast runs in bf16");
+      amp_dtype_ = at::kHalf;
+      scaler_.emplace();
+    }
   }
 
   // Data and validation sets first: a bad spec or folder fails before the model is built.
@@ -397,6 +443,7 @@ class Trainer {
       } catch (const std::invalid_argument& ex) {
         throw OptionError("model", ": " + FirstLine(ex.what()));
       }
+      net_->to(device_);  // initialised on the CPU from the seed: the same weights on every device
       freeze_ = FreezeBn(o_, *net_);
       nets::AdamWOptions ao;
       ao.weight_decay = o_.wd;
@@ -407,6 +454,7 @@ class Trainer {
         const train::CheckpointState st = ReadCheckpoint(cps.back(), *net_, *opt_);
         start_ = st.step;
         skipped_total_ = st.skipped;
+        if (scaler_ && st.loss_scale > 0) scaler_->SetState(st.loss_scale, st.loss_scale_growth);
       } else if (!o_.init.empty()) {
         try {
           nets::LoadWeights(*net_, o_.init);
@@ -425,7 +473,8 @@ class Trainer {
          data_->Describe() + "; batch " + std::to_string(o_.batch) +
          (env_.world_size > 1 ? " over " + std::to_string(env_.world_size) + " processes" : "") + ", crop " +
          std::to_string(o_.crop_h) + "x" + std::to_string(o_.crop_w) + ", " + std::to_string(threads_) +
-         " threads, BatchNorm " + (freeze_ ? "frozen" : "training"));
+         " threads, BatchNorm " + (freeze_ ? "frozen" : "training") +
+         (device_.is_cpu() ? "" : ", on " + device_.str()) + (o_.precision == "fp32" ? "" : ", " + o_.precision));
     for (const std::string& note : data_->Notes()) Info("warning: " + note);
     for (size_t i = 0; i < o_.val.size(); ++i)
       Info("validation set " + o_.val[i].kind + ":" + o_.val[i].path + ": " + std::to_string(val_pairs_[i].size()) +
@@ -444,6 +493,9 @@ class Trainer {
   std::vector<std::vector<SampleRef>> val_pairs_;
   std::shared_ptr<nets::FlowNet> net_;
   std::optional<nets::AdamW> opt_;
+  torch::Device device_ = torch::kCPU;
+  at::ScalarType amp_dtype_ = at::kFloat;    // kFloat: no autocast
+  std::optional<nets::LossScaler> scaler_;  // fp16
   bool freeze_ = false;
   int64_t start_ = 0, step_ = 0, skipped_total_ = 0, nonfinite_in_a_row_ = 0;
   std::vector<nlohmann::json> keep_log_;

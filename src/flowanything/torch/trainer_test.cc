@@ -267,6 +267,40 @@ TEST(Train, BadInputIsAClearError) {
   EXPECT_NE(err.find("cfg.json"), std::string::npos) << err;
 }
 
+// --precision bf16 runs autocast on the CPU: the same run, losses within 2 % of float32's but not
+// equal to them (so autocast is in force), all finite. fp16 without a GPU and a CUDA device in a
+// CPU build are refused by name before anything is written.
+TEST(Train, Bf16AutocastOnTheCpuAndClearErrorsForFp16AndCuda) {
+  FA_REQUIRE_PLUGIN();
+  const std::string data = DemoData(2), dir = MakeTempDir("train_precision");
+  std::string err;
+  ASSERT_EQ(RunCliBinary(Small(data, dir + "/fp32", 3, 2, 2) + " --no-augment", &err), 0) << err;
+  ASSERT_EQ(RunCliBinary(Small(data, dir + "/bf16", 3, 2, 2) + " --no-augment --precision bf16", &err), 0) << err;
+  const auto a = TrainLines(dir + "/fp32"), b = TrainLines(dir + "/bf16");
+  ASSERT_EQ(a.size(), 3u);
+  ASSERT_EQ(b.size(), 3u);
+  bool any_differs = false;
+  for (size_t i = 0; i < 3; ++i) {
+    const double la = a[i]["loss"].get<double>(), lb = b[i]["loss"].get<double>();
+    EXPECT_TRUE(std::isfinite(lb));
+    EXPECT_NEAR(lb, la, 0.02 * std::abs(la)) << "step " << i + 1;
+    any_differs |= la != lb;
+  }
+  EXPECT_TRUE(any_differs) << "bf16 gave float32's losses bit for bit: autocast was not in force";
+  EXPECT_EQ(nlohmann::json::parse(std::ifstream(dir + "/bf16/config.json")).value("precision", ""), "bf16");
+
+  EXPECT_EQ(RunCliBinary(Small(data, dir + "/fp16", 1, 2) + " --precision fp16", &err), 1);
+  EXPECT_NE(err.find("--precision"), std::string::npos) << err;
+  EXPECT_NE(err.find("CUDA"), std::string::npos) << err;
+  EXPECT_FALSE(fs::exists(dir + "/fp16"));
+  EXPECT_EQ(RunCliBinary(Small(data, dir + "/cuda", 1, 2) + " --device cuda", &err), 1);
+  EXPECT_NE(err.find("--device"), std::string::npos) << err;
+  EXPECT_NE(err.find("no CUDA"), std::string::npos) << err;
+  EXPECT_FALSE(fs::exists(dir + "/cuda"));
+  EXPECT_EQ(RunCliBinary(Small(data, dir + "/gpu", 1, 2) + " --device gpu", &err), 1);
+  EXPECT_NE(err.find("'gpu'"), std::string::npos) << err;
+}
+
 TEST(Train, ConfigFileEqualsFlagsAndTheRunWritesItsConfig) {
   FA_REQUIRE_PLUGIN();
   const std::string data = DemoData(2), dir = MakeTempDir("train_cfg");

@@ -104,7 +104,7 @@ ValLogLine ValLogLine::FromJson(const nlohmann::json& j) {
 }
 
 nlohmann::json CheckpointState::ToJson() const {
-  return {{"format", kFormat},
+  nlohmann::json j = {{"format", kFormat},
           {"step", step},
           {"model", model},
           {"lr_next", lr_next},
@@ -114,6 +114,11 @@ nlohmann::json CheckpointState::ToJson() const {
           {"world_size", world_size},
           {"rng", "counter-based: sample k of the run is drawn and augmented from (seed, k); "
                   "the data position is step * batch"}};
+  if (loss_scale > 0) {
+    j["loss_scale"] = loss_scale;
+    j["loss_scale_growth"] = loss_scale_growth;
+  }
+  return j;
 }
 
 CheckpointState CheckpointState::FromJson(const nlohmann::json& j) {
@@ -127,6 +132,8 @@ CheckpointState CheckpointState::FromJson(const nlohmann::json& j) {
   s.samples_seen = j.value("samples_seen", int64_t{0});
   s.skipped = j.value("skipped", int64_t{0});
   s.world_size = j.value("world_size", 1);
+  s.loss_scale = j.value("loss_scale", 0.0);
+  s.loss_scale_growth = j.value("loss_scale_growth", int64_t{0});
   return s;
 }
 

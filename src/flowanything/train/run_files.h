@@ -84,6 +84,10 @@ struct CheckpointState {
   int64_t samples_seen = 0;    // step * batch: the data position
   int64_t skipped = 0;         // samples skipped so far
   int world_size = 1;          // processes of the run when it was written
+  // --precision fp16 only (0 otherwise, and not written): the loss scaler's scale and its count
+  // of finite steps since the last change (nets/training.h LossScaler).
+  double loss_scale = 0;
+  int64_t loss_scale_growth = 0;
 
   nlohmann::json ToJson() const;
   // Throws std::invalid_argument when `j` is not a state of this format.

@@ -27,6 +27,13 @@ const std::set<std::string>& ValidationKinds() {
   return k;
 }
 
+// cpu, cuda, cuda:N (N up to 3 digits) or auto: the syntax only; the plugin checks the machine.
+bool IsDeviceName(const std::string& s) {
+  if (s == "cpu" || s == "cuda" || s == "auto") return true;
+  if (s.size() < 6 || s.size() > 8 || s.compare(0, 5, "cuda:") != 0) return false;
+  return std::all_of(s.begin() + 5, s.end(), [](unsigned char c) { return std::isdigit(c); });
+}
+
 bool IsJsonPath(const std::string& s) { return s.size() > 5 && s.compare(s.size() - 5, 5, ".json") == 0; }
 
 }  // namespace
@@ -152,6 +159,9 @@ void TrainOptions::Check() const {
     throw OptionError("freeze_bn", ": '" + freeze_bn + "' is not auto, yes or no");
   Range("threads", threads, 0, 1024);
   Range("workers", workers, 1, 64);
+  if (!IsDeviceName(device)) throw OptionError("device", ": '" + device + "' is not cpu, cuda, cuda:N or auto");
+  if (precision != "fp32" && precision != "bf16" && precision != "fp16")
+    throw OptionError("precision", ": '" + precision + "' is not fp32, bf16 or fp16");
   Range("checkpoint_every", static_cast<double>(checkpoint_every), 1, 1e9);
   Range("keep_checkpoints", keep_checkpoints, 1, 1000);
   Range("val_every", static_cast<double>(val_every), 0, 1e9);
@@ -188,6 +198,10 @@ const std::vector<TrainField>& TrainFields() {
       {"seed", "Seed of the data order, augmentation and random init", &O::seed},
       {"threads", "LibTorch threads per process (0: cores / local processes)", &O::threads},
       {"workers", "Data-loading threads", &O::workers},
+      {"device", "cpu | cuda | cuda:N | auto (a GPU when this build has CUDA and the machine one); data-parallel CUDA runs\n"
+                 "use one GPU per process (cuda:LOCAL_RANK)", &O::device},
+      {"precision", "fp32 | bf16 (autocast) | fp16 (autocast with a loss scaler; CUDA only); fp32 as the official trainers",
+       &O::precision},
       {"checkpoint_every", "Steps between checkpoints", &O::checkpoint_every},
       {"keep_checkpoints", "Newest checkpoints kept", &O::keep_checkpoints},
       {"val_every", "Steps between validations (0: at the end only)", &O::val_every},

@@ -37,6 +37,9 @@ struct TrainOptions {
   uint64_t seed = 1234;              // data order, augmentation and random init
   int threads = 0;                   // LibTorch intra-op threads (0 = all cores / processes)
   int workers = 2;                   // data-loading threads
+  std::string device = "cpu";        // cpu | cuda | cuda:N | auto (nets/flow_net.h ResolveDevice); data-parallel
+                                     // runs on CUDA take cuda:LOCAL_RANK for "cuda" and "auto"
+  std::string precision = "fp32";    // fp32 | bf16 (autocast, CPU or CUDA) | fp16 (autocast + loss scaler, CUDA only)
   bool augment = true;               // false: centre crops only (--no-augment)
   int64_t checkpoint_every = 1000;   // steps between checkpoints (and at the end)
   int keep_checkpoints = 2;          // newest checkpoints kept (>= 1)
