@@ -6,9 +6,12 @@ thread count given. One implementation per process: both repositories name their
 
   /usr/bin/python3 tools/bench/official_nets.py --impl raft|sea-raft --ref ../shared/ref \
       --models raft,raft-small | sea-raft-s,sea-raft-m --sizes 368x496,440x1024 --threads 1,2 \
-      [--runs 3] [--train-crop 368x496 --train-batch 2 --train-steps 3]
+      [--runs 3] [--train-crop 368x496 --train-batch 2 --train-steps 3] [--device cpu|cuda]
 
 Prints one line per measurement in the format of fa_nets_bench / tools/bench/vs_official.sh.
+--device cuda (tools/device/cuda_check.sh): model and inputs on the GPU, the clock read after
+torch.cuda.synchronize(); PyTorch's default TF32 settings, which are LibTorch's (fa_nets_bench).
+Runs with or without torchvision (SEA-RAFT's ImageNet initialisation is skipped either way).
 """
 import argparse
 import os
@@ -43,7 +46,25 @@ def stub_scipy():
 
 def no_pretrained_resnets():
     # The official ResNet init asks torchvision for ImageNet weights; there is no network here.
-    import torchvision.models as tvm
+    try:
+        import torchvision.models as tvm
+    except ImportError:
+        # No torchvision (a bare PyTorch wheel): ResNetFPN's init then merges an empty dict.
+        tv = types.ModuleType("torchvision")
+        tvm = types.ModuleType("torchvision.models")
+
+        class _NoWeights:
+            def state_dict(self):
+                return {}
+
+        for name in ("resnet18", "resnet34"):
+            setattr(tvm, name, lambda *a, **k: _NoWeights())
+        for name in ("ResNet18_Weights", "ResNet34_Weights"):
+            setattr(tvm, name, types.SimpleNamespace(IMAGENET1K_V1=None))
+        tv.models = tvm
+        sys.modules["torchvision"] = tv
+        sys.modules["torchvision.models"] = tvm
+        return
     for name in ("resnet18", "resnet34"):
         orig = getattr(tvm, name)
         setattr(tvm, name, lambda *a, _o=orig, **k: _o())
@@ -93,11 +114,21 @@ def main():
     ap.add_argument("--train-crop", default="")
     ap.add_argument("--train-batch", type=int, default=2)
     ap.add_argument("--train-steps", type=int, default=3)
+    ap.add_argument("--device", default="cpu")
     a = ap.parse_args()
     import torch
+    dev = torch.device(a.device)
+
+    def sync():
+        if dev.type == "cuda":
+            torch.cuda.synchronize(dev)
+
+    a.sync = sync
+    a.dev = dev
     for model in a.models.split(","):
         torch.manual_seed(0)
         net, iters, _ = build(a.impl, model, os.path.abspath(a.ref))
+        net = net.to(dev)
         for th in [int(t) for t in a.threads.split(",")]:
             torch.set_num_threads(th)
             if a.train_crop:
@@ -108,17 +139,20 @@ def main():
             for size in a.sizes.split(","):
                 h, w = [int(v) for v in size.split("x")]
                 g = torch.Generator().manual_seed(1)
-                img1 = torch.rand(1, 3, h, w, generator=g) * 255
-                img2 = torch.rand(1, 3, h, w, generator=g) * 255
+                img1 = (torch.rand(1, 3, h, w, generator=g) * 255).to(dev)
+                img2 = (torch.rand(1, 3, h, w, generator=g) * 255).to(dev)
                 with torch.no_grad():
                     net(img1, img2, iters=iters, test_mode=True)  # warm-up
+                    sync()
                     times = []
                     for _ in range(a.runs):
                         t0 = time.perf_counter()
                         net(img1, img2, iters=iters, test_mode=True)
+                        sync()
                         times.append((time.perf_counter() - t0) * 1e3)
-                print("official %-11s %5dx%-5d threads %d iters %2d: %8.1f ms/pair (mean of %d), best %8.1f ms" %
-                      (model, h, w, th, iters, sum(times) / len(times), len(times), min(times)), flush=True)
+                print("official %-11s %5dx%-5d threads %d iters %2d: %8.1f ms/pair (mean of %d), best %8.1f ms%s" %
+                      (model, h, w, th, iters, sum(times) / len(times), len(times), min(times),
+                       "" if dev.type == "cpu" else " on %s" % dev), flush=True)
 
 
 def train_step(a, net, model, iters, h, w, th):
@@ -127,12 +161,13 @@ def train_step(a, net, model, iters, h, w, th):
     opt = torch.optim.AdamW(net.parameters(), lr=1e-4, weight_decay=1e-4, eps=1e-8)
     g = torch.Generator().manual_seed(2)
     b = a.train_batch
-    img1 = torch.rand(b, 3, h, w, generator=g) * 255
-    img2 = torch.rand(b, 3, h, w, generator=g) * 255
-    gt = (torch.rand(b, 2, h, w, generator=g) - 0.5) * 20
-    valid = torch.ones(b, h, w)
+    img1 = (torch.rand(b, 3, h, w, generator=g) * 255).to(a.dev)
+    img2 = (torch.rand(b, 3, h, w, generator=g) * 255).to(a.dev)
+    gt = ((torch.rand(b, 2, h, w, generator=g) - 0.5) * 20).to(a.dev)
+    valid = torch.ones(b, h, w, device=a.dev)
     times = []
     for step in range(a.train_steps + 1):
+        a.sync()
         t0 = time.perf_counter()
         opt.zero_grad()
         if a.impl == "raft":
@@ -143,6 +178,7 @@ def train_step(a, net, model, iters, h, w, th):
         loss.backward()
         torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
         opt.step()
+        a.sync()
         if step > 0:  # the first step pays for warm-up
             times.append(time.perf_counter() - t0)
     times.sort()

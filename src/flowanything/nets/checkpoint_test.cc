@@ -202,6 +202,25 @@ TEST(Checkpoint, ModelSaveLoadRoundTrip) {
   }
 }
 
+// Weights saved from the test device are the CPU's file byte for byte (aliased SEA-RAFT storages
+// included): checkpoints are the same files on every device. On the CPU this is the identity; it
+// is a check when FA_TEST_DEVICE names a GPU (tools/device/cuda_check.sh).
+TEST(Checkpoint, SavedFromTheTestDeviceAreTheCpuFiles) {
+  for (const char* name : {"raft-small", "sea-raft-s"}) {
+    torch::manual_seed(3);
+    auto net = MakeFlowNet(name);
+    // The same file name: a .pth records its stem as the archive name.
+    std::filesystem::create_directories(TempDir() / "cpu");
+    std::filesystem::create_directories(TempDir() / "dev");
+    const std::string cpu = (TempDir() / "cpu" / (std::string(name) + ".pth")).string();
+    const std::string dev = (TempDir() / "dev" / (std::string(name) + ".pth")).string();
+    SaveWeights(*net, cpu);
+    net->to(testing::TestDevice());
+    SaveWeights(*net, dev);
+    EXPECT_TRUE(ReadFileBytes(cpu) == ReadFileBytes(dev)) << name << " on " << testing::TestDevice().str();
+  }
+}
+
 // Missing key, extra key, wrong shape: one error naming the file and the keys.
 TEST(Checkpoint, LoadErrorsNameFileAndKeys) {
   auto net = MakeFlowNet("raft-small");

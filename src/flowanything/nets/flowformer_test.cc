@@ -23,6 +23,9 @@
 namespace fa::nets {
 namespace {
 
+using testing::DeviceTol;
+using testing::DevImage;
+using testing::MaxAbs;
 using testing::MaxAbsDiff;
 using testing::RefDir;
 using testing::RefImage;
@@ -71,6 +74,7 @@ void RunForwardReference(const std::string& weights, const std::string& tag, boo
   torch::set_num_threads(1);
   auto net = MakeFlowNet("flowformer++");
   LoadWeights(*net, weights);
+  net->to(testing::TestDevice());
   const auto index = Json(std::string(kModel) + "/forward_index.json");
 
   // Train mode (the list of 12) on sintel with the trace, eval mode for the others; the official
@@ -82,7 +86,7 @@ void RunForwardReference(const std::string& weights, const std::string& tag, boo
     const std::string key = input + "/" + fn;
     auto it = runs.find(key);
     if (it != runs.end()) return it->second;
-    const auto i1 = RefImage(input, 1), i2 = RefImage(input, 2);
+    const auto i1 = DevImage(input, 1), i2 = DevImage(input, 2);
     FlowOutput out;
     if (fn == "ffpp_padded") {
       out = Estimate(*net, i1, i2);  // sintel mode, replicate: visualize_flow.compute_flow
@@ -119,7 +123,7 @@ void RunForwardReference(const std::string& weights, const std::string& tag, boo
     const torch::Tensor ref = Ref(e["file"].get<std::string>());
     ASSERT_EQ(ours.sizes(), ref.sizes()) << e["name"];
     const double diff = MaxAbsDiff(ours, ref);
-    const double tol = low ? 5e-5 : 1e-4;
+    const double tol = DeviceTol(low ? 5e-5 : 1e-4, MaxAbs(ref));
     Report(tag, e["name"], diff, tol);
     EXPECT_LE(diff, tol) << e["name"];
     ++checked;
@@ -135,9 +139,11 @@ void RunForwardReference(const std::string& weights, const std::string& tag, boo
     std::snprintf(a, sizeof a, "iters12_flow_low_itr%02d", k);
     std::snprintf(b, sizeof b, "iters12_delta_flow_itr%02d", k);
     for (const auto& [name, t] : {std::pair<std::string, torch::Tensor>{a, trace.flow_low[k]}, {b, trace.delta_flow[k]}}) {
-      const double diff = MaxAbsDiff(t, Ref(std::string("forward/sintel_alley_128x160/") + name + ".npy"));
-      Report(tag, "sintel_alley_128x160/" + name, diff, 5e-5);
-      EXPECT_LE(diff, 5e-5) << name;
+      const torch::Tensor ref = Ref(std::string("forward/sintel_alley_128x160/") + name + ".npy");
+      const double diff = MaxAbsDiff(t, ref);
+      const double tol = DeviceTol(5e-5, MaxAbs(ref));
+      Report(tag, "sintel_alley_128x160/" + name, diff, tol);
+      EXPECT_LE(diff, tol) << name;
     }
   }
   // Recorded intermediates: max |diff| <= 1e-5 * max |ref|.
@@ -155,7 +161,7 @@ void RunForwardReference(const std::string& weights, const std::string& tag, boo
     const torch::Tensor& ours = inter[name];
     ASSERT_EQ(ours.sizes(), ref.sizes()) << name;
     const double diff = MaxAbsDiff(ours, ref);
-    const double tol = 1e-5 * ref.abs().max().item<double>();
+    const double tol = DeviceTol(1e-5 * MaxAbs(ref), MaxAbs(ref), testing::kGpuIntermediateRel);
     Report(tag, std::string("intermediate ") + name, diff, tol);
     EXPECT_LE(diff, tol) << name;
     ++n_inter;
@@ -186,6 +192,7 @@ TEST(FlowFormerTrainStep, Things) {
   const auto& tr = ref["cfg"]["trainer"];
   auto net = MakeFlowNet("flowformer++");
   LoadWeights(*net, FfppWeights());
+  net->to(testing::TestDevice());
   net->train();
 
   AdamWOptions ao;
@@ -198,7 +205,7 @@ TEST(FlowFormerTrainStep, Things) {
   EXPECT_LE(Rel(lr0, ref["lr_used_for_step0"].get<double>()), 1e-12);
   EXPECT_LE(Rel(OneCycleLr(1, total, max_lr), ref["lr_after_scheduler_step"].get<double>()), 1e-12);
 
-  const testing::TrainBatch b = testing::ReferenceTrainBatch();
+  const testing::TrainBatch b = testing::ReferenceTrainBatch().To(testing::TestDevice());
   LossOptions lo;
   lo.gamma = ref["cfg"]["gamma"].get<double>();
   lo.max_flow = ref["cfg"]["max_flow"].get<double>();
@@ -207,11 +214,11 @@ TEST(FlowFormerTrainStep, Things) {
   ASSERT_EQ(out0.flow_predictions.size(), 12u);
   SequenceLoss l0 = ComputeSequenceLoss(*net, out0, b.flow, b.valid, lo);
   const double loss0 = l0.loss.item<double>();
-  EXPECT_LE(Rel(loss0, ref["loss_step0"].get<double>()), 1e-5) << loss0;
-  EXPECT_LE(Rel(l0.metrics.epe, ref["metrics_step0"]["epe"].get<double>()), 1e-4);
-  EXPECT_NEAR(l0.metrics.px1, ref["metrics_step0"]["1px"].get<double>(), 1e-6);
-  EXPECT_NEAR(l0.metrics.px3, ref["metrics_step0"]["3px"].get<double>(), 1e-6);
-  EXPECT_NEAR(l0.metrics.px5, ref["metrics_step0"]["5px"].get<double>(), 1e-6);
+  EXPECT_LE(Rel(loss0, ref["loss_step0"].get<double>()), DeviceTol(1e-5)) << loss0;
+  EXPECT_LE(Rel(l0.metrics.epe, ref["metrics_step0"]["epe"].get<double>()), DeviceTol(1e-4, 1, 1e-3));
+  EXPECT_NEAR(l0.metrics.px1, ref["metrics_step0"]["1px"].get<double>(), DeviceTol(1e-6, 1, 1e-3));
+  EXPECT_NEAR(l0.metrics.px3, ref["metrics_step0"]["3px"].get<double>(), DeviceTol(1e-6, 1, 1e-3));
+  EXPECT_NEAR(l0.metrics.px5, ref["metrics_step0"]["5px"].get<double>(), DeviceTol(1e-6, 1, 1e-3));
   l0.loss.backward();
 
   // Gradient norms before clipping: relative 1e-3 where above 1e-3 of the largest, absolute 1e-5 of
@@ -223,6 +230,7 @@ TEST(FlowFormerTrainStep, Things) {
   for (const auto& [name, g] : grads_ref.items()) largest = std::max(largest, g.get<double>());
   int compared = 0, large = 0, without = 0;
   double worst_rel = 0;
+  const double grad_rel = DeviceTol(1e-3, 1, testing::kGpuGradRel), grad_abs = DeviceTol(1e-5, 1, 1e-4);
   std::string worst;
   for (const auto& item : net->named_parameters()) {
     const std::string name = "module." + item.key();
@@ -237,11 +245,11 @@ TEST(FlowFormerTrainStep, Things) {
     const double mine = item.value().grad().to(torch::kFloat64).norm().item<double>();
     const double theirs = grads_ref[name].get<double>();
     if (theirs > 1e-3 * largest) {
-      EXPECT_LE(Rel(mine, theirs), 1e-3) << name << ": " << mine << " vs " << theirs;
+      EXPECT_LE(Rel(mine, theirs), grad_rel) << name << ": " << mine << " vs " << theirs;
       if (Rel(mine, theirs) > worst_rel) worst_rel = Rel(mine, theirs), worst = name;
       ++large;
     } else {
-      EXPECT_LE(std::abs(mine - theirs), 1e-5 * largest) << name << ": " << mine << " vs " << theirs;
+      EXPECT_LE(std::abs(mine - theirs), grad_abs * largest) << name << ": " << mine << " vs " << theirs;
     }
     ++compared;
   }
@@ -249,7 +257,7 @@ TEST(FlowFormerTrainStep, Things) {
   EXPECT_GE(large, 50);
 
   const double total_norm = ClipGradNorm(opt.params(), tr["clip"].get<double>());
-  EXPECT_LE(Rel(total_norm, ref["grad_total_norm_before_clip"].get<double>()), 1e-4);
+  EXPECT_LE(Rel(total_norm, ref["grad_total_norm_before_clip"].get<double>()), DeviceTol(1e-4, 1, 1e-3));
   opt.Step(lr0);
   double loss1 = 0;
   {
@@ -262,7 +270,7 @@ TEST(FlowFormerTrainStep, Things) {
               loss0, ref["loss_step0"].get<double>(), Rel(loss0, ref["loss_step0"].get<double>()), total_norm,
               ref["grad_total_norm_before_clip"].get<double>(), loss1, ref1, Rel(loss1, ref1), compared, large,
               worst_rel, worst.c_str());
-  EXPECT_LE(Rel(loss1, ref1), 1e-4);
+  EXPECT_LE(Rel(loss1, ref1), DeviceTol(1e-4, 1, 1e-3));
 }
 
 // ------------------------------------------------------------------------------------------------
@@ -433,8 +441,9 @@ TEST(FlowFormerOnDemand, MatchesAllPairs) {
   cfg.on_demand_chunk = 96;
   FlowFormer net(cfg);
   LoadWeights(net, FfppWeights());
+  net.to(testing::TestDevice());
   net.eval();
-  const torch::Tensor i1 = RefImage("sintel_alley_128x160", 1), i2 = RefImage("sintel_alley_128x160", 2);
+  const torch::Tensor i1 = DevImage("sintel_alley_128x160", 1), i2 = DevImage("sintel_alley_128x160", 2);
   const FlowOutput all = net.Forward(i1, i2);
   ForwardOptions fo;
   fo.corr = CorrImpl::kOnDemand;
@@ -444,9 +453,9 @@ TEST(FlowFormerOnDemand, MatchesAllPairs) {
   for (size_t k = 0; k < all.flow_predictions.size(); ++k)
     worst = std::max(worst, MaxAbsDiff(lean.flow_predictions[k], all.flow_predictions[k]));
   std::printf("FlowFormer++ on-demand vs all-pairs: max |diff| %.3g px over 12 predictions (final |flow| max %.1f)\n", worst,
-              all.flow.abs().max().item<double>());
-  EXPECT_LE(worst, 1e-3);
-  EXPECT_GT(all.flow.abs().max().item<double>(), 1.0);  // a real flow, not zeros on both sides
+              MaxAbs(all.flow));
+  EXPECT_LE(worst, DeviceTol(1e-3, MaxAbs(all.flow)));
+  EXPECT_GT(MaxAbs(all.flow), 1.0);  // a real flow, not zeros on both sides
 }
 
 // Whole-image attentions computed a few query rows at a time (a limit of 1000 scores: every
@@ -461,15 +470,16 @@ TEST(FlowFormerOnDemand, ChunkedAttentionsMatchWhole) {
   FlowFormer chunked(cfg);
   for (FlowFormer* net : {&whole, &chunked}) {
     LoadWeights(*net, FfppWeights());
+    net->to(testing::TestDevice());
     net->eval();
   }
-  const torch::Tensor i1 = RefImage("sintel_alley_128x160", 1), i2 = RefImage("sintel_alley_128x160", 2);
+  const torch::Tensor i1 = DevImage("sintel_alley_128x160", 1), i2 = DevImage("sintel_alley_128x160", 2);
   const FlowOutput a = whole.Forward(i1, i2), b = chunked.Forward(i1, i2);
   double worst = 0;
   for (size_t k = 0; k < a.flow_predictions.size(); ++k)
     worst = std::max(worst, MaxAbsDiff(a.flow_predictions[k], b.flow_predictions[k]));
   std::printf("FlowFormer++ chunked vs whole attentions: max |diff| %.3g px over 12 predictions\n", worst);
-  EXPECT_LE(worst, 1e-4);
+  EXPECT_LE(worst, DeviceTol(1e-4, MaxAbs(a.flow)));
   cfg.max_attention_scores = 0;
   EXPECT_THROW(FlowFormer{cfg}, std::invalid_argument);
 }

@@ -20,6 +20,9 @@
 namespace fa::nets {
 namespace {
 
+using testing::DeviceTol;
+using testing::DevImage;
+using testing::MaxAbs;
 using testing::MaxAbsDiff;
 using testing::RefDir;
 using testing::RefImage;
@@ -79,8 +82,9 @@ void CheckIntermediate(const std::string& model, const std::string& name, const 
   ASSERT_TRUE(ours.defined()) << name;
   const double diff = MaxAbsDiff(ours, ref);
   const double scale = std::max(1.0, ref.abs().max().item<double>());
-  Report(model, name + " (intermediate)", diff, 1e-4 * scale);
-  EXPECT_LE(diff, 1e-4 * scale) << name;
+  const double tol = DeviceTol(1e-4 * scale, scale, testing::kGpuIntermediateRel);
+  Report(model, name + " (intermediate)", diff, tol);
+  EXPECT_LE(diff, tol) << name;
 }
 
 // ------------------------------------------------------------------------------------------------
@@ -93,6 +97,7 @@ void RunRaftReference(const std::string& model, bool small) {
   auto net = std::make_shared<Raft>(cfg);
   ExpectKeysMatch(*net, model, "module.");
   LoadWeights(*net, RefWeights(model + ".pth"));
+  net->to(testing::TestDevice());
   net->eval();
   torch::NoGradGuard no_grad;
 
@@ -103,7 +108,7 @@ void RunRaftReference(const std::string& model, bool small) {
     const std::string key = input + "/" + fn + "/" + std::to_string(iters);
     auto it = runs.find(key);
     if (it != runs.end()) return it->second;
-    const auto i1 = RefImage(input, 1), i2 = RefImage(input, 2);
+    const auto i1 = DevImage(input, 1), i2 = DevImage(input, 2);
     FlowOutput out;
     if (fn == "raft_padded") {
       EstimateOptions eo;
@@ -141,7 +146,7 @@ void RunRaftReference(const std::string& model, bool small) {
     const torch::Tensor ref = testing::LoadNpy(RefDir() + "/" + model + "/" + e["file"].get<std::string>());
     ASSERT_EQ(ours.sizes(), ref.sizes()) << e["name"];
     const double diff = MaxAbsDiff(ours, ref);
-    const double tol = FlowTolerance(n_iter);
+    const double tol = DeviceTol(FlowTolerance(n_iter), MaxAbs(ref));
     Report(model, e["name"], diff, tol);
     EXPECT_LE(diff, tol) << e["name"];
     ++checked;
@@ -182,6 +187,7 @@ void RunSeaRaftReference(const std::string& weights_file) {
   auto net = std::make_shared<SeaRaft>(SeaRaftConfig::Preset("S"));
   ExpectKeysMatch(*net, model, "");
   LoadWeights(*net, RefWeights(weights_file));
+  net->to(testing::TestDevice());
   net->eval();
   torch::NoGradGuard no_grad;
 
@@ -192,7 +198,7 @@ void RunSeaRaftReference(const std::string& weights_file) {
     const std::string key = input + "/" + fn + "/" + std::to_string(iters);
     auto it = runs.find(key);
     if (it != runs.end()) return it->second;
-    const auto i1 = RefImage(input, 1), i2 = RefImage(input, 2);
+    const auto i1 = DevImage(input, 1), i2 = DevImage(input, 2);
     FlowOutput out;
     if (fn == "sea_calc_flow") {
       out = Estimate(*net, i1, i2);  // spring-S: scale -1, iters 4
@@ -229,7 +235,7 @@ void RunSeaRaftReference(const std::string& weights_file) {
     const torch::Tensor ref = testing::LoadNpy(RefDir() + "/" + model + "/" + e["file"].get<std::string>());
     ASSERT_EQ(ours.sizes(), ref.sizes()) << e["name"];
     const double diff = MaxAbsDiff(ours, ref);
-    const double tol = is_info ? kInfoTolerance : FlowTolerance(n_iter);
+    const double tol = DeviceTol(is_info ? kInfoTolerance : FlowTolerance(n_iter), MaxAbs(ref));
     Report(model + (weights_file.find("safetensors") != std::string::npos ? "/st" : "/pth"), e["name"], diff, tol);
     EXPECT_LE(diff, tol) << e["name"];
     ++checked;
@@ -265,9 +271,10 @@ TEST(SeaRaftReference, SFromSafetensors) {
 
 void ExpectOnDemandMatches(FlowNet& net, const std::string& model) {
   torch::set_num_threads(1);
+  net.to(testing::TestDevice());
   net.eval();
   torch::NoGradGuard no_grad;
-  const auto i1 = RefImage("sintel_alley_128x160", 1), i2 = RefImage("sintel_alley_128x160", 2);
+  const auto i1 = DevImage("sintel_alley_128x160", 1), i2 = DevImage("sintel_alley_128x160", 2);
   ForwardTrace ta, tb;
   ForwardOptions a, b;
   a.trace = &ta;
@@ -279,18 +286,22 @@ void ExpectOnDemandMatches(FlowNet& net, const std::string& model) {
   // rounding (different summation order and bilinear-weight arithmetic; the features reach
   // |corr| ~ 100-200, so compare relative to their magnitude).
   const double corr_diff = MaxAbsDiff(ta.corr.at(0), tb.corr.at(0));
-  const double corr_max = ta.corr.at(0).abs().max().item<double>();
-  double flow_diff = 0;
+  const double corr_max = MaxAbs(ta.corr.at(0));
+  double flow_diff = 0, flow_max = 0;
   for (size_t i = 0; i < oa.flow_predictions.size(); ++i) {
     flow_diff = std::max(flow_diff, MaxAbsDiff(oa.flow_predictions[i], ob.flow_predictions[i]));
+    flow_max = std::max(flow_max, MaxAbs(oa.flow_predictions[i]));
   }
+  // On a GPU both paths run there, in other kernels (cuBLAS volume + grid_sample against gathered
+  // dot products): 1e-5 relative for the features, the GPU flow bound for the flows.
+  const double corr_tol = DeviceTol(2e-6 * corr_max, corr_max, 1e-5);
   std::printf("[on-demand] %-16s corr(first lookup) max|diff| %.3g (max|corr| %.3g, rel %.2g); "
               "flow, all %zu predictions: max|diff| %.3g px\n",
               model.c_str(), corr_diff, corr_max, corr_diff / corr_max, oa.flow_predictions.size(), flow_diff);
-  EXPECT_LE(corr_diff, 2e-6 * corr_max);
+  EXPECT_LE(corr_diff, corr_tol);
   // Within the implementation variation the official code itself shows (README: up to 4.4e-5 px
   // for RAFT-small with oneDNN off, 2.3e-5 with 2 threads).
-  EXPECT_LE(flow_diff, 5e-5);
+  EXPECT_LE(flow_diff, DeviceTol(5e-5, flow_max));
   // With autograd on, the on-demand lookup takes its differentiable (gather) path instead.
   torch::Tensor grad_corr;
   {
@@ -305,7 +316,7 @@ void ExpectOnDemandMatches(FlowNet& net, const std::string& model) {
   }
   const double path_diff = MaxAbsDiff(grad_corr, tb.corr.at(0));
   std::printf("[on-demand] %-16s differentiable vs direct lookup: max|diff| %.3g\n", model.c_str(), path_diff);
-  EXPECT_LE(path_diff, 2e-6 * corr_max);
+  EXPECT_LE(path_diff, corr_tol);
 }
 
 TEST(OnDemandCorr, MatchesAllPairsRaft) {
@@ -468,11 +479,10 @@ TEST(Api, RejectsInputsUnder128Px) {
 TEST(Api, FlowEstimatorOnRgbBuffers) {
   FA_REQUIRE_REF();
   const std::string input = "rubberwhale_131x165";
-  cv::Mat a = cv::imread(RefDir() + "/inputs/" + input + "_img1.png"), b;
-  cv::Mat c = cv::imread(RefDir() + "/inputs/" + input + "_img2.png"), d;
-  cv::cvtColor(a, b, cv::COLOR_BGR2RGB);
-  cv::cvtColor(c, d, cv::COLOR_BGR2RGB);
-  const RgbImage im1{b.data, b.cols, b.rows, b.step[0]}, im2{d.data, d.cols, d.rows, d.step[0]};
+  const auto a = fixtures::ReadRgb8(RefDir() + "/inputs/" + input + "_img1.png");
+  const auto b = fixtures::ReadRgb8(RefDir() + "/inputs/" + input + "_img2.png");
+  const RgbImage im1{a.data.data(), a.width, a.height, static_cast<size_t>(a.width) * 3};
+  const RgbImage im2{b.data.data(), b.width, b.height, static_cast<size_t>(b.width) * 3};
   struct Case {
     std::string model, weights, ref_flow, ref_info;
     int iters;
@@ -490,18 +500,19 @@ TEST(Api, FlowEstimatorOnRgbBuffers) {
     o.iters = cs.iters;
     o.threads = 1;
     o.scale = 0;
+    o.device = testing::TestDeviceName();
     const FlowEstimator est(o);
     const FlowField f = est.Estimate(im1, im2);
     ASSERT_EQ(f.width, 165);
     ASSERT_EQ(f.height, 131);
     const auto ref = testing::LoadNpy(RefDir() + "/" + cs.ref_flow);  // (1, 2, H, W)
     const auto ours = torch::from_blob(const_cast<float*>(f.flow.data()), {131, 165, 2}).permute({2, 0, 1}).unsqueeze(0);
-    EXPECT_LE(MaxAbsDiff(ours, ref), 1e-4) << cs.model;
+    EXPECT_LE(MaxAbsDiff(ours, ref), DeviceTol(1e-4, MaxAbs(ref))) << cs.model;
     if (!cs.ref_info.empty()) {
       ASSERT_EQ(f.info.size(), 131u * 165u * 4u);
       const auto ri = testing::LoadNpy(RefDir() + "/" + cs.ref_info);
       const auto oi = torch::from_blob(const_cast<float*>(f.info.data()), {131, 165, 4}).permute({2, 0, 1}).unsqueeze(0);
-      EXPECT_LE(MaxAbsDiff(oi, ri), kInfoTolerance) << cs.model;
+      EXPECT_LE(MaxAbsDiff(oi, ri), DeviceTol(kInfoTolerance, MaxAbs(ri))) << cs.model;
     } else {
       EXPECT_TRUE(f.info.empty());
     }
@@ -543,9 +554,10 @@ void ExpectRaftTrainLoss(const std::string& model, bool small, bool freeze_bn, c
   cfg.small = small;
   auto net = std::make_shared<Raft>(cfg);
   LoadWeights(*net, RefWeights(model + ".pth"));
+  net->to(testing::TestDevice());
   net->train();
   if (freeze_bn) net->FreezeBn();
-  const testing::TrainBatch b = testing::ReferenceTrainBatch();
+  const testing::TrainBatch b = testing::ReferenceTrainBatch().To(testing::TestDevice());
   ForwardOptions fo;
   fo.iters = 12;
   const FlowOutput out = net->Forward(b.image1, b.image2, fo);
@@ -560,7 +572,7 @@ void ExpectRaftTrainLoss(const std::string& model, bool small, bool freeze_bn, c
   const double rel = std::abs(loss.item<double>() - ref) / ref;
   std::printf("[train] %-16s %-24s loss_step0 %.9g vs %.9g (rel %.2g)\n", model.c_str(), json.c_str(),
               loss.item<double>(), ref, rel);
-  EXPECT_LE(rel, 1e-5);
+  EXPECT_LE(rel, DeviceTol(1e-5));
 }
 
 TEST(TrainReference, RaftSmallChairsLoss) {
@@ -583,8 +595,9 @@ TEST(TrainReference, SeaRaftSLoss) {
   torch::set_num_threads(1);
   auto net = std::make_shared<SeaRaft>(SeaRaftConfig::Preset("S"));
   LoadWeights(*net, RefWeights("sea_raft_S_seed0.pth"));
+  net->to(testing::TestDevice());
   net->train();
-  const testing::TrainBatch b = testing::ReferenceTrainBatch();
+  const testing::TrainBatch b = testing::ReferenceTrainBatch().To(testing::TestDevice());
   const FlowOutput out = net->Forward(b.image1, b.image2);
   const auto mag = torch::sum(b.flow * b.flow, 1).sqrt();
   const auto valid = ((b.valid >= 0.5) & (mag < 400)).unsqueeze(1);
@@ -600,7 +613,7 @@ TEST(TrainReference, SeaRaftSLoss) {
   const double rel = std::abs(loss.item<double>() - ref) / ref;
   std::printf("[train] %-16s %-24s loss_step0 %.9g vs %.9g (rel %.2g)\n", "sea_raft_S_seed0", "train_step.json",
               loss.item<double>(), ref, rel);
-  EXPECT_LE(rel, 1e-5);
+  EXPECT_LE(rel, DeviceTol(1e-5));
 }
 
 }  // namespace

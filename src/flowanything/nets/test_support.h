@@ -1,13 +1,11 @@
 // Helpers for fa_nets_test only (header-only; not part of the library): locating and decompressing
-// the reference fixtures, reading .npy and PNG files, comparing tensors.
+// the reference fixtures (read with fixture_io.h), the test device, comparing tensors.
 #pragma once
 
 #include <gtest/gtest.h>
 #include <torch/types.h>
 
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
-
+#include <algorithm>
 #include <cstdint>
 #include <cstdlib>
 #include <cstring>
@@ -19,11 +17,20 @@
 #include <string>
 #include <vector>
 
+#include "flowanything/nets/fixture_io.h"
+#include "flowanything/nets/flow_net.h"
+#include "flowanything/nets/torch_compat.h"
 #include "flowanything/nets/zip.h"
 
 namespace fa::nets::testing {
 
-inline std::string RefDir() { return std::string(FA_SOURCE_DIR) + "/../shared/data/reference"; }
+// $FA_REFERENCE_DIR when set (tools/device/cuda_check.sh: the fixtures it carried), else
+// FA_SOURCE_DIR/../shared/data/reference.
+inline std::string RefDir() {
+  const char* env = std::getenv("FA_REFERENCE_DIR");
+  if (env && *env) return env;
+  return std::string(FA_SOURCE_DIR) + "/../shared/data/reference";
+}
 inline bool HaveRef() { return std::filesystem::is_directory(RefDir()); }
 
 #define FA_REQUIRE_REF()                                                                          \
@@ -70,59 +77,57 @@ inline std::string RefWeights(const std::string& file) {
   return out.string();
 }
 
-// .npy v1.0/v2.0, little-endian float32 ('<f4'), C order.
-inline torch::Tensor LoadNpy(const std::string& path) {
-  const std::vector<uint8_t> b = ReadFileBytes(path);
-  if (b.size() < 10 || std::memcmp(b.data(), "\x93NUMPY", 6) != 0) throw std::runtime_error(path + ": not .npy");
-  const int major = b[6];
-  size_t header_len, start;
-  if (major == 1) {
-    header_len = b[8] | (b[9] << 8);
-    start = 10;
-  } else {
-    header_len = b[8] | (b[9] << 8) | (b[10] << 16) | (static_cast<size_t>(b[11]) << 24);
-    start = 12;
-  }
-  const std::string header(b.begin() + start, b.begin() + start + header_len);
-  if (header.find("'<f4'") == std::string::npos || header.find("'fortran_order': False") == std::string::npos) {
-    throw std::runtime_error(path + ": only little-endian float32 C-order .npy is supported: " + header);
-  }
-  const size_t l = header.find('(', header.find("'shape'"));
-  const size_t r = header.find(')', l);
-  std::vector<int64_t> shape;
-  std::string dims = header.substr(l + 1, r - l - 1);
-  size_t pos = 0;
-  while (pos < dims.size()) {
-    const size_t comma = dims.find(',', pos);
-    const std::string tok = dims.substr(pos, comma == std::string::npos ? std::string::npos : comma - pos);
-    if (tok.find_first_of("0123456789") != std::string::npos) shape.push_back(std::stoll(tok));
-    if (comma == std::string::npos) break;
-    pos = comma + 1;
-  }
-  torch::Tensor t = torch::empty(shape, torch::kFloat32);
-  const size_t nbytes = static_cast<size_t>(t.numel()) * 4;
-  if (start + header_len + nbytes != b.size()) throw std::runtime_error(path + ": size mismatch");
-  std::memcpy(t.data_ptr(), b.data() + start + header_len, nbytes);
-  return t;
-}
-
-// A PNG as (1, 3, H, W) float32 RGB in 0..255.
-inline torch::Tensor LoadRgb(const std::string& path) {
-  cv::Mat bgr = cv::imread(path, cv::IMREAD_COLOR);
-  if (bgr.empty()) throw std::runtime_error(path + ": cannot read image");
-  cv::Mat rgb;
-  cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
-  torch::Tensor t = torch::from_blob(rgb.data, {rgb.rows, rgb.cols, 3}, torch::kUInt8).clone();
-  return t.permute({2, 0, 1}).unsqueeze(0).to(torch::kFloat32).contiguous();
-}
+using fixtures::LoadNpy;
+using fixtures::LoadRgb;
 
 inline torch::Tensor RefImage(const std::string& input, int which) {
   return LoadRgb(RefDir() + "/inputs/" + input + "_img" + std::to_string(which) + ".png");
 }
 
+// The device of the reference tests: $FA_TEST_DEVICE (cpu, cuda, cuda:N; default cpu). Models and
+// inputs go there; results are compared on the CPU. On a GPU, TF32 is turned off (cuDNN allows it
+// by default: 10-bit mantissas in every convolution), so that the comparison is float32 against
+// float32. Tests that check our CPU kernels bit for bit, or the host memory policy, stay on the CPU.
+inline std::string TestDeviceName() {
+  const char* env = std::getenv("FA_TEST_DEVICE");
+  return env && *env ? env : "cpu";
+}
+inline torch::Device TestDevice() {
+  static const torch::Device device = [] {
+    const torch::Device d = ResolveDevice(TestDeviceName());
+    if (!d.is_cpu()) compat::DisableTf32();
+    return d;
+  }();
+  return device;
+}
+inline bool OnGpu() { return !TestDevice().is_cpu(); }
+// RefImage on the test device.
+inline torch::Tensor DevImage(const std::string& input, int which) { return RefImage(input, which).to(TestDevice()); }
+
+// The tolerances of the reference tests on a GPU (docs/networks.md, "The device check"). On the
+// CPU our outputs are bit-identical to the references and the CPU tolerances stand. cuDNN and
+// cuBLAS sum the same float32 products in other orders and with other algorithms (implicit GEMM,
+// Winograd, split-K), so each op is off by ~1e-6 relative instead of 0, and the recurrent
+// iterations feed every flow back into the next correlation lookup: the official code's own CPU
+// variations (2 threads, oneDNN off, float64: up to 4.4e-5 px after 12 iterations, growing with
+// the iteration count; reference README "Tolerances") are the same effect at smaller per-op noise.
+// Bound: max|diff| <= kGpuRel * max(1, max|ref|) for outputs (2e-4: 3.8e-3 px on RAFT-small's 19 px
+// flows, ~10x what ~10x the CPU noise would give), kGpuIntermediateRel for recorded intermediates,
+// kGpuRel relative for losses, kGpuGradRel for per-parameter gradient norms. The [ref] lines print
+// every measured max|diff| beside its bound.
+constexpr double kGpuRel = 2e-4;
+constexpr double kGpuIntermediateRel = 1e-3;
+constexpr double kGpuGradRel = 1e-2;
+// `cpu_tol` on the CPU; on a GPU the larger of it and rel * max(1, scale).
+inline double DeviceTol(double cpu_tol, double scale = 1.0, double rel = kGpuRel) {
+  return OnGpu() ? std::max(cpu_tol, rel * std::max(1.0, scale)) : cpu_tol;
+}
+inline double MaxAbs(const torch::Tensor& t) { return t.detach().abs().max().to(torch::kCPU).item<double>(); }
+
+// Moves both to the CPU in float64 (outputs may live on the test device).
 inline double MaxAbsDiff(const torch::Tensor& a, const torch::Tensor& b) {
   if (a.sizes() != b.sizes()) return 1e30;
-  return (a.to(torch::kFloat64) - b.to(torch::kFloat64)).abs().max().item<double>();
+  return (a.detach().to(torch::kCPU, torch::kFloat64) - b.detach().to(torch::kCPU, torch::kFloat64)).abs().max().item<double>();
 }
 
 inline std::string ReadText(const std::string& path) {
@@ -130,25 +135,8 @@ inline std::string ReadText(const std::string& path) {
   return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
 }
 
-// The batch of the official one-step training references: sintel_alley_128x160 and
-// rubberwhale_128x160, images (N,3,H,W) 0..255, flow (N,2,H,W) from *_flow_gt.npy, valid (N,H,W).
-struct TrainBatch {
-  torch::Tensor image1, image2, flow, valid;
-};
-inline TrainBatch ReferenceTrainBatch() {
-  TrainBatch b;
-  std::vector<torch::Tensor> i1, i2, fl, va;
-  for (const char* name : {"sintel_alley_128x160", "rubberwhale_128x160"}) {
-    i1.push_back(RefImage(name, 1));
-    i2.push_back(RefImage(name, 2));
-    fl.push_back(LoadNpy(RefDir() + "/inputs/" + name + "_flow_gt.npy").permute({2, 0, 1}).unsqueeze(0));
-    va.push_back(LoadNpy(RefDir() + "/inputs/" + name + "_valid.npy").unsqueeze(0));
-  }
-  b.image1 = torch::cat(i1, 0);
-  b.image2 = torch::cat(i2, 0);
-  b.flow = torch::cat(fl, 0).contiguous();
-  b.valid = torch::cat(va, 0);
-  return b;
-}
+// The batch of the official one-step training references (fixture_io.h), on the CPU; .To(TestDevice()).
+using fixtures::TrainBatch;
+inline TrainBatch ReferenceTrainBatch() { return fixtures::ReferenceTrainBatch(RefDir()); }
 
 }  // namespace fa::nets::testing

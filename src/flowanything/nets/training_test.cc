@@ -18,6 +18,7 @@
 namespace fa::nets {
 namespace {
 
+using testing::DeviceTol;
 using testing::RefDir;
 using testing::RefImage;
 using testing::RefWeights;
@@ -41,6 +42,7 @@ void RunOfficialStep(StepCase c) {
   const nlohmann::json& args = ref["args"];
   FlowNet& net = *c.net;
   LoadWeights(net, RefWeights(c.weights));
+  net.to(testing::TestDevice());
   net.train();
   if (c.freeze_bn) net.FreezeBn();
 
@@ -54,7 +56,7 @@ void RunOfficialStep(StepCase c) {
   EXPECT_LE(Rel(lr0, ref["lr_used_for_step0"].get<double>()), 1e-12);
   EXPECT_LE(Rel(OneCycleLr(1, total, max_lr), ref["lr_after_scheduler_step"].get<double>()), 1e-12);
 
-  const testing::TrainBatch b = testing::ReferenceTrainBatch();
+  const testing::TrainBatch b = testing::ReferenceTrainBatch().To(testing::TestDevice());
   LossOptions lo;
   lo.gamma = args["gamma"].get<double>();
   ForwardOptions fo;
@@ -63,16 +65,20 @@ void RunOfficialStep(StepCase c) {
   opt.ZeroGrad();
   SequenceLoss l0 = ComputeSequenceLoss(net, net.Forward(b.image1, b.image2, fo), b.flow, b.valid, lo);
   const double loss0 = l0.loss.item<double>();
-  EXPECT_LE(Rel(loss0, ref["loss_step0"].get<double>()), 1e-5) << loss0;
+  EXPECT_LE(Rel(loss0, ref["loss_step0"].get<double>()), DeviceTol(1e-5)) << loss0;
   if (ref.contains("metrics_step0")) {
-    EXPECT_LE(Rel(l0.metrics.epe, ref["metrics_step0"]["epe"].get<double>()), 1e-4);
-    EXPECT_NEAR(l0.metrics.px1, ref["metrics_step0"]["1px"].get<double>(), 1e-6);
-    EXPECT_NEAR(l0.metrics.px3, ref["metrics_step0"]["3px"].get<double>(), 1e-6);
+    EXPECT_LE(Rel(l0.metrics.epe, ref["metrics_step0"]["epe"].get<double>()), DeviceTol(1e-4, 1, 1e-3));
+    // On a GPU a pixel's error may cross 1 px or 3 px: 1e-3 is ~40 of the batch's 40,960 pixels.
+    EXPECT_NEAR(l0.metrics.px1, ref["metrics_step0"]["1px"].get<double>(), DeviceTol(1e-6, 1, 1e-3));
+    EXPECT_NEAR(l0.metrics.px3, ref["metrics_step0"]["3px"].get<double>(), DeviceTol(1e-6, 1, 1e-3));
   }
   l0.loss.backward();
 
   // Per-parameter gradient norms (the reference's acceptance rule: relative 1e-3 where the norm
-  // is above 1e-3 of the largest, absolute 1e-5 of the largest elsewhere).
+  // is above 1e-3 of the largest, absolute 1e-5 of the largest elsewhere; on a GPU relative
+  // kGpuGradRel and absolute 1e-4 of the largest).
+  const double grad_rel = DeviceTol(1e-3, 1, testing::kGpuGradRel), grad_abs = DeviceTol(1e-5, 1, 1e-4);
+  double worst_rel = 0;
   std::map<const void*, std::string> seen;
   double largest = 0;
   for (const auto& [name, g] : grads_ref.items()) largest = std::max(largest, g.get<double>());
@@ -85,10 +91,11 @@ void RunOfficialStep(StepCase c) {
     const double mine = item.value().grad().norm().item<double>();
     const double theirs = grads_ref[name].get<double>();
     if (theirs > 1e-3 * largest) {
-      EXPECT_LE(Rel(mine, theirs), 1e-3) << name << ": " << mine << " vs " << theirs;
+      EXPECT_LE(Rel(mine, theirs), grad_rel) << name << ": " << mine << " vs " << theirs;
+      worst_rel = std::max(worst_rel, Rel(mine, theirs));
       ++large;
     } else {
-      EXPECT_LE(std::abs(mine - theirs), 1e-5 * largest) << name;
+      EXPECT_LE(std::abs(mine - theirs), grad_abs * largest) << name;
     }
     ++compared;
   }
@@ -96,7 +103,7 @@ void RunOfficialStep(StepCase c) {
   EXPECT_GT(large, compared / 3);
 
   const double total_norm = ClipGradNorm(opt.params(), args["clip"].get<double>());
-  EXPECT_LE(Rel(total_norm, ref["grad_total_norm_before_clip"].get<double>()), 1e-4);
+  EXPECT_LE(Rel(total_norm, ref["grad_total_norm_before_clip"].get<double>()), DeviceTol(1e-4, 1, 1e-3));
   opt.Step(lr0);
 
   torch::Tensor loss1;
@@ -105,10 +112,12 @@ void RunOfficialStep(StepCase c) {
     loss1 = l1.loss.detach();
   }
   const double ref1 = ref["loss_step1"].get<double>();
-  std::printf("[train-step] %-16s %-24s loss0 %.9g (ref %.9g)  loss1 %.9g (ref %.9g, rel %.2g)  |g| %.6g\n",
-              c.model_dir.c_str(), c.step_json.c_str(), loss0, ref["loss_step0"].get<double>(), loss1.item<double>(),
-              ref1, Rel(loss1.item<double>(), ref1), total_norm);
-  EXPECT_LE(Rel(loss1.item<double>(), ref1), 1e-4);
+  std::printf("[train-step] %-16s %-24s loss0 %.9g (ref %.9g, rel %.2g)  loss1 %.9g (ref %.9g, rel %.2g)  |g| %.6g  "
+              "grad norms: worst rel %.2g (tol %.0e)\n",
+              c.model_dir.c_str(), c.step_json.c_str(), loss0, ref["loss_step0"].get<double>(),
+              Rel(loss0, ref["loss_step0"].get<double>()), loss1.item<double>(), ref1, Rel(loss1.item<double>(), ref1),
+              total_norm, worst_rel, grad_rel);
+  EXPECT_LE(Rel(loss1.item<double>(), ref1), DeviceTol(1e-4, 1, 1e-3));
 
   // BatchNorm running statistics after the two train-mode forwards (unchanged when frozen).
   const StateDict sd = ModuleStateDict(net);
@@ -120,7 +129,7 @@ void RunOfficialStep(StepCase c) {
     const double mine = t->to(torch::kDouble).sum().item<double>();
     const double theirs = value.get<double>();
     // The reference stores the sum of each buffer.
-    EXPECT_LE(std::abs(mine - theirs), 1e-5 * std::max(1.0, std::abs(theirs))) << key;
+    EXPECT_LE(std::abs(mine - theirs), DeviceTol(1e-5, 1, 1e-4) * std::max(1.0, std::abs(theirs))) << key;
     ++buffers;
   }
   EXPECT_EQ(buffers, static_cast<int>(ref["bn_buffers_after_two_forwards"].size()));

@@ -10,11 +10,26 @@
 //   PREFIX-MODEL-HxW-tN.json (LibTorch's profiler; tools/bench/profile_ops.py sums it per op)
 //   fa_nets_bench --save-dir DIR [--models ...]   saves each model's random weights (.pth + .safetensors)
 //   fa_nets_bench --convert IN OUT                 reads a checkpoint and writes it (.pth or .safetensors)
+//   --device cpu|cuda|cuda:N (cpu): where the timed passes run; on a GPU the inputs are made there,
+//   the clock is read after torch::cuda::synchronize(), and --threads only sets the host threads
+//   (TF32 as LibTorch's defaults, which are PyTorch's: cuDNN on, matmul off)
+//   fa_nets_bench --train-steps N [--model raft-small] [--device cuda] [--ref-dir DIR] [--lr 1e-4]
+//                 [--iters N] [--threads T]
+//                 N steps of the real training machinery (nets/training.h, as torch/trainer.cc's Step:
+//                 ComputeSequenceLoss, backward, ClipGradNorm 1.0, AdamW wd 1e-4 eps 1e-8 at the
+//                 OneCycle rate of N + 100 steps) from random weights (seed 0, made on the CPU, so
+//                 every device starts alike) on the batch of the one-step training references
+//                 (sintel_alley_128x160 + rubberwhale_128x160 with ground truth; DIR default
+//                 $FA_REFERENCE_DIR, else ../shared/data/reference of the source tree). One line per
+//                 step (loss, EPE, grad norm, lr, ms) and a summary: the loss should go down
 #include <sys/resource.h>
 #include <torch/csrc/autograd/profiler_legacy.h>
 #include <torch/torch.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
+#include <cstdlib>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -25,8 +40,11 @@
 
 #include "flowanything/nets/checkpoint.h"
 #include "flowanything/nets/corr.h"
+#include "flowanything/nets/fixture_io.h"
 #include "flowanything/nets/flow_ops.h"
 #include "flowanything/nets/flow_net.h"
+#include "flowanything/nets/torch_compat.h"
+#include "flowanything/nets/training.h"
 
 namespace {
 
@@ -67,6 +85,89 @@ double Ms(std::chrono::steady_clock::time_point a, std::chrono::steady_clock::ti
   return std::chrono::duration<double, std::milli>(b - a).count();
 }
 
+// "" on the CPU; on a GPU whether cuDNN convolutions and cuBLAS matrix products may use TF32.
+std::string Tf32Note(const torch::Device& device) {
+  if (device.is_cpu()) return "";
+  return std::string("; TF32 cuDNN ") + (at::globalContext().allowTF32CuDNN() ? "on" : "off") + ", matmul " +
+         (at::globalContext().allowTF32CuBLAS() ? "on" : "off");
+}
+
+// Waits for the device's queued work (a no-op on the CPU), so that the clock reads finished work.
+void Sync(const torch::Device& device) {
+  if (device.is_cuda()) torch::cuda::synchronize(device.index() < 0 ? -1 : device.index());
+}
+
+struct TrainArgs {
+  int steps = 0;
+  std::string model = "raft-small", ref_dir;
+  double lr = 1e-4;  // 4e-4 (chairs) works too, less smoothly from random weights
+  int iters = 0;  // 0: RAFT 12, SEA-RAFT its preset's
+  int threads = 1;
+};
+
+// `steps` training steps on the reference batch (see the usage above); returns 0 when the loss
+// went down (mean of the last 5 steps below the mean of the first 5), 1 otherwise.
+int Train(const TrainArgs& a, const torch::Device& device) {
+  namespace nets = fa::nets;
+  torch::set_num_threads(a.threads);
+  std::string dir = a.ref_dir;
+  if (dir.empty()) {
+    const char* env = std::getenv("FA_REFERENCE_DIR");
+    dir = env && *env ? std::string(env) : std::string(FA_SOURCE_DIR) + "/../shared/data/reference";
+  }
+  const nets::fixtures::TrainBatch b = nets::fixtures::ReferenceTrainBatch(dir).To(device);
+  torch::manual_seed(0);
+  auto net = nets::MakeFlowNet(a.model);  // on the CPU: the same initial weights on every device
+  net->to(device);
+  net->train();
+  const bool sea = a.model.rfind("sea-raft", 0) == 0;
+  nets::ForwardOptions fo;
+  fo.iters = a.iters > 0 ? a.iters : (sea ? net->DefaultIters() : 12);
+  nets::LossOptions lo;
+  lo.gamma = sea ? 0.85 : 0.8;  // train_raft.sh / SEA-RAFT's configs
+  nets::AdamWOptions ao;
+  ao.weight_decay = 1e-4;
+  ao.eps = 1e-8;
+  nets::AdamW opt(net->UniqueParameters(), ao);
+  const int64_t total = a.steps + 100;  // the official trainers' num_steps + 100
+  std::printf("# train %s on %s: batch %lld x %lldx%lld (reference batch), %d iterations, lr %.3g OneCycle over %lld, "
+              "clip 1.0, AdamW wd 1e-4; libtorch %s%s\n",
+              a.model.c_str(), device.str().c_str(), static_cast<long long>(b.image1.size(0)),
+              static_cast<long long>(b.image1.size(2)), static_cast<long long>(b.image1.size(3)), fo.iters, a.lr,
+              static_cast<long long>(total), TORCH_VERSION, Tf32Note(device).c_str());
+  std::vector<double> losses;
+  double ms_total = 0;
+  for (int step = 0; step < a.steps; ++step) {
+    const double lr = nets::OneCycleLr(step, total, a.lr);
+    Sync(device);
+    const auto t0 = std::chrono::steady_clock::now();
+    opt.ZeroGrad();
+    const nets::FlowOutput out = net->Forward(b.image1, b.image2, fo);
+    nets::SequenceLoss l = nets::ComputeSequenceLoss(*net, out, b.flow, b.valid, lo);
+    l.loss.backward();
+    const double loss = l.loss.item<double>();
+    const double gnorm = nets::ClipGradNorm(opt.params(), 1.0);
+    opt.Step(lr);
+    Sync(device);
+    const double ms = Ms(t0, std::chrono::steady_clock::now());
+    if (step > 0) ms_total += ms;  // the first step pays for the warm-up
+    losses.push_back(loss);
+    std::printf("train step %3d loss %10.5f epe %8.4f 1px %.4f |g| %9.3f lr %.3e %8.1f ms\n", step + 1, loss,
+                l.metrics.epe, l.metrics.px1, gnorm, lr, ms);
+    std::fflush(stdout);
+    if (!std::isfinite(loss)) break;
+  }
+  const size_t n = losses.size(), k = std::min<size_t>(5, n);
+  double first = 0, last = 0;
+  for (size_t i = 0; i < k; ++i) first += losses[i] / k, last += losses[n - k + i] / k;
+  const bool down = n >= 2 && std::isfinite(last) && last < first;
+  std::printf("train summary: %s on %s, %zu steps: loss %.5f -> %.5f (mean of first %zu %.5f, last %zu %.5f): %s; "
+              "%.1f ms/step after the first\n",
+              a.model.c_str(), device.str().c_str(), n, n ? losses.front() : 0.0, n ? losses.back() : 0.0, k, first, k,
+              last, down ? "down" : "NOT DOWN", n > 1 ? ms_total / static_cast<double>(n - 1) : 0.0);
+  return down ? 0 : 1;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -76,8 +177,9 @@ int main(int argc, char** argv) {
   std::vector<std::string> checkpoints;
   int runs = 3;
   bool on_demand = false;
-  std::string save_dir, profile;
+  std::string save_dir, profile, device_name = "cpu";
   bool lookup = false;
+  TrainArgs train;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto next = [&]() -> std::string {
@@ -106,6 +208,18 @@ int main(int argc, char** argv) {
       profile = next();
     } else if (a == "--save-dir") {
       save_dir = next();
+    } else if (a == "--device") {
+      device_name = next();
+    } else if (a == "--train-steps") {
+      train.steps = std::stoi(next());
+    } else if (a == "--model") {
+      train.model = next();
+    } else if (a == "--ref-dir") {
+      train.ref_dir = next();
+    } else if (a == "--lr") {
+      train.lr = std::stod(next());
+    } else if (a == "--iters") {
+      train.iters = std::stoi(next());
     } else if (a == "--convert") {
       const std::string in = next(), out = next();
       const auto sd = fa::nets::ReadCheckpoint(in);
@@ -118,7 +232,25 @@ int main(int argc, char** argv) {
       return 0;
     } else {
       std::fprintf(stderr, "usage: %s [--models a,b] [--sizes HxW,..] [--threads 1,2] [--runs N] [--on-demand] "
-                           "[--checkpoint FILE]...\n", argv[0]);
+                           "[--device cpu|cuda] [--checkpoint FILE]...\n"
+                           "       %s --train-steps N [--model M] [--device D] [--ref-dir DIR] [--lr X] [--iters N]\n",
+                   argv[0], argv[0]);
+      return 2;
+    }
+  }
+  torch::Device device = torch::kCPU;
+  try {
+    device = fa::nets::ResolveDevice(device_name);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "fa_nets_bench: %s\n", e.what());
+    return 2;
+  }
+  if (train.steps > 0) {
+    if (!threads.empty()) train.threads = threads.front();
+    try {
+      return Train(train, device);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "fa_nets_bench --train-steps: %s\n", e.what());
       return 2;
     }
   }
@@ -163,8 +295,8 @@ int main(int argc, char** argv) {
     }
     return 0;
   }
-  std::printf("# fa_nets_bench: libtorch %s, random weights, eval mode, no grad; SEA-RAFT at scale 0\n",
-              TORCH_VERSION);
+  std::printf("# fa_nets_bench: libtorch %s, random weights, eval mode, no grad; SEA-RAFT at scale 0; device %s%s\n",
+              TORCH_VERSION, device.str().c_str(), Tf32Note(device).c_str());
   for (const auto& model : models) {
     auto net = fa::nets::MakeFlowNet(model);
     net->eval();
@@ -181,8 +313,9 @@ int main(int argc, char** argv) {
     for (const auto& size : sizes) {
       const auto hw = Split(size, 'x');
       const int64_t h = std::stoll(hw.at(0)), w = std::stoll(hw.at(1));
-      const auto img1 = torch::rand({1, 3, h, w}) * 255;
-      const auto img2 = torch::rand({1, 3, h, w}) * 255;
+      const auto img1 = (torch::rand({1, 3, h, w}) * 255).to(device);
+      const auto img2 = (torch::rand({1, 3, h, w}) * 255).to(device);
+      net->to(device);  // after the checkpoint round trip, which runs on the CPU
       for (int th : threads) {
         fa::nets::EstimateOptions eo;
         eo.threads = th;
@@ -190,18 +323,21 @@ int main(int argc, char** argv) {
         eo.corr = on_demand ? fa::nets::CorrImpl::kOnDemand : fa::nets::CorrImpl::kAllPairs;
         ResetPeak();
         fa::nets::Estimate(*net, img1, img2, eo);  // warm-up
+        Sync(device);
         double best = 1e300, total = 0;
         for (int r = 0; r < runs; ++r) {
           auto a = std::chrono::steady_clock::now();
           fa::nets::Estimate(*net, img1, img2, eo);
+          Sync(device);
           auto b = std::chrono::steady_clock::now();
           best = std::min(best, Ms(a, b));
           total += Ms(a, b);
         }
         std::printf("%-11s %5lldx%-5lld threads %d iters %2d corr %-9s: %8.1f ms/pair (mean of %d), best %8.1f ms, "
-                    "peak RSS %7.1f MiB\n",
+                    "peak RSS %7.1f MiB%s\n",
                     model.c_str(), static_cast<long long>(h), static_cast<long long>(w), th, net->DefaultIters(),
-                    on_demand ? "on-demand" : "all-pairs", total / runs, runs, best, PeakRssMiB());
+                    on_demand ? "on-demand" : "all-pairs", total / runs, runs, best, PeakRssMiB(),
+                    device.is_cpu() ? "" : (" on " + device.str()).c_str());
         std::fflush(stdout);
         if (!profile.empty()) {
           const std::string file = profile + "-" + model + "-" + size + "-t" + std::to_string(th) + ".json";
