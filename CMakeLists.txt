@@ -155,8 +155,20 @@ if(FLOWANYTHING_WITH_TORCH)
   find_path(GLOO_INCLUDE_DIR gloo/algorithm.h HINTS ${TORCH_INCLUDE_DIRS})
   string(FIND "${TORCH_LIBRARIES}" "torch_cuda" fa_torch_cuda_at)
   if(TORCH_CUDA_LIBRARIES OR NOT fa_torch_cuda_at EQUAL -1)
-    target_compile_definitions(flowanything_torch PRIVATE FA_WITH_NCCL USE_C10D_NCCL)
-    message(STATUS "LibTorch has CUDA: data-parallel CUDA runs use ProcessGroupNCCL")
+    # ProcessGroupNCCL.hpp includes nccl.h, which LibTorch does not ship: libnccl-dev, the CUDA
+    # toolkit's folders, $NCCL_HOME, or the nvidia-nccl wheel beside torch (NCCL_INCLUDE_DIR wins).
+    execute_process(COMMAND python3 -c "import nvidia.nccl, os; print(os.path.join(list(nvidia.nccl.__path__)[0], 'include'))"
+                    OUTPUT_VARIABLE fa_pip_nccl_include OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+    find_path(NCCL_INCLUDE_DIR nccl.h HINTS ${TORCH_INCLUDE_DIRS} $ENV{NCCL_HOME}/include ${fa_pip_nccl_include}
+              ${CUDAToolkit_INCLUDE_DIRS} /usr/local/cuda/include)
+    if(NCCL_INCLUDE_DIR)
+      target_include_directories(flowanything_torch PRIVATE ${NCCL_INCLUDE_DIR})
+      target_compile_definitions(flowanything_torch PRIVATE FA_WITH_NCCL USE_C10D_NCCL)
+      message(STATUS "LibTorch has CUDA: data-parallel CUDA runs use ProcessGroupNCCL (nccl.h in ${NCCL_INCLUDE_DIR})")
+    else()
+      message(WARNING "LibTorch has CUDA but nccl.h was not found (set NCCL_INCLUDE_DIR): one GPU per run, no "
+                      "data-parallel CUDA runs in this build")
+    endif()
     if(NOT GLOO_INCLUDE_DIR)
       message(WARNING "gloo headers not found: data-parallel training on the CPU is off in this build")
     endif()

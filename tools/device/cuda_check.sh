@@ -95,7 +95,7 @@ stage() {
 }
 
 do_env() {
-  echo "host: $(hostname) $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //')"
+  echo "host: $(hostname 2>/dev/null || cat /proc/sys/kernel/hostname) $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //')"
   command -v nvidia-smi >/dev/null && nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader
   "$PYTHON" -c 'import torch, sys; print("python", sys.version.split()[0], "torch", torch.__version__, "cuda", torch.version.cuda,
     "cudnn", torch.backends.cudnn.version() if torch.backends.cudnn.is_available() else None,
@@ -166,6 +166,11 @@ do_train() {
   "$BUILD_DIR/fa_nets_bench" --train-steps "$TRAIN_STEPS" --model "$TRAIN_MODEL" --device "$DEVICE" --threads "$(nproc)"
 }
 
+do_train_amp() {  # the same steps under autocast: fp16 with the loss scaler (GPU only)
+  "$BUILD_DIR/fa_nets_bench" --train-steps "$TRAIN_STEPS" --model "$TRAIN_MODEL" --device "$DEVICE" --threads "$(nproc)" \
+    --precision fp16
+}
+
 do_train_cpu() {
   "$BUILD_DIR/fa_nets_bench" --train-steps "$CPU_TRAIN_STEPS" --model "$TRAIN_MODEL" --device cpu --threads "$(nproc)"
 }
@@ -217,14 +222,15 @@ curves = {}
 for l in lines("train.log"):
     if l.startswith("train summary"):
         print(l)
-    m = re.match(r"# train (\S+) on (\S+):", l)
+    m = re.match(r"# train (\S+) on (\S+): precision (\w+)", l)
     if m:
-        cur = curves.setdefault(m.group(2), [])
+        cur = curves.setdefault(m.group(2) + ("" if m.group(3) == "fp32" else " " + m.group(3)), [])
     m = re.match(r"train step\s+(\d+) loss\s+(\S+)", l)
     if m:
         cur.append(float(m.group(2)))
-if len(curves) == 2:
-    (da, a), (db, b) = curves.items()
+fp32 = [(k, v) for k, v in curves.items() if " " not in k]
+if len(fp32) == 2:
+    (da, a), (db, b) = fp32
     n = min(len(a), len(b))
     if n:
         rel = max(abs(x - y) / max(abs(y), 1e-30) for x, y in zip(a[:n], b[:n]))
@@ -271,7 +277,7 @@ run_check() {
     chmod +x "$BUILD_DIR/shim/xz"
     export PATH=$BUILD_DIR/shim:$PATH
   fi
-  export -f do_env do_configure do_build do_test do_timing do_train do_train_cpu
+  export -f do_env do_configure do_build do_test do_timing do_train do_train_amp do_train_cpu
   local B="$OUTDIR/build.log" T="$OUTDIR/test.log" M="$OUTDIR/timing.log" R="$OUTDIR/train.log"
   rm -f "$B" "$T" "$M" "$R"
   echo "# tools/device/cuda_check.sh run: device $DEVICE, $(date -u +%FT%TZ), budget ${BUDGET_S}s" | tee "$OUTDIR/summary.txt"
@@ -282,6 +288,7 @@ run_check() {
   if [ $built = 1 ]; then
     stage test "$T" "${TEST_LIMIT_S:-240}" do_test
     stage train "$R" 120 do_train
+    [ "$DEVICE" != cpu ] && stage train-fp16 "$R" 120 do_train_amp
     [ "$DEVICE" != cpu ] && stage train-cpu "$R" 120 do_train_cpu
   else
     note "test, train     SKIPPED: no build"

@@ -97,6 +97,7 @@ int RunTrain(TrainArgs& a, CLI::App& c) {
     if (!ignored.empty())
       std::fprintf(stderr, "flowanything: --resume uses %s/config.json; ignored: %s\n", o.out.c_str(), ignored.c_str());
   }
+  if (o.resume && !c.count("--device")) o.device.clear();  // the run's own device, unless --device says
   if (!o.resume) o.Check();  // on resume the run folder's config.json is checked instead
   std::string why;
   if (!train::TrainingAvailable(&why)) throw Error("train needs the LibTorch plugin: " + why);

@@ -58,8 +58,9 @@ torch::Device ResolveDevice(const std::string& name) {
     index = std::stoll(name.substr(5));
   if (index < 0) throw std::invalid_argument("device '" + name + "' is not cpu, cuda, cuda:N or auto");
   if (!built)
-    throw std::invalid_argument("device '" + name + "': this LibTorch build has no CUDA (Debian's libtorch-dev is CPU "
-                                "only; build against a CUDA LibTorch, docs/networks.md), use cpu");
+    throw std::invalid_argument("device '" + name + "': no CUDA: this LibTorch build has none, or the machine no CUDA "
+                                "device or driver (Debian's libtorch-dev is CPU only; build against a CUDA LibTorch, "
+                                "docs/networks.md), use cpu");
   if (index >= count)
     throw std::invalid_argument("device '" + name + "': this machine has " + std::to_string(count) + " CUDA device(s)");
   return torch::Device(torch::kCUDA, static_cast<c10::DeviceIndex>(index));

@@ -404,7 +404,7 @@ TEST(Api, ResolveDevice) {
         ResolveDevice(cuda);
         ADD_FAILURE() << cuda << " accepted without CUDA";
       } catch (const std::invalid_argument& e) {
-        EXPECT_NE(std::string(e.what()).find("this LibTorch build has no CUDA"), std::string::npos) << e.what();
+        EXPECT_NE(std::string(e.what()).find("no CUDA: this LibTorch build has none"), std::string::npos) << e.what();
       }
     }
   } else {

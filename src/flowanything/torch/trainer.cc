@@ -3,6 +3,7 @@
 // loader threads -> forward in train mode -> sequence loss -> backward -> (data-parallel: one
 // allreduce of the gradients and the step's figures) -> clip -> AdamW at the OneCycle rate.
 // Checkpoints hold everything a resume needs; only rank 0 writes files.
+#include <torch/cuda.h>
 #include <torch/torch.h>
 
 #include <algorithm>
@@ -200,7 +201,7 @@ TrainOptions ResolveResume(const TrainOptions& given) {
   o.resume = true;
   if (given.threads > 0) o.threads = given.threads;
   o.workers = given.workers;
-  o.device = given.device;  // checkpoints are the same files on every device
+  if (!given.device.empty()) o.device = given.device;  // checkpoints are the same files on every device
   return o;
 }
 
@@ -308,7 +309,14 @@ class Trainer {
                   std::to_string(o_.crop_h) + "x" + std::to_string(o_.crop_w) + "): " + FirstLine(ex.what()));
     }
     r.finite = std::isfinite(r.figures.loss) && std::isfinite(r.grad_norm) && !scaler_overflow;
-    if (scaler_) scaler_->Update(!r.finite);
+    if (scaler_) {
+      scaler_->Update(!r.finite);
+      // GradScaler would halve the scale forever when the gradients are not finite at any scale
+      // (a NaN from the backward pass itself); at 2^-24 that is the case, whatever the loss.
+      if (scaler_->scale() < std::ldexp(1.0, -24))
+        throw Error("step " + std::to_string(step_ + 1) + ": the fp16 loss scale fell below 2^-24: the gradients are not "
+                    "finite at any scale; try --precision bf16 or fp32");
+    }
     if (r.finite) {
       opt_->Step(r.lr);
       nonfinite_in_a_row_ = 0;
@@ -400,8 +408,10 @@ class Trainer {
   // named) and the autocast type, checked before anything is read or connected.
   void SetupDevice() {
     std::string name = o_.device;
+    // One GPU per process: cuda:LOCAL_RANK, or cuda:0 where each process sees only its own GPU
+    // (Slurm --gpus-per-task, Kubernetes).
     if (env_.world_size > 1 && (name == "cuda" || (name == "auto" && nets::ResolveDevice("auto").is_cuda())))
-      name = "cuda:" + std::to_string(env_.local_rank);
+      name = "cuda:" + std::to_string(torch::cuda::device_count() == 1 ? 0 : env_.local_rank);
     try {
       device_ = nets::ResolveDevice(name);
     } catch (const std::invalid_argument& ex) {

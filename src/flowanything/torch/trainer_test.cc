@@ -293,10 +293,15 @@ TEST(Train, Bf16AutocastOnTheCpuAndClearErrorsForFp16AndCuda) {
   EXPECT_NE(err.find("--precision"), std::string::npos) << err;
   EXPECT_NE(err.find("CUDA"), std::string::npos) << err;
   EXPECT_FALSE(fs::exists(dir + "/fp16"));
-  EXPECT_EQ(RunCliBinary(Small(data, dir + "/cuda", 1, 2) + " --device cuda", &err), 1);
-  EXPECT_NE(err.find("--device"), std::string::npos) << err;
-  EXPECT_NE(err.find("no CUDA"), std::string::npos) << err;
-  EXPECT_FALSE(fs::exists(dir + "/cuda"));
+  // Without CUDA (Debian's LibTorch, or no GPU): one error naming the flag, nothing written. A
+  // CUDA build on a GPU machine trains instead.
+  if (RunCliBinary(Small(data, dir + "/cuda", 1, 2) + " --device cuda", &err) != 0) {
+    EXPECT_NE(err.find("--device"), std::string::npos) << err;
+    EXPECT_NE(err.find("no CUDA"), std::string::npos) << err;
+    EXPECT_FALSE(fs::exists(dir + "/cuda"));
+  } else {
+    EXPECT_EQ(TrainLines(dir + "/cuda").size(), 1u);
+  }
   EXPECT_EQ(RunCliBinary(Small(data, dir + "/gpu", 1, 2) + " --device gpu", &err), 1);
   EXPECT_NE(err.find("'gpu'"), std::string::npos) << err;
 }

@@ -38,7 +38,8 @@ struct TrainOptions {
   int threads = 0;                   // LibTorch intra-op threads (0 = all cores / processes)
   int workers = 2;                   // data-loading threads
   std::string device = "cpu";        // cpu | cuda | cuda:N | auto (nets/flow_net.h ResolveDevice); data-parallel
-                                     // runs on CUDA take cuda:LOCAL_RANK for "cuda" and "auto"
+                                     // runs on CUDA take cuda:LOCAL_RANK for "cuda" and "auto". On resume ""
+                                     // keeps the run's own
   std::string precision = "fp32";    // fp32 | bf16 (autocast, CPU or CUDA) | fp16 (autocast + loss scaler, CUDA only)
   bool augment = true;               // false: centre crops only (--no-augment)
   int64_t checkpoint_every = 1000;   // steps between checkpoints (and at the end)

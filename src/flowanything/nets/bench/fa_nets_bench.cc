@@ -14,14 +14,16 @@
 //   the clock is read after torch::cuda::synchronize(), and --threads only sets the host threads
 //   (TF32 as LibTorch's defaults, which are PyTorch's: cuDNN on, matmul off)
 //   fa_nets_bench --train-steps N [--model raft-small] [--device cuda] [--ref-dir DIR] [--lr 1e-4]
-//                 [--iters N] [--threads T]
+//                 [--iters N] [--threads T] [--precision fp32|bf16|fp16]
 //                 N steps of the real training machinery (nets/training.h, as torch/trainer.cc's Step:
 //                 ComputeSequenceLoss, backward, ClipGradNorm 1.0, AdamW wd 1e-4 eps 1e-8 at the
 //                 OneCycle rate of N + 100 steps) from random weights (seed 0, made on the CPU, so
 //                 every device starts alike) on the batch of the one-step training references
 //                 (sintel_alley_128x160 + rubberwhale_128x160 with ground truth; DIR default
 //                 $FA_REFERENCE_DIR, else ../shared/data/reference of the source tree). One line per
-//                 step (loss, EPE, grad norm, lr, ms) and a summary: the loss should go down
+//                 step (loss, EPE, grad norm, lr, ms) and a summary: the loss should go down.
+//                 --precision as `train --precision`: the forward under autocast (torch_compat.h),
+//                 fp16 (CUDA only) with the LossScaler, skipped steps marked "skip"
 #include <sys/resource.h>
 #include <torch/csrc/autograd/profiler_legacy.h>
 #include <torch/torch.h>
@@ -34,6 +36,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -103,6 +106,7 @@ struct TrainArgs {
   double lr = 1e-4;  // 4e-4 (chairs) works too, less smoothly from random weights
   int iters = 0;  // 0: RAFT 12, SEA-RAFT its preset's
   int threads = 1;
+  std::string precision = "fp32";  // fp32 | bf16 | fp16 (autocast; fp16 with the loss scaler)
 };
 
 // `steps` training steps on the reference batch (see the usage above); returns 0 when the loss
@@ -130,9 +134,15 @@ int Train(const TrainArgs& a, const torch::Device& device) {
   ao.eps = 1e-8;
   nets::AdamW opt(net->UniqueParameters(), ao);
   const int64_t total = a.steps + 100;  // the official trainers' num_steps + 100
-  std::printf("# train %s on %s: batch %lld x %lldx%lld (reference batch), %d iterations, lr %.3g OneCycle over %lld, "
-              "clip 1.0, AdamW wd 1e-4; libtorch %s%s\n",
-              a.model.c_str(), device.str().c_str(), static_cast<long long>(b.image1.size(0)),
+  if (a.precision != "fp32" && a.precision != "bf16" && a.precision != "fp16")
+    throw std::invalid_argument("--precision '" + a.precision + "' is not fp32, bf16 or fp16");
+  if (a.precision == "fp16" && !device.is_cuda()) throw std::invalid_argument("--precision fp16 needs a CUDA device");
+  const at::ScalarType amp = a.precision == "bf16" ? at::kBFloat16 : a.precision == "fp16" ? at::kHalf : at::kFloat;
+  std::optional<nets::LossScaler> scaler;
+  if (a.precision == "fp16") scaler.emplace();
+  std::printf("# train %s on %s: precision %s, batch %lld x %lldx%lld (reference batch), %d iterations, lr %.3g "
+              "OneCycle over %lld, clip 1.0, AdamW wd 1e-4; libtorch %s%s\n",
+              a.model.c_str(), device.str().c_str(), a.precision.c_str(), static_cast<long long>(b.image1.size(0)),
               static_cast<long long>(b.image1.size(2)), static_cast<long long>(b.image1.size(3)), fo.iters, a.lr,
               static_cast<long long>(total), TORCH_VERSION, Tf32Note(device).c_str());
   std::vector<double> losses;
@@ -142,18 +152,25 @@ int Train(const TrainArgs& a, const torch::Device& device) {
     Sync(device);
     const auto t0 = std::chrono::steady_clock::now();
     opt.ZeroGrad();
-    const nets::FlowOutput out = net->Forward(b.image1, b.image2, fo);
+    nets::FlowOutput out;
+    {
+      nets::compat::AutocastScope autocast(device.type(), amp);
+      out = net->Forward(b.image1, b.image2, fo);
+    }
     nets::SequenceLoss l = nets::ComputeSequenceLoss(*net, out, b.flow, b.valid, lo);
-    l.loss.backward();
+    (scaler ? scaler->Scale(l.loss) : l.loss).backward();
     const double loss = l.loss.item<double>();
+    const bool overflow = scaler && !scaler->Unscale(opt.params());
     const double gnorm = nets::ClipGradNorm(opt.params(), 1.0);
-    opt.Step(lr);
+    const bool skip = overflow || !std::isfinite(gnorm);
+    if (scaler) scaler->Update(skip);
+    if (!skip) opt.Step(lr);
     Sync(device);
     const double ms = Ms(t0, std::chrono::steady_clock::now());
     if (step > 0) ms_total += ms;  // the first step pays for the warm-up
     losses.push_back(loss);
-    std::printf("train step %3d loss %10.5f epe %8.4f 1px %.4f |g| %9.3f lr %.3e %8.1f ms\n", step + 1, loss,
-                l.metrics.epe, l.metrics.px1, gnorm, lr, ms);
+    std::printf("train step %3d loss %10.5f epe %8.4f 1px %.4f |g| %9.3f lr %.3e %8.1f ms%s\n", step + 1, loss,
+                l.metrics.epe, l.metrics.px1, gnorm, lr, ms, skip ? " skip" : "");
     std::fflush(stdout);
     if (!std::isfinite(loss)) break;
   }
@@ -161,9 +178,9 @@ int Train(const TrainArgs& a, const torch::Device& device) {
   double first = 0, last = 0;
   for (size_t i = 0; i < k; ++i) first += losses[i] / k, last += losses[n - k + i] / k;
   const bool down = n >= 2 && std::isfinite(last) && last < first;
-  std::printf("train summary: %s on %s, %zu steps: loss %.5f -> %.5f (mean of first %zu %.5f, last %zu %.5f): %s; "
+  std::printf("train summary: %s %s on %s, %zu steps: loss %.5f -> %.5f (mean of first %zu %.5f, last %zu %.5f): %s; "
               "%.1f ms/step after the first\n",
-              a.model.c_str(), device.str().c_str(), n, n ? losses.front() : 0.0, n ? losses.back() : 0.0, k, first, k,
+              a.model.c_str(), a.precision.c_str(), device.str().c_str(), n, n ? losses.front() : 0.0, n ? losses.back() : 0.0, k, first, k,
               last, down ? "down" : "NOT DOWN", n > 1 ? ms_total / static_cast<double>(n - 1) : 0.0);
   return down ? 0 : 1;
 }
@@ -220,6 +237,8 @@ int main(int argc, char** argv) {
       train.lr = std::stod(next());
     } else if (a == "--iters") {
       train.iters = std::stoi(next());
+    } else if (a == "--precision") {
+      train.precision = next();
     } else if (a == "--convert") {
       const std::string in = next(), out = next();
       const auto sd = fa::nets::ReadCheckpoint(in);
@@ -233,7 +252,7 @@ int main(int argc, char** argv) {
     } else {
       std::fprintf(stderr, "usage: %s [--models a,b] [--sizes HxW,..] [--threads 1,2] [--runs N] [--on-demand] "
                            "[--device cpu|cuda] [--checkpoint FILE]...\n"
-                           "       %s --train-steps N [--model M] [--device D] [--ref-dir DIR] [--lr X] [--iters N]\n",
+                           "       %s --train-steps N [--model M] [--device D] [--ref-dir DIR] [--lr X] [--iters N] [--precision P]\n",
                    argv[0], argv[0]);
       return 2;
     }
