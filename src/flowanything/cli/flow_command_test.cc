@@ -344,7 +344,7 @@ TEST(FlowCli, RaftSmallCheckpointReproducesTheOfficialOutput) {
                            " --model raft-small --weights " + d + "/w.pth --threads 1 --out " + d;
   ASSERT_EQ(RunCliBinary(base + "/auto.flo --device auto", &err), 0) << err;
   const int cuda = RunCliBinary(base + "/cuda.flo --device cuda", &err);
-  const bool no_cuda = err.find("has no CUDA") != std::string::npos;
+  const bool no_cuda = err.find("no CUDA:") != std::string::npos;
   if (cuda == 0) {
     EXPECT_LE(MaxDiff(ReadFlowFile(d + "/cuda.flo").flow, flow), 1e-3) << "a CUDA build: GPU against CPU";
   } else {
