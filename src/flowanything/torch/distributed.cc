@@ -221,7 +221,7 @@ StepFigures AverageGradients(DataParallelGroup& group, const std::vector<torch::
     p.mutable_grad().copy_(flat.narrow(0, off, n).view_as(p));
     off += n;
   }
-  const auto stats = flat.narrow(0, ngrad, 7).to(torch::kDouble);
+  const auto stats = flat.narrow(0, ngrad, 7).to(torch::kCPU, torch::kDouble);  // one device sync, not 7
   StepFigures all;
   all.loss = stats[0].item<double>() / w;
   all.epe = stats[1].item<double>() / w;
