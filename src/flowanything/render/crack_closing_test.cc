@@ -30,10 +30,24 @@ using testing::SameBits;
 // hole.png itself has no thin parts, and thin parts of what is uncovered are the cracks.
 cv::Mat1b Uncovered(const Pair& p) { return p.fill_reasons == static_cast<uchar>(FillReason::kUncovered); }
 
-double ThinHoleFraction(const cv::Mat1b& hole) {
-  cv::Mat1b h = hole != 0, opened;
+cv::Mat1b ThinParts(const cv::Mat1b& mask) {
+  cv::Mat1b h = mask != 0, opened;
   cv::morphologyEx(h, opened, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_RECT, {3, 3}));
-  return cv::countNonZero(h & ~opened) / static_cast<double>(h.total());
+  return h & ~opened;
+}
+
+double ThinHoleFraction(const cv::Mat1b& hole) {
+  return cv::countNonZero(ThinParts(hole)) / static_cast<double>(hole.total());
+}
+
+// Cracks proper: uncovered pixels in thin parts of the fill mask before its growth (every reason
+// but kGrown), i.e. gaps at most 2 px wide with rendered content on both sides. Thin parts of the
+// uncovered pixels alone (ThinHoleFraction(Uncovered)) also count uncovered slivers along thick
+// hidden or stretched regions: a thick hole whose reason changes, not a crack.
+double CrackFraction(const Pair& p) {
+  const cv::Mat1b marked = (p.fill_reasons != static_cast<uchar>(FillReason::kFaithful)) &
+                           (p.fill_reasons != static_cast<uchar>(FillReason::kGrown));
+  return cv::countNonZero(ThinParts(marked) & Uncovered(p)) / static_cast<double>(marked.total());
 }
 
 // A far wall, a steep continuous ramp (1.5 plane steps per row) and a near floor.
@@ -179,7 +193,7 @@ TEST(Cracks, ThinHolesWithTwoProposedObjectsOnTheSharedPhotosBelowFiveHundredths
   FA_REQUIRE_SHARED_DATA(data);
   const NetworkDepth model(std::shared_ptr<const InferenceEngine>(LoadEngine(data + "/models/tcmonodepth_tcsmallnet_192x320.onnx", 2)),
                            FindDepthPreset("tcmonodepth"));
-  double thin = 0;
+  double thin = 0, cracks = 0;
   int n = 0, with_two = 0;
   for (const auto& e : std::filesystem::directory_iterator(data + "/photos")) {
     const std::string path = e.path().string();
@@ -189,18 +203,21 @@ TEST(Cracks, ThinHolesWithTwoProposedObjectsOnTheSharedPhotosBelowFiveHundredths
     o.objects.pick.max_objects = 2;
     const ImageScene scene(photo, model.Estimate(photo, path), Intrinsics::FromHorizontalFov(photo.cols, photo.rows, 60), o);
     const Pair p = scene.Sample(7);
-    const double t = ThinHoleFraction(Uncovered(p));
+    const double t = ThinHoleFraction(Uncovered(p)), c = CrackFraction(p);
     EXPECT_EQ(ThinHoleFraction(p.hole), 0.0) << path << ": hole.png has no thin parts";
     std::cout << "[ figure ] " << e.path().filename().string() << ": " << p.segments.size() - 1 << " objects, thin holes "
-              << 100 * t << " %, filled " << 100 * p.stats.hole_fraction << " %\n";
+              << 100 * t << " % (cracks " << 100 * c << " %), filled " << 100 * p.stats.hole_fraction << " %\n";
     thin += t;
+    cracks += c;
     with_two += p.segments.size() == 3;
     ++n;
   }
   ASSERT_EQ(n, 8);
-  std::cout << "[ figure ] thin holes with 2 proposed objects, 8 photos: " << 100 * thin / n << " %\n";
-  // The target is 0.05 %; the slivers left are along object borders, where crack closing
-  // may not connect the object with the scene (docs/realism.md). Held at today's level.
+  std::cout << "[ figure ] thin holes with 2 proposed objects, 8 photos: " << 100 * thin / n << " % of thin uncovered "
+            << "pixels, " << 100 * cracks / n << " % cracks (thin in the whole fill mask)\n";
+  // The target is 0.05 %. Cracks proper are below it; the thin parts of the uncovered class
+  // alone are not (most border thick hidden or stretched regions: docs/realism.md), held at today's level.
+  EXPECT_LT(cracks / n, 0.0005);
   EXPECT_LT(thin / n, 0.001);
   EXPECT_GE(with_two, 7);
 }
