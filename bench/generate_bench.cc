@@ -1,7 +1,13 @@
 // Google Benchmark of the hot stages on the built-in scene at 640x480, 64 planes:
 // MPI build, target rendering, source (flow) rendering, occlusion, pull-push fill, PNG coding. `flowanything bench` gives the per-pair
-// stage table; this binary isolates each stage.
+// stage table; this binary isolates each stage. BM_TrainingLoad: the trainer's loader on a
+// generated dataset named by FLOWANYTHING_BENCH_DATA (skipped without it), for comparison with
+// the Python reader (docs/pytorch.md).
 #include <benchmark/benchmark.h>
+
+#include <cstdlib>
+#include <string>
+#include <vector>
 
 #include "flowanything/dataset/sample.h"
 #include "flowanything/depth/scene_depth.h"
@@ -11,6 +17,7 @@
 #include "flowanything/render/fill_mask.h"
 #include "flowanything/render/renderer.h"
 #include "flowanything/scene/demo_scene.h"
+#include "flowanything/train/training_data.h"
 #include "flowanything/util/parallel.h"
 
 namespace {
@@ -135,6 +142,32 @@ void BM_DecodePng(benchmark::State& state) {
 
 }  // namespace
 
+// One training sample of $FLOWANYTHING_BENCH_DATA (a dataset of ours, any layout) on this
+// thread: Load(k) = read img1, img2, flow, valid + augmentation, as each loader worker does.
+// Arg 0: no augmentation, centre crop the size of the samples (reading alone, what the Python
+// reader's read(i) does); arg 1: the default augmentation at the 368x496 crop.
+void BM_TrainingLoad(benchmark::State& state) {
+  const char* root = std::getenv("FLOWANYTHING_BENCH_DATA");
+  if (!root || !*root) {
+    state.SkipWithError("set FLOWANYTHING_BENCH_DATA to a generated dataset");
+    return;
+  }
+  fa::SetNumThreads(1);
+  fa::train::TrainingDataOptions o;
+  o.spec = std::string("fa:") + root;
+  o.augment = state.range(0) != 0;
+  std::vector<std::string> skipped;
+  if (!o.augment) {  // the crop = the first sample's size: nothing cut
+    const fa::train::TrainSample s = fa::train::TrainingData(o).Load(0, &skipped);
+    o.crop_h = s.img1.rows;
+    o.crop_w = s.img1.cols;
+  }
+  const fa::train::TrainingData data(o);
+  int64_t k = 0;
+  for (auto _ : state) benchmark::DoNotOptimize(data.Load(k++ % data.size(), &skipped));
+  state.SetItemsProcessed(state.iterations());
+}
+
 BENCHMARK(BM_BuildMpi)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_BuildMpiWithBackground)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_RenderTarget)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
@@ -148,6 +181,7 @@ BENCHMARK(BM_MakeSceneDepth)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_ComputeStats)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_EncodePng)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_DecodePng)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_TrainingLoad)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 int main(int argc, char** argv) {
   fa::ConfigureAllocatorForThroughput();
   benchmark::Initialize(&argc, argv);
