@@ -6,6 +6,7 @@
 
 #include "flowanything/generator/pair_generator.h"
 #include "flowanything/generator/scene_loader.h"
+#include "flowanything/testing/test_data.h"
 #include "flowanything/util/error.h"
 
 namespace fa {
@@ -13,12 +14,8 @@ namespace {
 
 // The field of the OptionError f() throws, or "" when it throws none.
 std::string FieldOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const OptionError& e) {
-    return e.field();
-  }
-  return "";
+  const std::optional<OptionError> e = testing::OptionErrorOf(f);
+  return e ? e->field() : "";
 }
 
 TEST(GeneratorOptionsCheck, EachBadFieldNamed) {

@@ -6,6 +6,7 @@
 
 #include "flowanything/geometry/intrinsics.h"
 #include "flowanything/geometry/rigid3.h"
+#include "flowanything/testing/test_data.h"
 #include "flowanything/util/error.h"
 #include "flowanything/util/format.h"
 
@@ -14,12 +15,8 @@ namespace {
 
 // The OptionError's what() of f(), or "" when it throws none.
 std::string ErrorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const OptionError& e) {
-    return e.what();
-  }
-  return "";
+  const std::optional<OptionError> e = testing::OptionErrorOf(f);
+  return e ? e->what() : "";
 }
 
 TEST(OptionText, NumbersNameTheFieldAndTheItem) {

@@ -1,10 +1,14 @@
 #pragma once
 // Helpers for tests: where the shared real data lives, and temporary folders.
 #include <cstdint>
+#include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include <opencv2/core.hpp>
+
+#include "flowanything/util/error.h"
 
 namespace fa::testing {
 
@@ -21,6 +25,15 @@ bool SameBits(const cv::Mat& a, const cv::Mat& b);
 std::vector<unsigned char> PngClaimingSize(uint32_t width, uint32_t height);
 // Runs the flowanything CLI binary with `args`; returns its exit status; stderr goes to *err.
 int RunCliBinary(const std::string& args, std::string* err = nullptr);
+// The OptionError f() throws, or none when it throws none (other exceptions pass through).
+inline std::optional<OptionError> OptionErrorOf(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const OptionError& e) {
+    return e;
+  }
+  return std::nullopt;
+}
 
 }  // namespace fa::testing
 
