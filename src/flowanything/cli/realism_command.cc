@@ -100,7 +100,7 @@ std::function<int()> AddRealismCommand(CLI::App& app) {
   c->add_option("--close-gap", a.options.close_gap, "Crack closing: largest neighbour gap in plane steps that counts as one surface (0 = off)")
       ->capture_default_str();
   c->add_option("--crack-radius", a.options.crack_radius, "Crack closing of the rendered view, px (0 = off)")->capture_default_str();
-  c->add_option("--save", a.options.save_dir, "Also write each method's rendered view and the region masks (regions.png) into DIR");
+  c->add_option("--save", a.options.save_dir, "Also write into DIR (per pair with --sequence): the real second view (second.png), the regions (regions.png), each method's rendered view and fill mask, and for ours the fill reasons (FillReason x 50) and the rendered depth (16-bit, mm)");
   c->add_option("--edge-band", a.options.edge_band,
                  "With --sequence: pixels whose true region changes when their first-frame position moves by this many px "
                  "form the edge region, outside the fill mask's recall and precision")

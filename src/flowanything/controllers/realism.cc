@@ -431,7 +431,12 @@ RealismReport EvaluateRealism(const RealismScene& scene, const std::vector<std::
     const ImageScene s(scene.image, depth, views.source, g);
     const Pair p = s.Render(views.motion);
     const double ms = MsSince(t0);
-    if (!o.save_dir.empty()) save("mpi+" + name + "-reasons", cv::Mat1b(p.fill_reasons * 50));
+    if (!o.save_dir.empty()) {
+      save("mpi+" + name + "-reasons", cv::Mat1b(p.fill_reasons * 50));
+      cv::Mat1w depth_mm;  // the rendered target depth D_t in millimetres (0 in holes, 65535 at or beyond 65.5 m)
+      p.depth2.convertTo(depth_mm, CV_16U, 1000.0);
+      save("mpi+" + name + "-depth", depth_mm);
+    }
     row("mpi+" + name, p.img2, p.hole, ms);
   }
   if (regions_out) *regions_out = r;

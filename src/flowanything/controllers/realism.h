@@ -44,7 +44,7 @@ struct RealismOptions {
   float hole_coverage = 0.5f;  // target pixels covered less than this are filled
   double hidden_depth_tolerance = 0.05;  // true geometry: hidden when the source surface is nearer by more than this share of the depth
   int edge_band = 1;  // true geometry: a pixel whose class changes when its first-frame position moves this many px is "edge"
-  std::string save_dir;        // non-empty: write each method's view and the region masks there (PNG)
+  std::string save_dir;        // non-empty: write there (PNG) each method's view and fill mask, ours' fill reasons and rendered depth (mm), the regions
   void Check() const;
 };
 

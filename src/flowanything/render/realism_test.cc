@@ -11,6 +11,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "flowanything/generator/pair_generator.h"
@@ -268,6 +269,41 @@ TEST(Realism, RgbdWithPoseEqualsTheStereoPair) {
     }
   EXPECT_NE(testing::RunCliBinary("realism --rgbd " + left_file + " " + dir + "/depth.pfm --second " + right_file, &err), 0);
   EXPECT_NE(err.find("--intrinsics"), std::string::npos) << err;
+}
+
+// --save writes, per pair, what the figures were computed from: the rendered depth is the target
+// camera's depth in mm (it agrees with the second frame's own depth on the covered pixels), 0 where
+// nothing was rendered, and the fill mask marks every pixel of the fill-reason image that is not 0.
+TEST(Realism, SaveWritesTheRenderedDepthReasonsAndRegions) {
+  FA_REQUIRE_SHARED_DATA(data);
+  const std::string dir = testing::MakeTempDir("realism-save");
+  const std::string seq = data + "/rgbd/7scenes_redkitchen_180-199";
+  std::string err;
+  ASSERT_EQ(testing::RunCliBinary("realism --sequence " + seq + " --pairs 180:185 --inpaint smooth --save " + dir, &err), 0) << err;
+  const std::string pair = dir + "/180-185/";
+  const cv::Mat depth = cv::imread(pair + "mpi+smooth-depth.png", cv::IMREAD_UNCHANGED);
+  const cv::Mat truth = cv::imread(seq + "/frame-000185.depth.png", cv::IMREAD_UNCHANGED);
+  const cv::Mat3b regions = cv::imread(pair + "regions.png");
+  const cv::Mat1b reasons = cv::imread(pair + "mpi+smooth-reasons.png", cv::IMREAD_GRAYSCALE);
+  const cv::Mat1b fill = cv::imread(pair + "mpi+smooth-fill.png", cv::IMREAD_GRAYSCALE);
+  ASSERT_EQ(depth.type(), CV_16UC1);
+  ASSERT_EQ(truth.type(), CV_16UC1);
+  ASSERT_EQ(depth.size(), truth.size());
+  ASSERT_EQ(regions.size(), truth.size());
+  ASSERT_EQ(reasons.size(), truth.size());
+  ASSERT_EQ(fill.size(), truth.size());
+  std::vector<double> rel;
+  for (int y = 0; y < truth.rows; ++y)
+    for (int x = 0; x < truth.cols; ++x) {
+      EXPECT_EQ(fill(y, x) != 0, reasons(y, x) != 0) << x << "," << y;
+      if (regions(y, x) != cv::Vec3b(90, 90, 90) || reasons(y, x) != 0) continue;  // covered and rendered
+      const double z = depth.at<uint16_t>(y, x), t = truth.at<uint16_t>(y, x);
+      ASSERT_GT(z, 0) << x << "," << y;
+      rel.push_back(std::abs(z - t) / t);
+    }
+  ASSERT_GT(rel.size(), 100000u);
+  std::nth_element(rel.begin(), rel.begin() + rel.size() / 2, rel.end());
+  EXPECT_LT(rel[rel.size() / 2], 0.02);  // the median: metric depth in mm, of the second camera
 }
 
 }  // namespace
