@@ -67,5 +67,47 @@ TEST(LossScaler, OverflowBacksOffAndFiniteStepsGrowTheScale) {
   EXPECT_THROW(r.SetState(std::numeric_limits<double>::infinity(), 0), std::invalid_argument);
 }
 
+
+// The update half of a step (ApplyUpdate): an overflow of the scaled gradients skips the update and
+// halves the scale; finite gradients are unscaled, clipped and applied as AdamW would apply them;
+// a non-finite loss skips the update whatever the gradients.
+TEST(ApplyUpdate, SkipsOverflowsAndNonFiniteLossesAndAppliesTheRest) {
+  AdamWOptions ao;
+  ao.weight_decay = 0;
+  LossScaler::Options so;
+  so.init_scale = 4;
+  LossScaler scaler(so);
+  auto params = ParamsWithGrads({{8.0f, std::numeric_limits<float>::infinity()}});
+  AdamW opt(params, ao);
+  UpdateResult r = ApplyUpdate(opt, &scaler, 1.0, 0.1, true);
+  EXPECT_TRUE(r.overflow);
+  EXPECT_FALSE(r.applied);
+  EXPECT_EQ(scaler.scale(), 2.0);
+  EXPECT_EQ(params[0][0].item<float>(), 0.0f);  // unchanged
+  EXPECT_EQ(opt.state()[0].step, 0);
+
+  params[0].mutable_grad() = torch::tensor({6.0f, -8.0f});  // unscaled by 2: (3, -4), norm 5, clipped to 1
+  r = ApplyUpdate(opt, &scaler, 1.0, 0.1, true);
+  EXPECT_FALSE(r.overflow);
+  EXPECT_TRUE(r.applied);
+  EXPECT_FLOAT_EQ(r.grad_norm, 5.0);
+  EXPECT_EQ(opt.state()[0].step, 1);
+  EXPECT_NEAR(params[0].grad()[0].item<float>(), 0.6f, 1e-6);  // unscaled and clipped in place
+  EXPECT_NEAR(params[0].grad()[1].item<float>(), -0.8f, 1e-6);
+  // The same gradients through a second AdamW give the same parameters.
+  auto twin = ParamsWithGrads({{0.6f, -0.8f}});
+  AdamW twin_opt(twin, ao);
+  twin[0].mutable_grad() = params[0].grad().clone();
+  twin_opt.Step(0.1);
+  EXPECT_TRUE(torch::equal(params[0].detach(), twin[0].detach()));
+  EXPECT_NE(params[0][0].item<float>(), 0.0f);
+
+  const torch::Tensor before = params[0].detach().clone();
+  params[0].mutable_grad() = torch::tensor({1.0f, 1.0f});
+  r = ApplyUpdate(opt, nullptr, 1.0, 0.1, false);  // a NaN loss, finite gradients
+  EXPECT_FALSE(r.applied);
+  EXPECT_TRUE(torch::equal(params[0].detach(), before));
+}
+
 }  // namespace
 }  // namespace fa::nets

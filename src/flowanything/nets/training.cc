@@ -7,6 +7,7 @@
 
 #include "flowanything/nets/raft.h"
 #include "flowanything/nets/sea_raft.h"
+#include "flowanything/nets/torch_compat.h"
 
 namespace fa::nets {
 namespace {
@@ -169,6 +170,31 @@ void LossScaler::SetState(double scale, int64_t growth_tracker) {
                                 std::to_string(growth_tracker));
   scale_ = scale;
   growth_tracker_ = growth_tracker;
+}
+
+SequenceLoss BackwardPass(FlowNet& net, AdamW& optimizer, const torch::Tensor& image1, const torch::Tensor& image2,
+                          const torch::Tensor& flow_gt, const torch::Tensor& valid, const ForwardOptions& forward,
+                          const LossOptions& loss, at::ScalarType amp, const LossScaler* scaler) {
+  optimizer.ZeroGrad();
+  FlowOutput out;
+  {
+    compat::AutocastScope autocast(image1.device().type(), amp);
+    out = net.Forward(image1, image2, forward);
+  }
+  SequenceLoss l = ComputeSequenceLoss(net, out, flow_gt, valid, loss);
+  (scaler ? scaler->Scale(l.loss) : l.loss).backward();
+  return l;
+}
+
+UpdateResult ApplyUpdate(AdamW& optimizer, LossScaler* scaler, double max_norm, double lr, bool loss_finite) {
+  UpdateResult r;
+  const std::vector<torch::Tensor>& params = optimizer.params();
+  if (scaler) r.overflow = !scaler->Unscale(params);
+  r.grad_norm = ClipGradNorm(params, max_norm);
+  r.applied = loss_finite && std::isfinite(r.grad_norm) && !r.overflow;
+  if (scaler) scaler->Update(!r.applied);
+  if (r.applied) optimizer.Step(lr);
+  return r;
 }
 
 }  // namespace fa::nets

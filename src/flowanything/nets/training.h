@@ -109,4 +109,22 @@ class AdamW {
   std::vector<ParamState> state_;
 };
 
+// One training step in the two halves of the official trainers, with room between them for the
+// data-parallel gradient average (torch/trainer.cc averages there):
+// BackwardPass zeroes the gradients, runs the forward pass under autocast to `amp` (kFloat: none),
+// the sequence loss in float32 and the backward pass of the loss (times the scale with `scaler`).
+SequenceLoss BackwardPass(FlowNet& net, AdamW& optimizer, const torch::Tensor& image1, const torch::Tensor& image2,
+                          const torch::Tensor& flow_gt, const torch::Tensor& valid, const ForwardOptions& forward,
+                          const LossOptions& loss, at::ScalarType amp, const LossScaler* scaler);
+
+struct UpdateResult {
+  double grad_norm = 0;   // of the (unscaled) gradients before clipping
+  bool overflow = false;  // the scaler found an inf or NaN in the gradients
+  bool applied = false;   // the AdamW update was made
+};
+// ApplyUpdate unscales the gradients (with `scaler`), clips them to `max_norm` (clip_grad_norm_),
+// updates the scaler and makes the AdamW update at `lr`, unless the loss (`loss_finite` false), the
+// gradient norm or the unscaled gradients are not finite: then the step is skipped.
+UpdateResult ApplyUpdate(AdamW& optimizer, LossScaler* scaler, double max_norm, double lr, bool loss_finite);
+
 }  // namespace fa::nets

@@ -27,7 +27,6 @@
 #include "flowanything/nets/memory_policy.h"
 #include "flowanything/nets/raft.h"
 #include "flowanything/nets/tiling.h"
-#include "flowanything/nets/torch_compat.h"
 #include "flowanything/nets/training.h"
 #include "flowanything/torch/distributed.h"
 #include "flowanything/torch/run_folder.h"
@@ -284,41 +283,29 @@ class Trainer {
     r.lr = nets::OneCycleLr(step_, schedule_total_, o_.lr);
     r.figures.skipped = static_cast<int64_t>(batch.skipped.size());
     r.figures.stop = stop_requested;
-    const std::vector<torch::Tensor>& params = opt_->params();
-    bool scaler_overflow = false;
+    nets::LossScaler* scaler = scaler_ ? &*scaler_ : nullptr;
     try {
       const BatchTensors bt = ToTensors(batch, device_);
-      opt_->ZeroGrad();
-      nets::FlowOutput out;
-      {
-        nets::compat::AutocastScope autocast(device_.type(), amp_dtype_);
-        out = net_->Forward(bt.image1, bt.image2, fo_);
-      }
-      nets::SequenceLoss l = nets::ComputeSequenceLoss(*net_, out, bt.flow, bt.valid, lo_);
-      (scaler_ ? scaler_->Scale(l.loss) : l.loss).backward();
+      const nets::SequenceLoss l = nets::BackwardPass(*net_, *opt_, bt.image1, bt.image2, bt.flow, bt.valid, fo_, lo_, amp_dtype_, scaler);
       r.figures.loss = l.loss.item<double>();
       r.figures.epe = l.metrics.epe;
       r.figures.px1 = l.metrics.px1;
       r.figures.px3 = l.metrics.px3;
       r.figures.px5 = l.metrics.px5;
-      if (group_) r.figures = AverageGradients(*group_, params, r.figures);
-      if (scaler_) scaler_overflow = !scaler_->Unscale(params);
-      r.grad_norm = nets::ClipGradNorm(params, o_.clip > 0 ? o_.clip : 1e30);
+      if (group_) r.figures = AverageGradients(*group_, opt_->params(), r.figures);
+      const nets::UpdateResult u = nets::ApplyUpdate(*opt_, scaler, o_.clip > 0 ? o_.clip : 1e30, r.lr, std::isfinite(r.figures.loss));
+      r.grad_norm = u.grad_norm;
+      r.finite = u.applied;
     } catch (const c10::Error& ex) {
       throw Error("step " + std::to_string(step_ + 1) + " (" + std::to_string(per_rank_) + " samples of " +
                   std::to_string(o_.crop_h) + "x" + std::to_string(o_.crop_w) + "): " + FirstLine(ex.what()));
     }
-    r.finite = std::isfinite(r.figures.loss) && std::isfinite(r.grad_norm) && !scaler_overflow;
-    if (scaler_) {
-      scaler_->Update(!r.finite);
-      // GradScaler would halve the scale forever when the gradients are not finite at any scale
-      // (a NaN from the backward pass itself); at 2^-24 that is the case, whatever the loss.
-      if (scaler_->scale() < std::ldexp(1.0, -24))
-        throw Error("step " + std::to_string(step_ + 1) + ": the fp16 loss scale fell below 2^-24: the gradients are not "
-                    "finite at any scale; try --precision bf16 or fp32");
-    }
+    // GradScaler would halve the scale forever when the gradients are not finite at any scale
+    // (a NaN from the backward pass itself); at 2^-24 that is the case, whatever the loss.
+    if (scaler_ && scaler_->scale() < std::ldexp(1.0, -24))
+      throw Error("step " + std::to_string(step_ + 1) + ": the fp16 loss scale fell below 2^-24: the gradients are not "
+                  "finite at any scale; try --precision bf16 or fp32");
     if (r.finite) {
-      opt_->Step(r.lr);
       nonfinite_in_a_row_ = 0;
     } else if (std::isfinite(r.figures.loss) && scaler_) {
       // the scaler's overflow (the scale was halved)

@@ -15,14 +15,14 @@
 //   (TF32 as LibTorch's defaults, which are PyTorch's: cuDNN on, matmul off)
 //   fa_nets_bench --train-steps N [--model raft-small] [--device cuda] [--ref-dir DIR] [--lr 1e-4]
 //                 [--iters N] [--threads T] [--precision fp32|bf16|fp16]
-//                 N steps of the real training machinery (nets/training.h, as torch/trainer.cc's Step:
-//                 ComputeSequenceLoss, backward, ClipGradNorm 1.0, AdamW wd 1e-4 eps 1e-8 at the
-//                 OneCycle rate of N + 100 steps) from random weights (seed 0, made on the CPU, so
+//                 N steps of the trainer's step (nets::BackwardPass and nets::ApplyUpdate, as
+//                 torch/trainer.cc's Step: sequence loss, backward, clipping to 1.0, AdamW wd 1e-4
+//                 eps 1e-8 at the OneCycle rate of N + 100 steps) from random weights (seed 0, made on the CPU, so
 //                 every device starts alike) on the batch of the one-step training references
 //                 (sintel_alley_128x160 + rubberwhale_128x160 with ground truth; DIR default
 //                 $FA_REFERENCE_DIR, else ../shared/data/reference of the source tree). One line per
 //                 step (loss, EPE, grad norm, lr, ms) and a summary: the loss should go down.
-//                 --precision as `train --precision`: the forward under autocast (torch_compat.h),
+//                 --precision as `train --precision`: the forward under autocast (nets::BackwardPass),
 //                 fp16 (CUDA only) with the LossScaler, skipped steps marked "skip"
 #include <sys/resource.h>
 #include <torch/csrc/autograd/profiler_legacy.h>
@@ -46,7 +46,6 @@
 #include "flowanything/nets/fixture_io.h"
 #include "flowanything/nets/flow_ops.h"
 #include "flowanything/nets/flow_net.h"
-#include "flowanything/nets/torch_compat.h"
 #include "flowanything/nets/training.h"
 
 namespace {
@@ -151,20 +150,12 @@ int Train(const TrainArgs& a, const torch::Device& device) {
     const double lr = nets::OneCycleLr(step, total, a.lr);
     Sync(device);
     const auto t0 = std::chrono::steady_clock::now();
-    opt.ZeroGrad();
-    nets::FlowOutput out;
-    {
-      nets::compat::AutocastScope autocast(device.type(), amp);
-      out = net->Forward(b.image1, b.image2, fo);
-    }
-    nets::SequenceLoss l = nets::ComputeSequenceLoss(*net, out, b.flow, b.valid, lo);
-    (scaler ? scaler->Scale(l.loss) : l.loss).backward();
+    // The trainer's step (torch/trainer.cc), without the data-parallel average between the halves.
+    const nets::SequenceLoss l = nets::BackwardPass(*net, opt, b.image1, b.image2, b.flow, b.valid, fo, lo, amp, scaler ? &*scaler : nullptr);
     const double loss = l.loss.item<double>();
-    const bool overflow = scaler && !scaler->Unscale(opt.params());
-    const double gnorm = nets::ClipGradNorm(opt.params(), 1.0);
-    const bool skip = overflow || !std::isfinite(gnorm);
-    if (scaler) scaler->Update(skip);
-    if (!skip) opt.Step(lr);
+    const nets::UpdateResult u = nets::ApplyUpdate(opt, scaler ? &*scaler : nullptr, 1.0, lr, std::isfinite(loss));
+    const double gnorm = u.grad_norm;
+    const bool skip = !u.applied;
     Sync(device);
     const double ms = Ms(t0, std::chrono::steady_clock::now());
     if (step > 0) ms_total += ms;  // the first step pays for the warm-up
