@@ -32,7 +32,8 @@ def main():
     k_inv = np.linalg.inv(k)
     missed = nearer = farther = consistent = 0
     offsets = []
-    for pair in sorted(os.listdir(root)):
+    pairs = [p for p in sorted(os.listdir(root)) if p.count("-") == 1 and p.replace("-", "").isdigit()]
+    for pair in pairs:
         a, b = (int(v) for v in pair.split("-"))
         frame = lambda i, what: os.path.join(seq, "frame-%06d.%s" % (i, what))
         z1, z2 = depth_m(frame(a, "depth.png")), depth_m(frame(b, "depth.png"))
@@ -63,7 +64,7 @@ def main():
         print("no missed revealed pixels")
         return
     share = lambda n: 100.0 * n / missed
-    print("missed revealed pixels: %d over %d pairs" % (missed, len(os.listdir(root))))
+    print("missed revealed pixels: %d over %d pairs" % (missed, len(pairs)))
     print("  rendered nearer than the true depth by > 5%%: %.1f %%, farther: %.1f %%" % (share(nearer), share(farther)))
     print("  the first frame's depth at x_s equals the rendered content's (3 %%): %.1f %%" % share(consistent))
     print("  |x_s - x_1|: median %.2f px, 90th percentile %.2f px" % (np.median(offsets), np.percentile(offsets, 90)))

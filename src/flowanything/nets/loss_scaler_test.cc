@@ -67,7 +67,6 @@ TEST(LossScaler, OverflowBacksOffAndFiniteStepsGrowTheScale) {
   EXPECT_THROW(r.SetState(std::numeric_limits<double>::infinity(), 0), std::invalid_argument);
 }
 
-
 // The update half of a step (ApplyUpdate): an overflow of the scaled gradients skips the update and
 // halves the scale; finite gradients are unscaled, clipped and applied as AdamW would apply them;
 // a non-finite loss skips the update whatever the gradients.
@@ -100,13 +99,18 @@ TEST(ApplyUpdate, SkipsOverflowsAndNonFiniteLossesAndAppliesTheRest) {
   twin[0].mutable_grad() = params[0].grad().clone();
   twin_opt.Step(0.1);
   EXPECT_TRUE(torch::equal(params[0].detach(), twin[0].detach()));
-  EXPECT_NE(params[0][0].item<float>(), 0.0f);
 
   const torch::Tensor before = params[0].detach().clone();
   params[0].mutable_grad() = torch::tensor({1.0f, 1.0f});
   r = ApplyUpdate(opt, nullptr, 1.0, 0.1, false);  // a NaN loss, finite gradients
   EXPECT_FALSE(r.applied);
   EXPECT_TRUE(torch::equal(params[0].detach(), before));
+  params[0].mutable_grad() = torch::tensor({1.0f, 1.0f});
+  r = ApplyUpdate(opt, &scaler, 1.0, 0.1, false);  // the same with the scaler: skipped, the scale halved
+  EXPECT_FALSE(r.applied);
+  EXPECT_EQ(scaler.scale(), 1.0);
+  EXPECT_TRUE(torch::equal(params[0].detach(), before));
+  EXPECT_EQ(opt.state()[0].step, 1);
 }
 
 }  // namespace

@@ -293,17 +293,21 @@ TEST(Realism, SaveWritesTheRenderedDepthReasonsAndRegions) {
   ASSERT_EQ(reasons.size(), truth.size());
   ASSERT_EQ(fill.size(), truth.size());
   std::vector<double> rel;
+  int fill_mismatch = 0, zero_mismatch = 0;
   for (int y = 0; y < truth.rows; ++y)
     for (int x = 0; x < truth.cols; ++x) {
-      EXPECT_EQ(fill(y, x) != 0, reasons(y, x) != 0) << x << "," << y;
-      if (regions(y, x) != cv::Vec3b(90, 90, 90) || reasons(y, x) != 0) continue;  // covered and rendered
       const double z = depth.at<uint16_t>(y, x), t = truth.at<uint16_t>(y, x);
-      ASSERT_GT(z, 0) << x << "," << y;
-      rel.push_back(std::abs(z - t) / t);
+      fill_mismatch += (fill(y, x) != 0) != (reasons(y, x) != 0);
+      zero_mismatch += (z == 0) != (reasons(y, x) != 0);  // no depth exactly where the view is filled
+      if (regions(y, x) == cv::Vec3b(90, 90, 90) && reasons(y, x) == 0 && t > 0) rel.push_back(std::abs(z - t) / t);
     }
+  EXPECT_EQ(fill_mismatch, 0);
+  EXPECT_EQ(zero_mismatch, 0);
   ASSERT_GT(rel.size(), 100000u);
   std::nth_element(rel.begin(), rel.begin() + rel.size() / 2, rel.end());
-  EXPECT_LT(rel[rel.size() / 2], 0.02);  // the median: metric depth in mm, of the second camera
+  // The median: metric depth in mm of the second camera (0.4 % here; against the first frame's
+  // depth, 3.4 %).
+  EXPECT_LT(rel[rel.size() / 2], 0.01);
 }
 
 }  // namespace

@@ -23,7 +23,7 @@
 //                 $FA_REFERENCE_DIR, else ../shared/data/reference of the source tree). One line per
 //                 step (loss, EPE, grad norm, lr, ms) and a summary: the loss should go down.
 //                 --precision as `train --precision`: the forward under autocast (nets::BackwardPass),
-//                 fp16 (CUDA only) with the LossScaler, skipped steps marked "skip"
+//                 fp16 (CUDA only) with the LossScaler; steps skipped (an overflow, or a loss or gradient not finite) marked "skip"
 #include <sys/resource.h>
 #include <torch/csrc/autograd/profiler_legacy.h>
 #include <torch/torch.h>
