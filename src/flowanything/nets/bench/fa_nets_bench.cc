@@ -109,7 +109,7 @@ struct TrainArgs {
 };
 
 // `steps` training steps on the reference batch (see the usage above); returns 0 when the loss
-// went down (mean of the last 5 steps below the mean of the first 5), 1 otherwise.
+// went down (mean of the last k steps below the mean of the first k, k = min(5, N/2)), 1 otherwise.
 int Train(const TrainArgs& a, const torch::Device& device) {
   namespace nets = fa::nets;
   torch::set_num_threads(a.threads);
@@ -165,7 +165,7 @@ int Train(const TrainArgs& a, const torch::Device& device) {
     std::fflush(stdout);
     if (!std::isfinite(loss)) break;
   }
-  const size_t n = losses.size(), k = std::min<size_t>(5, n);
+  const size_t n = losses.size(), k = std::max<size_t>(1, std::min<size_t>(5, n / 2));  // windows that do not overlap
   double first = 0, last = 0;
   for (size_t i = 0; i < k; ++i) first += losses[i] / k, last += losses[n - k + i] / k;
   const bool down = n >= 2 && std::isfinite(last) && last < first;
