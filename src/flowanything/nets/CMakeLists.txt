@@ -89,7 +89,19 @@ if(NOT TARGET fa_warnings)
   target_compile_options(fa_warnings INTERFACE -Wall -Wextra -Wshadow)
 endif()
 
+# oneDNN (libdnnl-dev) for the Winograd convolutions of inference (conv2d.h); without it every
+# convolution is LibTorch's.
+find_path(FA_DNNL_INCLUDE_DIR oneapi/dnnl/dnnl.hpp)
+find_library(FA_DNNL_LIBRARY dnnl)
+
 add_library(fa_nets STATIC ${FA_NETS_SOURCES})
+if(FA_DNNL_INCLUDE_DIR AND FA_DNNL_LIBRARY)
+  target_include_directories(fa_nets SYSTEM PRIVATE ${FA_DNNL_INCLUDE_DIR})
+  target_link_libraries(fa_nets PRIVATE ${FA_DNNL_LIBRARY})
+  target_compile_definitions(fa_nets PRIVATE FA_NETS_HAVE_DNNL=1)
+else()
+  message(STATUS "fa_nets: no oneDNN (libdnnl-dev): LibTorch's convolutions only")
+endif()
 target_include_directories(fa_nets PUBLIC ${FA_NETS_REPO_ROOT}/src)
 target_link_libraries(fa_nets PUBLIC ${TORCH_LIBRARIES} Threads::Threads ZLIB::ZLIB
                               PRIVATE nlohmann_json::nlohmann_json fa_warnings)

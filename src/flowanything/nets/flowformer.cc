@@ -2,6 +2,7 @@
 // that ModuleStateDict() lists the keys in the official state-dict order. The forward mirrors the
 // official op sequence (including its reshapes/permutes and einsum equations) so that the results
 // agree with the reference to float rounding.
+#include "flowanything/nets/conv2d.h"
 #include "flowanything/nets/flowformer.h"
 #include "flowanything/nets/sep_conv_gru.h"
 
@@ -30,9 +31,9 @@ using torch::Tensor;
 
 namespace {
 
-nn::Conv2d Conv(int64_t in, int64_t out, int64_t k, int64_t stride = 1, int64_t pad = 0, bool bias = true,
+Conv2d Conv(int64_t in, int64_t out, int64_t k, int64_t stride = 1, int64_t pad = 0, bool bias = true,
                 int64_t groups = 1) {
-  return nn::Conv2d(nn::Conv2dOptions(in, out, k).stride(stride).padding(pad).bias(bias).groups(groups));
+  return Conv2d(nn::Conv2dOptions(in, out, k).stride(stride).padding(pad).bias(bias).groups(groups));
 }
 nn::LayerNorm LN(int64_t dim, double eps) { return nn::LayerNorm(nn::LayerNormOptions({dim}).eps(eps)); }
 
@@ -40,7 +41,7 @@ nn::LayerNorm LN(int64_t dim, double eps) { return nn::LayerNorm(nn::LayerNormOp
 // the GEMM (addmm). LibTorch's nn::Linear::forward adds the bias after a matmul instead, which
 // rounds differently. Apply(Conv2d) is the module's forward.
 Tensor Apply(nn::Linear& l, const Tensor& x) { return torch::linear(x, l->weight, l->bias); }
-Tensor Apply(nn::Conv2d& c, const Tensor& x) { return c->forward(x); }
+Tensor Apply(Conv2d& c, const Tensor& x) { return c->forward(x); }
 
 // LinearPositionEmbeddingSine (attention.py): x (..., 2) with x[..., 0] = column, x[..., 1] = row;
 // cat(sin(3.14 x f / 200), cos(3.14 x f / 200), sin(3.14 y f / 200), cos(3.14 y f / 200)) with
@@ -172,7 +173,7 @@ struct GlobalSubSampleAttn : TwinsAttn, WholeImageAttention {
   int64_t heads;
   double scale;
   nn::Linear q{nullptr}, kv{nullptr}, proj{nullptr};
-  nn::Conv2d sr{nullptr};
+  Conv2d sr{nullptr};
   nn::LayerNorm norm{nullptr};
   GlobalSubSampleAttn(int64_t dim, int64_t num_heads, int64_t sr_ratio) : heads(num_heads) {
     scale = std::pow(static_cast<double>(dim / num_heads), -0.5);
@@ -217,7 +218,7 @@ struct TwinsBlock : nn::Module {
 
 // timm twins PatchEmbed: p x p stride-p conv, flatten to tokens, LayerNorm (eps 1e-5).
 struct TwinsPatchEmbed : nn::Module {
-  nn::Conv2d proj{nullptr};
+  Conv2d proj{nullptr};
   nn::LayerNorm norm{nullptr};
   int64_t patch;
   TwinsPatchEmbed(int64_t in, int64_t dim, int64_t p) : patch(p) {
@@ -229,7 +230,7 @@ struct TwinsPatchEmbed : nn::Module {
 
 // PosConv (PEG): 3x3 depthwise conv of the token map plus the map itself.
 struct PosConv : nn::Module {
-  nn::Conv2d conv{nullptr};
+  Conv2d conv{nullptr};
   explicit PosConv(int64_t dim) {
     auto seq = register_module("proj", std::make_shared<nn::Module>());
     conv = seq->register_module("0", Conv(dim, dim, 3, 1, 1, true, dim));
@@ -278,7 +279,7 @@ struct Twins : nn::Module {
       if (auto* l = m->as<nn::Linear>()) {
         l->weight.normal_(0, .02);
         l->bias.zero_();
-      } else if (auto* c = m->as<nn::Conv2d>()) {
+      } else if (auto* c = m->as<Conv2d>()) {
         const auto& o = c->options;
         const int64_t fan_out = o.kernel_size()->at(0) * o.kernel_size()->at(1) * o.out_channels() / o.groups();
         c->weight.normal_(0, std::sqrt(2.0 / static_cast<double>(fan_out)));
@@ -474,7 +475,7 @@ struct GlobalAttnContext : VerticalAttn, WholeImageAttention {
   int64_t heads = 8, sr_ratio = 4, cdim;
   double scale;
   nn::Linear context_proj{nullptr}, q{nullptr}, k{nullptr}, v{nullptr}, proj{nullptr};
-  nn::Conv2d sr_key{nullptr}, sr_value{nullptr};
+  Conv2d sr_key{nullptr}, sr_value{nullptr};
   nn::LayerNorm norm{nullptr};
   GlobalAttnContext(int64_t dim, int64_t vert_c_dim, int64_t encoder_latent_dim) : cdim(vert_c_dim) {
     scale = std::pow(static_cast<double>(dim / heads), -0.5);
@@ -594,12 +595,12 @@ struct DecoderCrossAttention : nn::Module {
 // gru.GMAUpdateBlock: BasicMotionEncoder (cor_planes 81 + 64), Aggregate (GMA global motion),
 // SepConvGRU on cat(inp, motion, global motion) = 384 channels, flow head, 0.25 * mask head.
 struct GmaUpdateBlock : nn::Module {
-  nn::Conv2d convc1{nullptr}, convc2{nullptr}, convf1{nullptr}, convf2{nullptr}, conv{nullptr};
+  Conv2d convc1{nullptr}, convc2{nullptr}, convf1{nullptr}, convf2{nullptr}, conv{nullptr};
   std::shared_ptr<SepConvGRU> gru;
-  nn::Conv2d head1{nullptr}, head2{nullptr};
+  Conv2d head1{nullptr}, head2{nullptr};
   nn::Sequential mask{nullptr};
   Tensor gamma;
-  nn::Conv2d to_v{nullptr};
+  Conv2d to_v{nullptr};
   GmaUpdateBlock(int64_t cor_planes, int64_t hidden) {
     auto enc = register_module("encoder", std::make_shared<nn::Module>());
     convc1 = enc->register_module("convc1", Conv(cor_planes, 256, 1));
@@ -641,7 +642,7 @@ struct GmaUpdateBlock : nn::Module {
 // of (128^-0.5 q) . k. RelPosEmb (pos_emb) is built but unused (the position branch is commented
 // out in the official forward).
 struct GmaAttention : nn::Module, WholeImageAttention {
-  nn::Conv2d to_qk{nullptr};
+  Conv2d to_qk{nullptr};
   nn::Embedding rel_height{nullptr}, rel_width{nullptr};
   Tensor rel_ind;
   GmaAttention(int64_t dim, int64_t max_pos, int64_t dim_head) {
@@ -677,7 +678,7 @@ struct GmaAttention : nn::Module, WholeImageAttention {
 };
 
 struct MemoryDecoder : nn::Module {
-  nn::Conv2d fte0{nullptr}, fte2{nullptr}, proj{nullptr};
+  Conv2d fte0{nullptr}, fte2{nullptr}, proj{nullptr};
   std::shared_ptr<DecoderCrossAttention> cross_attend;
   std::shared_ptr<GmaUpdateBlock> update_block;
   std::shared_ptr<GmaAttention> att;

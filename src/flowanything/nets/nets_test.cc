@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "flowanything/nets/checkpoint.h"
+#include "flowanything/nets/conv2d.h"
 #include "flowanything/nets/flow_estimator.h"
 #include "flowanything/nets/flow_net.h"
 #include "flowanything/nets/raft.h"
@@ -90,8 +91,12 @@ void CheckIntermediate(const std::string& model, const std::string& name, const 
 // ------------------------------------------------------------------------------------------------
 // RAFT
 
-void RunRaftReference(const std::string& model, bool small) {
+// winograd: every forward (Estimate and Forward) with the Winograd 3x3 convolutions (conv2d.h),
+// against the same references and tolerances; false: LibTorch's convolutions throughout.
+void RunRaftReference(const std::string& model, bool small, bool winograd = false) {
   torch::set_num_threads(1);
+  const WinogradScope winograd_scope(winograd);
+  const int64_t winograd_before = WinogradForwardCount();
   RaftConfig cfg;
   cfg.small = small;
   auto net = std::make_shared<Raft>(cfg);
@@ -114,6 +119,7 @@ void RunRaftReference(const std::string& model, bool small) {
       EstimateOptions eo;
       eo.iters = iters;
       eo.all_predictions = true;  // the recipes index the iterations
+      eo.winograd = winograd;
       out = Estimate(*net, i1, i2, eo);
     } else {
       ForwardOptions fo;
@@ -166,6 +172,7 @@ void RunRaftReference(const std::string& model, bool small) {
     std::snprintf(buf, sizeof buf, "iters12_flow_low_itr%02d", k);
     CheckIntermediate(model, buf, trace.flow_low.at(k), dir + buf + ".npy");
   }
+  EXPECT_EQ(WinogradForwardCount() > winograd_before, winograd) << "the Winograd path was (not) taken";
 }
 
 TEST(RaftReference, Small) {
@@ -178,11 +185,25 @@ TEST(RaftReference, Full) {
   RunRaftReference("raft_full_seed0", false);
 }
 
+TEST(RaftReference, SmallWinograd) {
+  FA_REQUIRE_REF();
+  if (!WinogradAvailable()) GTEST_SKIP() << "no oneDNN Winograd convolution in this build or on this CPU";
+  RunRaftReference("raft_small_seed0", true, true);
+}
+
+TEST(RaftReference, FullWinograd) {
+  FA_REQUIRE_REF();
+  if (!WinogradAvailable()) GTEST_SKIP() << "no oneDNN Winograd convolution in this build or on this CPU";
+  RunRaftReference("raft_full_seed0", false, true);
+}
+
 // ------------------------------------------------------------------------------------------------
 // SEA-RAFT
 
-void RunSeaRaftReference(const std::string& weights_file) {
+void RunSeaRaftReference(const std::string& weights_file, bool winograd = false) {
   torch::set_num_threads(1);
+  const WinogradScope winograd_scope(winograd);
+  const int64_t winograd_before = WinogradForwardCount();
   const std::string model = "sea_raft_S_seed0";
   auto net = std::make_shared<SeaRaft>(SeaRaftConfig::Preset("S"));
   ExpectKeysMatch(*net, model, "");
@@ -201,7 +222,9 @@ void RunSeaRaftReference(const std::string& weights_file) {
     const auto i1 = DevImage(input, 1), i2 = DevImage(input, 2);
     FlowOutput out;
     if (fn == "sea_calc_flow") {
-      out = Estimate(*net, i1, i2);  // spring-S: scale -1, iters 4
+      EstimateOptions eo;  // spring-S: scale -1, iters 4
+      eo.winograd = winograd;
+      out = Estimate(*net, i1, i2, eo);
     } else {
       ForwardOptions fo;
       fo.iters = iters;
@@ -254,6 +277,7 @@ void RunSeaRaftReference(const std::string& weights_file) {
     std::snprintf(buf, sizeof buf, "iters4_flow_head_itr%02d", k);
     CheckIntermediate(model, buf, trace.flow_head.at(k), dir + buf + ".npy");
   }
+  EXPECT_EQ(WinogradForwardCount() > winograd_before, winograd) << "the Winograd path was (not) taken";
 }
 
 TEST(SeaRaftReference, SFromPth) {
@@ -264,6 +288,12 @@ TEST(SeaRaftReference, SFromPth) {
 TEST(SeaRaftReference, SFromSafetensors) {
   FA_REQUIRE_REF();
   RunSeaRaftReference("sea_raft_S_seed0.safetensors");
+}
+
+TEST(SeaRaftReference, SWinograd) {
+  FA_REQUIRE_REF();
+  if (!WinogradAvailable()) GTEST_SKIP() << "no oneDNN Winograd convolution in this build or on this CPU";
+  RunSeaRaftReference("sea_raft_S_seed0.pth", true);
 }
 
 // ------------------------------------------------------------------------------------------------

@@ -1,5 +1,6 @@
 // RAFT full and small. Module registration order follows the official __init__ order so that
 // ModuleStateDict() lists the keys in the official state-dict order.
+#include "flowanything/nets/conv2d.h"
 #include "flowanything/nets/raft.h"
 #include "flowanything/nets/sep_conv_gru.h"
 
@@ -34,8 +35,8 @@ nn::AnyModule MakeNorm(NormKind kind, int64_t channels) {
   return nn::AnyModule(nn::Identity());  // 'none': an empty nn.Sequential, no state
 }
 
-nn::Conv2d Conv(int64_t in, int64_t out, int64_t k, int64_t stride = 1, int64_t pad = 0) {
-  return nn::Conv2d(nn::Conv2dOptions(in, out, k).stride(stride).padding(pad));
+Conv2d Conv(int64_t in, int64_t out, int64_t k, int64_t stride = 1, int64_t pad = 0) {
+  return Conv2d(nn::Conv2dOptions(in, out, k).stride(stride).padding(pad));
 }
 
 struct Block : nn::Module {
@@ -44,7 +45,7 @@ struct Block : nn::Module {
 
 // ReLU(x' + ReLU(norm2(conv2(ReLU(norm1(conv1 x)))))), x' = norm3(conv1x1/stride x) if stride != 1.
 struct ResidualBlock : Block {
-  nn::Conv2d conv1{nullptr}, conv2{nullptr};
+  Conv2d conv1{nullptr}, conv2{nullptr};
   nn::AnyModule norm1, norm2, norm3;
   nn::Sequential downsample{nullptr};
 
@@ -74,7 +75,7 @@ struct ResidualBlock : Block {
 
 // 1x1 (planes/4) -> 3x3/stride (planes/4) -> 1x1 (planes), each norm + ReLU; downsample 1x1 + norm4.
 struct BottleneckBlock : Block {
-  nn::Conv2d conv1{nullptr}, conv2{nullptr}, conv3{nullptr};
+  Conv2d conv1{nullptr}, conv2{nullptr}, conv3{nullptr};
   nn::AnyModule norm1, norm2, norm3, norm4;
   nn::Sequential downsample{nullptr};
 
@@ -109,7 +110,7 @@ struct BottleneckBlock : Block {
 // BasicEncoder (widths 64/96/128, ResidualBlocks) or SmallEncoder (32/64/96, BottleneckBlocks).
 struct Encoder : nn::Module {
   nn::AnyModule norm1;
-  nn::Conv2d conv1{nullptr}, conv2{nullptr};
+  Conv2d conv1{nullptr}, conv2{nullptr};
   std::vector<std::shared_ptr<Block>> blocks;
 
   Encoder(bool small, int64_t output_dim, NormKind norm) {
@@ -141,7 +142,7 @@ struct Encoder : nn::Module {
     // Official init: kaiming_normal(fan_out, relu) conv weights (biases keep the default init),
     // norm weights 1 and biases 0.
     for (auto& m : modules(/*include_self=*/false)) {
-      if (auto* c = m->as<nn::Conv2d>()) {
+      if (auto* c = m->as<Conv2d>()) {
         nn::init::kaiming_normal_(c->weight, 0.0, torch::kFanOut, torch::kReLU);
       } else if (auto* bn = m->as<nn::BatchNorm2d>()) {
         nn::init::ones_(bn->weight);
@@ -157,7 +158,7 @@ struct Encoder : nn::Module {
 };
 
 struct FlowHead : nn::Module {
-  nn::Conv2d conv1{nullptr}, conv2{nullptr};
+  Conv2d conv1{nullptr}, conv2{nullptr};
   FlowHead(int64_t in, int64_t hidden) {
     conv1 = register_module("conv1", Conv(in, hidden, 3, 1, 1));
     conv2 = register_module("conv2", Conv(hidden, 2, 3, 1, 1));
@@ -167,7 +168,7 @@ struct FlowHead : nn::Module {
 
 // GRU with 3x3 convolutions (RAFT-small).
 struct ConvGRU : nn::Module {
-  nn::Conv2d convz{nullptr}, convr{nullptr}, convq{nullptr};
+  Conv2d convz{nullptr}, convr{nullptr}, convq{nullptr};
   ConvGRU(int64_t hidden, int64_t input) {
     convz = register_module("convz", Conv(hidden + input, hidden, 3, 1, 1));
     convr = register_module("convr", Conv(hidden + input, hidden, 3, 1, 1));
@@ -191,7 +192,7 @@ struct UpdateBlock : nn::Module {
   bool small;
   // encoder
   std::shared_ptr<nn::Module> encoder;
-  nn::Conv2d convc1{nullptr}, convc2{nullptr}, convf1{nullptr}, convf2{nullptr}, conv{nullptr};
+  Conv2d convc1{nullptr}, convc2{nullptr}, convf1{nullptr}, convf2{nullptr}, conv{nullptr};
   std::shared_ptr<ConvGRU> gru_small;
   std::shared_ptr<SepConvGRU> gru_sep;
   std::shared_ptr<FlowHead> flow_head;

@@ -1,4 +1,5 @@
 // SEA-RAFT. Module registration order follows the official __init__ order (state-dict order).
+#include "flowanything/nets/conv2d.h"
 #include "flowanything/nets/sea_raft.h"
 
 #include <torch/nn/init.h>
@@ -100,13 +101,13 @@ SeaRaftConfig SeaRaftConfig::FromJsonFile(const std::string& path) {
 
 namespace {
 
-nn::Conv2d Conv(int64_t in, int64_t out, int64_t k, int64_t stride = 1, int64_t pad = 0, int64_t groups = 1) {
-  return nn::Conv2d(nn::Conv2dOptions(in, out, k).stride(stride).padding(pad).groups(groups));
+Conv2d Conv(int64_t in, int64_t out, int64_t k, int64_t stride = 1, int64_t pad = 0, int64_t groups = 1) {
+  return Conv2d(nn::Conv2dOptions(in, out, k).stride(stride).padding(pad).groups(groups));
 }
 
 // ReLU(x' + ReLU(bn2(conv2(ReLU(bn1(conv1 x)))))), x' = bn3(conv1x1/stride x) when shapes change.
 struct BasicBlock : nn::Module {
-  nn::Conv2d conv1{nullptr}, conv2{nullptr};
+  Conv2d conv1{nullptr}, conv2{nullptr};
   nn::BatchNorm2d bn1{nullptr}, bn2{nullptr}, bn3{nullptr};
   nn::Sequential downsample{nullptr};
 
@@ -131,7 +132,7 @@ struct BasicBlock : nn::Module {
 
 // The ResNet trunk ("ResNetFPN"): 7x7/2 stem, three stages (strides 1, 2, 2), 1x1 output conv.
 struct ResNetFPN : nn::Module {
-  nn::Conv2d conv1{nullptr}, final_conv{nullptr};
+  Conv2d conv1{nullptr}, final_conv{nullptr};
   nn::BatchNorm2d bn1{nullptr};
   std::vector<std::shared_ptr<BasicBlock>> blocks;
 
@@ -155,7 +156,7 @@ struct ResNetFPN : nn::Module {
     // Official _init_weights: kaiming_normal(fan_out, relu) conv weights, zero conv biases, BN 1/0.
     // (The official code then copies ImageNet ResNet weights, which needs a download; not done.)
     for (auto& m : modules(/*include_self=*/false)) {
-      if (auto* c = m->as<nn::Conv2d>()) {
+      if (auto* c = m->as<Conv2d>()) {
         nn::init::kaiming_normal_(c->weight, 0.0, torch::kFanOut, torch::kReLU);
         if (c->bias.defined()) nn::init::zeros_(c->bias);
       } else if (auto* bn = m->as<nn::BatchNorm2d>()) {
@@ -174,7 +175,7 @@ struct ResNetFPN : nn::Module {
 // proj1x1(x + gamma * MLP(LN(dwconv7x7 x))): the residual is added before the projection.
 struct ConvNextBlock : nn::Module {
   Tensor gamma;
-  nn::Conv2d dwconv{nullptr}, proj{nullptr};
+  Conv2d dwconv{nullptr}, proj{nullptr};
   nn::LayerNorm norm{nullptr};
   nn::Linear pwconv1{nullptr}, pwconv2{nullptr};
 
@@ -197,7 +198,7 @@ struct ConvNextBlock : nn::Module {
 
 struct UpdateBlock : nn::Module {
   std::shared_ptr<nn::Module> encoder;
-  nn::Conv2d convc1{nullptr}, convc2{nullptr}, convf1{nullptr}, convf2{nullptr}, conv{nullptr};
+  Conv2d convc1{nullptr}, convc2{nullptr}, convf1{nullptr}, convf2{nullptr}, conv{nullptr};
   nn::ModuleList refine{nullptr};
   std::vector<std::shared_ptr<ConvNextBlock>> blocks;
 
@@ -232,7 +233,7 @@ struct UpdateBlock : nn::Module {
 
 struct SeaRaft::Parts {
   std::shared_ptr<ResNetFPN> cnet, fnet;
-  nn::Conv2d init_conv{nullptr};
+  Conv2d init_conv{nullptr};
   nn::Sequential upsample_weight{nullptr}, flow_head{nullptr};
   std::shared_ptr<UpdateBlock> update_block;
 };

@@ -7,15 +7,17 @@
 #include <torch/nn/modules/conv.h>
 #include <torch/types.h>
 
+#include "flowanything/nets/conv2d.h"
+
 namespace fa::nets {
 
 struct SepConvGRU : torch::nn::Module {
-  torch::nn::Conv2d convz1{nullptr}, convr1{nullptr}, convq1{nullptr};
-  torch::nn::Conv2d convz2{nullptr}, convr2{nullptr}, convq2{nullptr};
+  Conv2d convz1{nullptr}, convr1{nullptr}, convq1{nullptr};
+  Conv2d convz2{nullptr}, convr2{nullptr}, convq2{nullptr};
   SepConvGRU(int64_t hidden, int64_t input) {
     const int64_t c = hidden + input;
     auto conv = [&](const char* name, std::vector<int64_t> k, std::vector<int64_t> pad) {
-      return register_module(name, torch::nn::Conv2d(torch::nn::Conv2dOptions(c, hidden, k).padding(pad)));
+      return register_module(name, Conv2d(torch::nn::Conv2dOptions(c, hidden, k).padding(pad)));
     };
     convz1 = conv("convz1", {1, 5}, {0, 2});
     convr1 = conv("convr1", {1, 5}, {0, 2});
@@ -24,7 +26,7 @@ struct SepConvGRU : torch::nn::Module {
     convr2 = conv("convr2", {5, 1}, {2, 0});
     convq2 = conv("convq2", {5, 1}, {2, 0});
   }
-  static torch::Tensor Step(torch::nn::Conv2d& cz, torch::nn::Conv2d& cr, torch::nn::Conv2d& cq, const torch::Tensor& h,
+  static torch::Tensor Step(Conv2d& cz, Conv2d& cr, Conv2d& cq, const torch::Tensor& h,
                             const torch::Tensor& x) {
     const torch::Tensor hx = torch::cat({h, x}, 1);
     const torch::Tensor z = torch::sigmoid(cz->forward(hx));

@@ -2,7 +2,9 @@
 // checkpoint save/load times. Plain main; prints one line per measurement.
 //
 //   fa_nets_bench [--models raft,raft-small,sea-raft-s,flowformer++] [--sizes 368x496,440x1024] [--threads 1,2]
-//                 [--runs 3] [--on-demand] [--checkpoint FILE ...] [--profile PREFIX]
+//                 [--runs 3] [--on-demand] [--exact] [--checkpoint FILE ...] [--profile PREFIX]
+//   --exact: LibTorch's convolutions (EstimateOptions::winograd false, bit for bit the official
+//   outputs); by default Estimate's Winograd 3x3 convolutions where the CPU has them (conv2d.h)
 //   fa_nets_bench --lookup [--sizes ..] [--threads ..] [--runs N]   the all-pairs window lookup alone
 //                 (RAFT's 4 levels, radius 4, C = 256): the fused inference lookup against
 //                 grid_sample per level (the path autograd takes), ms per lookup and CPU ms
@@ -42,6 +44,7 @@
 #include <vector>
 
 #include "flowanything/nets/checkpoint.h"
+#include "flowanything/nets/conv2d.h"
 #include "flowanything/nets/corr.h"
 #include "flowanything/nets/fixture_io.h"
 #include "flowanything/nets/flow_ops.h"
@@ -184,7 +187,7 @@ int main(int argc, char** argv) {
   std::vector<int> threads = {1, 2};
   std::vector<std::string> checkpoints;
   int runs = 3;
-  bool on_demand = false;
+  bool on_demand = false, exact = false;
   std::string save_dir, profile, device_name = "cpu";
   bool lookup = false;
   TrainArgs train;
@@ -208,6 +211,8 @@ int main(int argc, char** argv) {
       runs = std::stoi(next());
     } else if (a == "--on-demand") {
       on_demand = true;
+    } else if (a == "--exact") {
+      exact = true;
     } else if (a == "--checkpoint") {
       checkpoints.push_back(next());
     } else if (a == "--lookup") {
@@ -241,7 +246,7 @@ int main(int argc, char** argv) {
       std::printf("converted %s (%zu tensors) -> %s\n", in.c_str(), sd.entries.size(), out.c_str());
       return 0;
     } else {
-      std::fprintf(stderr, "usage: %s [--models a,b] [--sizes HxW,..] [--threads 1,2] [--runs N] [--on-demand] "
+      std::fprintf(stderr, "usage: %s [--models a,b] [--sizes HxW,..] [--threads 1,2] [--runs N] [--on-demand] [--exact] "
                            "[--device cpu|cuda] [--checkpoint FILE]...\n"
                            "       %s --train-steps N [--model M] [--device D] [--ref-dir DIR] [--lr X] [--iters N] [--precision P]\n",
                    argv[0], argv[0]);
@@ -331,7 +336,9 @@ int main(int argc, char** argv) {
         eo.threads = th;
         eo.scale = 0;
         eo.corr = on_demand ? fa::nets::CorrImpl::kOnDemand : fa::nets::CorrImpl::kAllPairs;
+        eo.winograd = !exact;
         ResetPeak();
+        const int64_t winograd_before = fa::nets::WinogradForwardCount();
         fa::nets::Estimate(*net, img1, img2, eo);  // warm-up
         Sync(device);
         double best = 1e300, total = 0;
@@ -343,10 +350,11 @@ int main(int argc, char** argv) {
           best = std::min(best, Ms(a, b));
           total += Ms(a, b);
         }
-        std::printf("%-11s %5lldx%-5lld threads %d iters %2d corr %-9s: %8.1f ms/pair (mean of %d), best %8.1f ms, "
+        const bool winograd = fa::nets::WinogradForwardCount() > winograd_before;
+        std::printf("%-11s %5lldx%-5lld threads %d iters %2d corr %-9s conv %-8s: %8.1f ms/pair (mean of %d), best %8.1f ms, "
                     "peak RSS %7.1f MiB%s\n",
                     model.c_str(), static_cast<long long>(h), static_cast<long long>(w), th, net->DefaultIters(),
-                    on_demand ? "on-demand" : "all-pairs", total / runs, runs, best, PeakRssMiB(),
+                    on_demand ? "on-demand" : "all-pairs", winograd ? "winograd" : "libtorch", total / runs, runs, best, PeakRssMiB(),
                     device.is_cpu() ? "" : (" on " + device.str()).c_str());
         std::fflush(stdout);
         if (!profile.empty()) {

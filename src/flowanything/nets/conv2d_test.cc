@@ -1,0 +1,121 @@
+#include "flowanything/nets/conv2d.h"
+
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+namespace fa::nets {
+namespace {
+
+double MaxAbsDiff(const torch::Tensor& a, const torch::Tensor& b) {
+  return (a.to(torch::kFloat64) - b.to(torch::kFloat64)).abs().max().item<double>();
+}
+
+// LibTorch's convolution of the module's current weights (the exact result).
+torch::Tensor Exact(Conv2d& conv, const torch::Tensor& x) {
+  torch::NoGradGuard no_grad;
+  const auto& o = conv->options;
+  const auto& pad = c10::get<torch::ExpandingArray<2>>(o.padding());
+  return torch::conv2d(x, conv->weight, conv->bias, *o.stride(), *pad, *o.dilation(), o.groups());
+}
+
+torch::Tensor WinogradForward(Conv2d& conv, const torch::Tensor& x) {
+  torch::NoGradGuard no_grad;
+  const WinogradScope scope(true);
+  return conv(x);
+}
+
+TEST(Conv2d, WinogradAgreesWithLibTorchWithinRounding) {
+  if (!WinogradAvailable()) GTEST_SKIP() << "no oneDNN Winograd convolution in this build or on this CPU";
+  torch::manual_seed(3);
+  struct Case {
+    int64_t n, c, k, h, w, pad;
+    bool bias;
+  };
+  // Odd sizes (partial 4x4 tiles), a batch, no bias, few output channels (RAFT's flow head), no padding.
+  for (const Case& t : {Case{1, 64, 96, 37, 45, 1, true}, Case{2, 128, 128, 23, 31, 1, false},
+                        Case{1, 256, 2, 16, 20, 1, true}, Case{1, 32, 48, 19, 17, 0, true}}) {
+    Conv2d conv(torch::nn::Conv2dOptions(t.c, t.k, 3).padding(t.pad).bias(t.bias));
+    const torch::Tensor x = torch::randn({t.n, t.c, t.h, t.w});
+    const torch::Tensor exact = Exact(conv, x);
+    const int64_t before = WinogradForwardCount();
+    const torch::Tensor fast = WinogradForward(conv, x);
+    EXPECT_EQ(WinogradForwardCount(), before + 1) << "c " << t.c << " k " << t.k;
+    ASSERT_EQ(fast.sizes(), exact.sizes());
+    const double scale = exact.abs().max().item<double>();
+    // Float rounding of a different algorithm: far below the output, far above nothing.
+    EXPECT_LE(MaxAbsDiff(fast, exact), 1e-5 * scale) << "c " << t.c << " k " << t.k;
+    EXPECT_GT(MaxAbsDiff(fast, exact), 0.0) << "the Winograd result is LibTorch's bit for bit: not the Winograd path?";
+  }
+}
+
+TEST(Conv2d, WinogradSeesWeightsChangedInPlace) {
+  if (!WinogradAvailable()) GTEST_SKIP() << "no oneDNN Winograd convolution in this build or on this CPU";
+  torch::manual_seed(4);
+  Conv2d conv(torch::nn::Conv2dOptions(64, 64, 3).padding(1));
+  const torch::Tensor x = torch::randn({1, 64, 24, 24});
+  WinogradForward(conv, x);  // caches the transformed weights
+  {
+    torch::NoGradGuard no_grad;
+    conv->weight.mul_(-2).add_(0.01);  // what an optimizer step does
+    conv->bias.add_(1);
+  }
+  const torch::Tensor exact = Exact(conv, x);
+  EXPECT_LE(MaxAbsDiff(WinogradForward(conv, x), exact), 1e-5 * exact.abs().max().item<double>());
+  // A new weight tensor (load_state_dict-like assignment of the data) as well.
+  {
+    torch::NoGradGuard no_grad;
+    conv->weight.set_data(torch::randn_like(conv->weight));
+  }
+  const torch::Tensor exact2 = Exact(conv, x);
+  EXPECT_LE(MaxAbsDiff(WinogradForward(conv, x), exact2), 1e-5 * exact2.abs().max().item<double>());
+}
+
+TEST(Conv2d, LibTorchPathWhereWinogradMayNotRun) {
+  torch::manual_seed(5);
+  const torch::Tensor x = torch::randn({1, 32, 20, 20});
+  const int64_t before = WinogradForwardCount();
+  Conv2d plain(torch::nn::Conv2dOptions(32, 32, 3).padding(1));
+  Conv2d strided(torch::nn::Conv2dOptions(32, 32, 3).padding(1).stride(2));
+  Conv2d wide(torch::nn::Conv2dOptions(32, 32, {1, 5}).padding({0, 2}));
+  Conv2d grouped(torch::nn::Conv2dOptions(32, 32, 3).padding(1).groups(4));
+  {
+    const WinogradScope scope(true);
+    // Autograd on: training must see LibTorch's convolution and its gradients, bit for bit.
+    const torch::Tensor y = plain(x);
+    EXPECT_TRUE(y.requires_grad());
+    EXPECT_EQ(MaxAbsDiff(y.detach(), Exact(plain, x)), 0.0);
+    torch::NoGradGuard no_grad;
+    for (Conv2d* c : {&strided, &wide, &grouped}) EXPECT_EQ(MaxAbsDiff((*c)(x), Exact(*c, x)), 0.0);
+    Conv2d doubles(torch::nn::Conv2dOptions(32, 32, 3).padding(1));
+    doubles->to(torch::kFloat64);
+    const torch::Tensor x64 = x.to(torch::kFloat64);
+    EXPECT_EQ(MaxAbsDiff(doubles(x64), Exact(doubles, x64)), 0.0) << "float64 goes to LibTorch";
+  }
+  {
+    torch::NoGradGuard no_grad;  // no scope open: LibTorch's
+    EXPECT_EQ(MaxAbsDiff(plain(x), Exact(plain, x)), 0.0);
+    const WinogradScope off(false);
+    EXPECT_EQ(MaxAbsDiff(plain(x), Exact(plain, x)), 0.0);
+  }
+  EXPECT_EQ(WinogradForwardCount(), before);
+}
+
+TEST(Conv2d, ScopesNestAndRestore) {
+  if (!WinogradAvailable()) GTEST_SKIP() << "no oneDNN Winograd convolution in this build or on this CPU";
+  torch::manual_seed(6);
+  Conv2d conv(torch::nn::Conv2dOptions(32, 32, 3).padding(1));
+  const torch::Tensor x = torch::randn({1, 32, 16, 16});
+  torch::NoGradGuard no_grad;
+  const WinogradScope on(true);
+  int64_t count = WinogradForwardCount();
+  {
+    const WinogradScope off(false);
+    conv(x);
+    EXPECT_EQ(WinogradForwardCount(), count);
+  }
+  conv(x);
+  EXPECT_EQ(WinogradForwardCount(), count + 1);
+}
+
+}  // namespace
+}  // namespace fa::nets
