@@ -42,7 +42,7 @@ struct BenchArgs {
   std::string weights;              // their checkpoint (else random weights: the timing is the same)
   std::vector<std::string> model_sizes = {"496x368", "1024x440"};
   bool on_demand_corr = false;
-  bool exact_convolutions = false;
+  bool exact = false;
   std::string device = "cpu";  // --model rows: where the network runs
   std::vector<std::string> contention;  // jobs of `--contention` (empty: not that bench)
 };
@@ -119,7 +119,7 @@ void ModelRow(const BenchArgs& a, const std::string& model, int w, int h, int th
     o.random_weights = a.weights.empty();
     o.threads = threads;
     o.on_demand_corr = a.on_demand_corr;
-    o.exact_convolutions = a.exact_convolutions;
+    o.exact = a.exact;
     o.device = a.device;
     o.scale = 0;  // time the network at the given size
     const auto t0 = std::chrono::steady_clock::now();
@@ -259,7 +259,7 @@ std::function<int()> AddBenchCommand(CLI::App& app) {
   c->add_option("--weights", args->weights, "With --model: a checkpoint (default: random weights, the same speed)");
   c->add_option("--model-sizes", args->model_sizes, "With --model: WxH sizes")->capture_default_str();
   c->add_flag("--on-demand-corr", args->on_demand_corr, "With --model: the on-demand correlation");
-  c->add_flag("--exact-convolutions", args->exact_convolutions, "With --model: LibTorch's convolutions (bit for bit the official outputs) instead of Winograd 3x3 ones");
+  c->add_flag("--exact", args->exact, "With --model: exact numerics, bit for bit the official outputs (default: fast numerics, e.g. Winograd convolutions)");
   c->add_option("--device", args->device, "With --model: cpu, cuda, cuda:N or auto")->capture_default_str();
   c->add_option("--contention", args->contention,
                  "Two copies of a job at once against one alone, for each OpenMP wait policy: train, flow (comma list; "

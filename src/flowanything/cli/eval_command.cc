@@ -131,7 +131,7 @@ std::function<int()> AddEvalCommand(CLI::App& app) {
   c->add_option("--threads", a.method.threads, "With --model: threads")->capture_default_str();
   c->add_option("--scale", a.method.scale, "With --model: SEA-RAFT resolution 2^S (default: 0 on Sintel and KITTI, as its sintel/kitti configs; else the config's)");
   c->add_option("--device", a.method.device, "With --model: cpu, cuda, cuda:N or auto")->capture_default_str();
-  c->add_flag("--exact-convolutions", a.method.exact_convolutions, "With --model: LibTorch's convolutions, bit for bit the official outputs (default: Winograd 3x3 convolutions where the CPU has them)");
+  c->add_flag("--exact", a.method.exact, "With --model: bit for bit the official outputs (default: fast numerics, e.g. Winograd 3x3 convolutions where the CPU has them)");
   c->add_option("--tile", a.tile, "With --model: H,W tiles blended by Gaussian weights, none, or official: the model's own protocol (FlowFormer++: Sintel 432,960, KITTI 376,720; the others untiled)")
       ->capture_default_str();
   c->add_option("--benchmark", a.benchmark, "With --model: layout of --data: sintel | kitti | middlebury | generated")->capture_default_str();

@@ -149,7 +149,7 @@ std::function<int()> AddFlowCommand(CLI::App& app) {
   c->add_option("--device", a.method.device, "Networks: cpu, cuda, cuda:N or auto (a GPU when this build has CUDA and the machine a GPU)")
       ->capture_default_str();
   c->add_flag("--on-demand-corr", a.method.on_demand_corr, "Compute the correlation on demand (same results, far less memory: large images)");
-  c->add_flag("--exact-convolutions", a.method.exact_convolutions, "Networks: LibTorch's convolutions, bit for bit the official outputs (default: Winograd 3x3 convolutions where the CPU has them: faster, within 1e-4 px)");
+  c->add_flag("--exact", a.method.exact, "Networks: bit for bit the official outputs (default: fast numerics, e.g. Winograd 3x3 convolutions where the CPU has them: within 1e-4 px of them)");
   c->add_flag("--viz", a.viz, "Also write a colour picture of each flow (NAME_viz.png)");
   c->add_option("--max-flow", a.max_flow, "Colour scale of --viz in pixels (0: each flow's maximum)")->capture_default_str();
   c->add_flag("--backward", a.backward, "Also the backward flow (NAME_backward.EXT) and a forward-backward occlusion mask (NAME_occ.png)");

@@ -79,7 +79,7 @@ class NetworkMethod : public FlowMethod {
     n.threads = o.threads;
     n.on_demand_corr = o.on_demand_corr;
     n.kitti_padding = o.kitti_padding;
-    n.winograd = !o.exact_convolutions;
+    n.exact = o.exact;
     n.scale = o.scale;
     n.tile_h = o.tile_h;
     n.tile_w = o.tile_w;

@@ -22,9 +22,9 @@ struct FlowMethodOptions {
   int threads = 1;              // >= 1
   bool on_demand_corr = false;  // networks: memory-lean correlation (same results) for large images
   bool kitti_padding = false;   // RAFT: pad at the bottom like its KITTI evaluation
-  // Networks: LibTorch's convolutions, bit for bit the official outputs; false: Winograd 3x3
-  // convolutions where the CPU has them (nets/conv2d.h), faster and within the reference tolerances.
-  bool exact_convolutions = false;
+  // Networks: bit for bit the official outputs; false: fast numerics (nets/numerics.h: Winograd 3x3
+  // convolutions where the CPU has them), within the reference tolerances.
+  bool exact = false;
   bool random_weights = false;  // networks without --weights: random weights, for timing only
   std::optional<int> scale;     // SEA-RAFT: run at 2^scale of the input (calc_flow); unset: the config's
   // Networks: tiled inference, tile_h x tile_w tiles blended with Gaussian weights (FlowFormer++'s

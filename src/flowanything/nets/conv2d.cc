@@ -1,5 +1,7 @@
 #include "flowanything/nets/conv2d.h"
 
+#include "flowanything/nets/numerics.h"
+
 #include <torch/torch.h>
 
 #include <array>
@@ -16,7 +18,6 @@
 namespace fa::nets {
 namespace {
 
-thread_local bool g_winograd_enabled = false;
 std::atomic<int64_t> g_winograd_forwards{0};
 
 // The options that the Winograd path computes exactly as LibTorch's convolution would.
@@ -28,9 +29,6 @@ bool WinogradShape(const torch::nn::detail::ConvNdOptions<2>& o) {
 }
 
 }  // namespace
-
-WinogradScope::WinogradScope(bool enabled) : previous_(g_winograd_enabled) { g_winograd_enabled = enabled; }
-WinogradScope::~WinogradScope() { g_winograd_enabled = previous_; }
 
 int64_t WinogradForwardCount() { return g_winograd_forwards.load(); }
 
@@ -94,7 +92,7 @@ bool WinogradAvailable() {
 }
 
 torch::Tensor Conv2dImpl::forward(const torch::Tensor& input) {
-  if (!g_winograd_enabled || torch::GradMode::is_enabled() || !input.device().is_cpu() ||
+  if (!FastNumerics() || torch::GradMode::is_enabled() || !input.device().is_cpu() ||
       input.scalar_type() != torch::kFloat || input.dim() != 4 || !weight.device().is_cpu() ||
       weight.scalar_type() != torch::kFloat || !WinogradShape(options) || !WinogradAvailable()) {
     return torch::nn::Conv2dImpl::forward(input);

@@ -7,8 +7,8 @@
 // per convolution, and flows within the reference tolerances (1e-4 px) of the official ones, not
 // bit for bit (docs/performance.md). It is taken only when all of these hold, else the forward is
 // LibTorch's, bit for bit:
-//   - a WinogradScope(true) is open on the calling thread (Estimate opens one unless
-//     EstimateOptions::winograd is false);
+//   - fast numerics are on for the calling thread (numerics.h: Estimate turns them on unless
+//     EstimateOptions::exact);
 //   - autograd is off (NoGradGuard / inference), the input is a 4-D float32 CPU tensor;
 //   - kernel 3x3, stride 1, dilation 1, one group, zero padding given as numbers;
 //   - this build has oneDNN (libdnnl-dev, FA_NETS_HAVE_DNNL) and the CPU runs its Winograd kernels
@@ -36,19 +36,6 @@ class Conv2dImpl : public torch::nn::Conv2dImpl {
   std::shared_ptr<WinogradCache> winograd_;
 };
 TORCH_MODULE(Conv2d);
-
-// Enables (or disables) the Winograd path for the Conv2d forwards of the calling thread while it
-// lives; scopes nest and restore the previous setting.
-class WinogradScope {
- public:
-  explicit WinogradScope(bool enabled);
-  ~WinogradScope();
-  WinogradScope(const WinogradScope&) = delete;
-  WinogradScope& operator=(const WinogradScope&) = delete;
-
- private:
-  bool previous_;
-};
 
 // True when this build has oneDNN and the CPU runs its Winograd convolution (checked once on a
 // 64 -> 64 channel 3x3 convolution of a 32x32 input).

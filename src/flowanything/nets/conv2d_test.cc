@@ -1,5 +1,7 @@
 #include "flowanything/nets/conv2d.h"
 
+#include "flowanything/nets/numerics.h"
+
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
@@ -20,7 +22,7 @@ torch::Tensor Exact(Conv2d& conv, const torch::Tensor& x) {
 
 torch::Tensor WinogradForward(Conv2d& conv, const torch::Tensor& x) {
   torch::NoGradGuard no_grad;
-  const WinogradScope scope(true);
+  const FastNumericsScope scope(true);
   return conv(x);
 }
 
@@ -79,7 +81,7 @@ TEST(Conv2d, LibTorchPathWhereWinogradMayNotRun) {
   Conv2d wide(torch::nn::Conv2dOptions(32, 32, {1, 5}).padding({0, 2}));
   Conv2d grouped(torch::nn::Conv2dOptions(32, 32, 3).padding(1).groups(4));
   {
-    const WinogradScope scope(true);
+    const FastNumericsScope scope(true);
     // Autograd on: training must see LibTorch's convolution and its gradients, bit for bit.
     const torch::Tensor y = plain(x);
     EXPECT_TRUE(y.requires_grad());
@@ -94,7 +96,7 @@ TEST(Conv2d, LibTorchPathWhereWinogradMayNotRun) {
   {
     torch::NoGradGuard no_grad;  // no scope open: LibTorch's
     EXPECT_EQ(MaxAbsDiff(plain(x), Exact(plain, x)), 0.0);
-    const WinogradScope off(false);
+    const FastNumericsScope off(false);
     EXPECT_EQ(MaxAbsDiff(plain(x), Exact(plain, x)), 0.0);
   }
   EXPECT_EQ(WinogradForwardCount(), before);
@@ -106,10 +108,10 @@ TEST(Conv2d, ScopesNestAndRestore) {
   Conv2d conv(torch::nn::Conv2dOptions(32, 32, 3).padding(1));
   const torch::Tensor x = torch::randn({1, 32, 16, 16});
   torch::NoGradGuard no_grad;
-  const WinogradScope on(true);
+  const FastNumericsScope on(true);
   int64_t count = WinogradForwardCount();
   {
-    const WinogradScope off(false);
+    const FastNumericsScope off(false);
     conv(x);
     EXPECT_EQ(WinogradForwardCount(), count);
   }

@@ -1,5 +1,7 @@
 #include "flowanything/nets/corr.h"
 
+#include "flowanything/nets/numerics.h"
+
 #include <ATen/Parallel.h>
 #include <c10/core/GradMode.h>
 #include <torch/nn/functional/pooling.h>
@@ -41,9 +43,13 @@ bool ExactSqrtScale(int64_t dim) {
   return false;
 }
 
-// The scaled all-pairs product fmap1^T fmap2 / sqrt(C) for (N, ..., C, P1) x (N, ..., C, P2).
+// The scaled all-pairs product fmap1^T fmap2 / sqrt(C) for (N, ..., C, P1) x (N, ..., C, P2). The
+// division goes on fmap1 when that is exact, or when fast numerics allow a different rounding
+// (numerics.h); else on the volume, as the official code divides.
 torch::Tensor ScaledProduct(const torch::Tensor& a, const torch::Tensor& b, int64_t c) {
-  if (ExactSqrtScale(c)) return torch::matmul((a / InvSqrtDim(c, a)).transpose(-2, -1), b);
+  if (ExactSqrtScale(c) || (FastNumerics() && !c10::GradMode::is_enabled())) {
+    return torch::matmul((a / InvSqrtDim(c, a)).transpose(-2, -1), b);
+  }
   const auto corr = torch::matmul(a.transpose(-2, -1), b);
   return corr / InvSqrtDim(c, corr);
 }

@@ -25,7 +25,7 @@ FlowEstimator::FlowEstimator(const EstimatorOptions& o) : impl_(std::make_unique
   impl_->options.scale = o.scale;
   impl_->options.corr = o.on_demand_corr ? CorrImpl::kOnDemand : CorrImpl::kAllPairs;
   impl_->options.pad_mode = o.kitti_padding ? PadMode::kKitti : PadMode::kSintel;
-  impl_->options.winograd = o.winograd;
+  impl_->options.exact = o.exact;
   if (o.tile_h > 0 || o.tile_w > 0) {
     if (o.tile_h <= 0 || o.tile_w <= 0 || o.tile_h % 8 || o.tile_w % 8)
       throw std::invalid_argument("FlowEstimator: tiles must be positive multiples of 8, got " + std::to_string(o.tile_h) +

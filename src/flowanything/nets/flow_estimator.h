@@ -39,9 +39,9 @@ struct EstimatorOptions {
   std::optional<int> scale;    // SEA-RAFT evaluation scale (default: the config's, -1 for spring)
   bool on_demand_corr = false; // memory-lean correlation for large images
   bool kitti_padding = false;  // RAFT, FlowFormer++: pad at the bottom (evaluate.py kitti mode)
-  // Winograd 3x3 convolutions where the CPU has them (EstimateOptions::winograd): faster, within
-  // the reference tolerances; false: LibTorch's convolutions, bit for bit the official outputs.
-  bool winograd = true;
+  // Bit for bit the official outputs; false: fast numerics within the reference tolerances
+  // (EstimateOptions::exact, numerics.h).
+  bool exact = false;
   // > 0 (both): tiled inference as FlowFormer++'s official evaluation (tiling.h, EstimateTiled):
   // overlapping tile_h x tile_w tiles (multiples of 8), Gaussian-blended, zero padding to one tile;
   // padding, scale and info do not apply. 0: the whole image at once.

@@ -1,6 +1,6 @@
 #include "flowanything/nets/flow_net.h"
 
-#include "flowanything/nets/conv2d.h"
+#include "flowanything/nets/numerics.h"
 #include "flowanything/nets/memory_policy.h"
 
 #include <torch/nn/functional/batchnorm.h>
@@ -133,7 +133,7 @@ FlowOutput Estimate(FlowNet& net, const torch::Tensor& image1, const torch::Tens
   if (options.threads > 0) torch::set_num_threads(options.threads);
   KeepFreedMemoryForReuse();
   torch::NoGradGuard no_grad;
-  const WinogradScope winograd(options.winograd);
+  const FastNumericsScope numerics(!options.exact);
   net.eval();
   const auto params = net.parameters();
   const torch::Device device = params.empty() ? torch::Device(torch::kCPU) : params.front().device();

@@ -140,10 +140,9 @@ struct EstimateOptions {
   // Return every iteration's full-resolution prediction in flow_predictions (and SEA-RAFT's
   // info_predictions); by default only the final one is computed (ForwardOptions::final_only).
   bool all_predictions = false;
-  // 3x3 stride-1 convolutions by oneDNN's Winograd algorithm where the build and CPU have it
-  // (conv2d.h): 2-3x faster convolutions, flows within the reference tolerances of the official
-  // ones rather than bit for bit. false: LibTorch's convolutions, bit for bit the official outputs.
-  bool winograd = true;
+  // true: bit for bit the official outputs. false: fast numerics (numerics.h: Winograd 3x3
+  // convolutions where the CPU has them, ...), within the reference tolerances of the official outputs.
+  bool exact = false;
 };
 
 // Inference without autograd (NoGradGuard), in eval mode (switches the net to eval()), on the

@@ -14,6 +14,7 @@
 #include "flowanything/nets/conv2d.h"
 #include "flowanything/nets/flow_estimator.h"
 #include "flowanything/nets/flow_net.h"
+#include "flowanything/nets/numerics.h"
 #include "flowanything/nets/raft.h"
 #include "flowanything/nets/sea_raft.h"
 #include "flowanything/nets/test_support.h"
@@ -91,11 +92,11 @@ void CheckIntermediate(const std::string& model, const std::string& name, const 
 // ------------------------------------------------------------------------------------------------
 // RAFT
 
-// winograd: every forward (Estimate and Forward) with the Winograd 3x3 convolutions (conv2d.h),
-// against the same references and tolerances; false: LibTorch's convolutions throughout.
-void RunRaftReference(const std::string& model, bool small, bool winograd = false) {
+// fast: every forward (Estimate and Forward) with fast numerics (numerics.h: Winograd
+// convolutions), against the same references and tolerances; false: exact numerics throughout.
+void RunRaftReference(const std::string& model, bool small, bool fast = false) {
   torch::set_num_threads(1);
-  const WinogradScope winograd_scope(winograd);
+  const FastNumericsScope numerics(fast);
   const int64_t winograd_before = WinogradForwardCount();
   RaftConfig cfg;
   cfg.small = small;
@@ -119,7 +120,7 @@ void RunRaftReference(const std::string& model, bool small, bool winograd = fals
       EstimateOptions eo;
       eo.iters = iters;
       eo.all_predictions = true;  // the recipes index the iterations
-      eo.winograd = winograd;
+      eo.exact = !fast;
       out = Estimate(*net, i1, i2, eo);
     } else {
       ForwardOptions fo;
@@ -172,7 +173,7 @@ void RunRaftReference(const std::string& model, bool small, bool winograd = fals
     std::snprintf(buf, sizeof buf, "iters12_flow_low_itr%02d", k);
     CheckIntermediate(model, buf, trace.flow_low.at(k), dir + buf + ".npy");
   }
-  EXPECT_EQ(WinogradForwardCount() > winograd_before, winograd) << "the Winograd path was (not) taken";
+  EXPECT_EQ(WinogradForwardCount() > winograd_before, fast) << "the Winograd path was (not) taken";
 }
 
 TEST(RaftReference, Small) {
@@ -185,13 +186,13 @@ TEST(RaftReference, Full) {
   RunRaftReference("raft_full_seed0", false);
 }
 
-TEST(RaftReference, SmallWinograd) {
+TEST(RaftReference, SmallFastNumerics) {
   FA_REQUIRE_REF();
   if (!WinogradAvailable()) GTEST_SKIP() << "no oneDNN Winograd convolution in this build or on this CPU";
   RunRaftReference("raft_small_seed0", true, true);
 }
 
-TEST(RaftReference, FullWinograd) {
+TEST(RaftReference, FullFastNumerics) {
   FA_REQUIRE_REF();
   if (!WinogradAvailable()) GTEST_SKIP() << "no oneDNN Winograd convolution in this build or on this CPU";
   RunRaftReference("raft_full_seed0", false, true);
@@ -200,9 +201,9 @@ TEST(RaftReference, FullWinograd) {
 // ------------------------------------------------------------------------------------------------
 // SEA-RAFT
 
-void RunSeaRaftReference(const std::string& weights_file, bool winograd = false) {
+void RunSeaRaftReference(const std::string& weights_file, bool fast = false) {
   torch::set_num_threads(1);
-  const WinogradScope winograd_scope(winograd);
+  const FastNumericsScope numerics(fast);
   const int64_t winograd_before = WinogradForwardCount();
   const std::string model = "sea_raft_S_seed0";
   auto net = std::make_shared<SeaRaft>(SeaRaftConfig::Preset("S"));
@@ -223,7 +224,7 @@ void RunSeaRaftReference(const std::string& weights_file, bool winograd = false)
     FlowOutput out;
     if (fn == "sea_calc_flow") {
       EstimateOptions eo;  // spring-S: scale -1, iters 4
-      eo.winograd = winograd;
+      eo.exact = !fast;
       out = Estimate(*net, i1, i2, eo);
     } else {
       ForwardOptions fo;
@@ -277,7 +278,7 @@ void RunSeaRaftReference(const std::string& weights_file, bool winograd = false)
     std::snprintf(buf, sizeof buf, "iters4_flow_head_itr%02d", k);
     CheckIntermediate(model, buf, trace.flow_head.at(k), dir + buf + ".npy");
   }
-  EXPECT_EQ(WinogradForwardCount() > winograd_before, winograd) << "the Winograd path was (not) taken";
+  EXPECT_EQ(WinogradForwardCount() > winograd_before, fast) << "the Winograd path was (not) taken";
 }
 
 TEST(SeaRaftReference, SFromPth) {
@@ -290,7 +291,7 @@ TEST(SeaRaftReference, SFromSafetensors) {
   RunSeaRaftReference("sea_raft_S_seed0.safetensors");
 }
 
-TEST(SeaRaftReference, SWinograd) {
+TEST(SeaRaftReference, SFastNumerics) {
   FA_REQUIRE_REF();
   if (!WinogradAvailable()) GTEST_SKIP() << "no oneDNN Winograd convolution in this build or on this CPU";
   RunSeaRaftReference("sea_raft_S_seed0.pth", true);

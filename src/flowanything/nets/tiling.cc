@@ -1,6 +1,6 @@
 #include "flowanything/nets/tiling.h"
 
-#include "flowanything/nets/conv2d.h"
+#include "flowanything/nets/numerics.h"
 
 #include <torch/nn/functional/padding.h>
 #include <torch/utils.h>
@@ -112,7 +112,7 @@ FlowOutput EstimateTiled(FlowNet& net, const torch::Tensor& image1, const torch:
                          const TileOptions& options, const EstimateOptions& estimate) {
   if (estimate.threads > 0) torch::set_num_threads(estimate.threads);
   torch::NoGradGuard no_grad;
-  const WinogradScope winograd(estimate.winograd);
+  const FastNumericsScope numerics(!estimate.exact);
   net.eval();
   CheckOptions(options);
   net.ValidateInputSize(options.tile_h, options.tile_w);

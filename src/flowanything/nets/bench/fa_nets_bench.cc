@@ -3,8 +3,8 @@
 //
 //   fa_nets_bench [--models raft,raft-small,sea-raft-s,flowformer++] [--sizes 368x496,440x1024] [--threads 1,2]
 //                 [--runs 3] [--on-demand] [--exact] [--checkpoint FILE ...] [--profile PREFIX]
-//   --exact: LibTorch's convolutions (EstimateOptions::winograd false, bit for bit the official
-//   outputs); by default Estimate's Winograd 3x3 convolutions where the CPU has them (conv2d.h)
+//   --exact: exact numerics (EstimateOptions::exact, bit for bit the official outputs); by default
+//   Estimate's fast numerics (numerics.h: Winograd 3x3 convolutions where the CPU has them)
 //   fa_nets_bench --lookup [--sizes ..] [--threads ..] [--runs N]   the all-pairs window lookup alone
 //                 (RAFT's 4 levels, radius 4, C = 256): the fused inference lookup against
 //                 grid_sample per level (the path autograd takes), ms per lookup and CPU ms
@@ -336,7 +336,7 @@ int main(int argc, char** argv) {
         eo.threads = th;
         eo.scale = 0;
         eo.corr = on_demand ? fa::nets::CorrImpl::kOnDemand : fa::nets::CorrImpl::kAllPairs;
-        eo.winograd = !exact;
+        eo.exact = exact;
         ResetPeak();
         const int64_t winograd_before = fa::nets::WinogradForwardCount();
         fa::nets::Estimate(*net, img1, img2, eo);  // warm-up
