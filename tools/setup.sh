@@ -11,7 +11,7 @@ $SUDO apt-get update -qq
 # it LibTorch's matmuls use the reference BLAS, 20-40x slower; python3-torch, python3-torchvision: the
 # export scripts in tools/export/ and the test that exports Mask R-CNN; libgloo-dev: the headers of
 # c10d ProcessGroupGloo (data-parallel training); libdnnl-dev: oneDNN's headers, for the Winograd
-# convolutions of inference (src/flowanything/nets/conv2d.h; LibTorch already links libdnnl2). These add about 1 minute.
+# convolutions of inference (src/flowanything/nets/layers.h; LibTorch already links libdnnl2). These add about 1 minute.
 $SUDO apt-get install -y -qq --no-install-recommends \
   build-essential cmake pkg-config \
   libopencv-dev libcli11-dev nlohmann-json3-dev \

@@ -89,7 +89,7 @@ if(NOT TARGET fa_warnings)
   target_compile_options(fa_warnings INTERFACE -Wall -Wextra -Wshadow)
 endif()
 
-# oneDNN (libdnnl-dev) for the Winograd convolutions of inference (conv2d.h); without it every
+# oneDNN (libdnnl-dev) for the Winograd convolutions of inference (layers.h); without it every
 # convolution is LibTorch's.
 find_path(FA_DNNL_INCLUDE_DIR oneapi/dnnl/dnnl.hpp)
 find_library(FA_DNNL_LIBRARY dnnl)

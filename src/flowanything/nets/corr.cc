@@ -1,5 +1,6 @@
 #include "flowanything/nets/corr.h"
 
+#include "flowanything/nets/layers.h"
 #include "flowanything/nets/numerics.h"
 
 #include <ATen/Parallel.h>
@@ -48,7 +49,7 @@ bool ExactSqrtScale(int64_t dim) {
 // (numerics.h); else on the volume, as the official code divides.
 torch::Tensor ScaledProduct(const torch::Tensor& a, const torch::Tensor& b, int64_t c) {
   if (ExactSqrtScale(c) || (FastNumerics() && !c10::GradMode::is_enabled())) {
-    return torch::matmul((a / InvSqrtDim(c, a)).transpose(-2, -1), b);
+    return Matmul((a / InvSqrtDim(c, a)).transpose(-2, -1), b);  // oneDNN's under fast numerics
   }
   const auto corr = torch::matmul(a.transpose(-2, -1), b);
   return corr / InvSqrtDim(c, corr);

@@ -2,7 +2,7 @@
 // that ModuleStateDict() lists the keys in the official state-dict order. The forward mirrors the
 // official op sequence (including its reshapes/permutes and einsum equations) so that the results
 // agree with the reference to float rounding.
-#include "flowanything/nets/conv2d.h"
+#include "flowanything/nets/layers.h"
 #include "flowanything/nets/flowformer.h"
 #include "flowanything/nets/sep_conv_gru.h"
 

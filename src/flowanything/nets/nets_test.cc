@@ -11,7 +11,7 @@
 #include <sstream>
 
 #include "flowanything/nets/checkpoint.h"
-#include "flowanything/nets/conv2d.h"
+#include "flowanything/nets/layers.h"
 #include "flowanything/nets/flow_estimator.h"
 #include "flowanything/nets/flow_net.h"
 #include "flowanything/nets/numerics.h"
@@ -97,7 +97,7 @@ void CheckIntermediate(const std::string& model, const std::string& name, const 
 void RunRaftReference(const std::string& model, bool small, bool fast = false) {
   torch::set_num_threads(1);
   const FastNumericsScope numerics(fast);
-  const int64_t winograd_before = WinogradForwardCount();
+  const int64_t winograd_before = WinogradForwardCount(), products_before = OnednnMatmulCount();
   RaftConfig cfg;
   cfg.small = small;
   auto net = std::make_shared<Raft>(cfg);
@@ -174,6 +174,7 @@ void RunRaftReference(const std::string& model, bool small, bool fast = false) {
     CheckIntermediate(model, buf, trace.flow_low.at(k), dir + buf + ".npy");
   }
   EXPECT_EQ(WinogradForwardCount() > winograd_before, fast) << "the Winograd path was (not) taken";
+  EXPECT_EQ(OnednnMatmulCount() > products_before, fast) << "oneDNN's products were (not) taken";
 }
 
 TEST(RaftReference, Small) {
@@ -204,7 +205,7 @@ TEST(RaftReference, FullFastNumerics) {
 void RunSeaRaftReference(const std::string& weights_file, bool fast = false) {
   torch::set_num_threads(1);
   const FastNumericsScope numerics(fast);
-  const int64_t winograd_before = WinogradForwardCount();
+  const int64_t winograd_before = WinogradForwardCount(), products_before = OnednnMatmulCount();
   const std::string model = "sea_raft_S_seed0";
   auto net = std::make_shared<SeaRaft>(SeaRaftConfig::Preset("S"));
   ExpectKeysMatch(*net, model, "");
@@ -279,6 +280,7 @@ void RunSeaRaftReference(const std::string& weights_file, bool fast = false) {
     CheckIntermediate(model, buf, trace.flow_head.at(k), dir + buf + ".npy");
   }
   EXPECT_EQ(WinogradForwardCount() > winograd_before, fast) << "the Winograd path was (not) taken";
+  EXPECT_EQ(OnednnMatmulCount() > products_before, fast) << "oneDNN's products were (not) taken";
 }
 
 TEST(SeaRaftReference, SFromPth) {

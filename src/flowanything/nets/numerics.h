@@ -4,7 +4,7 @@
 // official ones bit for bit (LibTorch's convolutions, the official order of operations). Fast:
 // where it is faster, inference may round differently, within the reference tolerances (1e-4 px
 // on the flows of ../shared/data/reference/; docs/networks.md): Winograd 3x3 convolutions where the
-// CPU has them (conv2d.h) and the correlation's 1/sqrt(C) applied to fmap1 rather than to the
+// CPU has them (layers.h) and the correlation's 1/sqrt(C) applied to fmap1 rather than to the
 // (HW)^2 volume when it is not a power of two (RAFT-small, corr.cc). Training, and any forward with
 // autograd on, is always exact.
 //

@@ -1,6 +1,6 @@
 // RAFT full and small. Module registration order follows the official __init__ order so that
 // ModuleStateDict() lists the keys in the official state-dict order.
-#include "flowanything/nets/conv2d.h"
+#include "flowanything/nets/layers.h"
 #include "flowanything/nets/raft.h"
 #include "flowanything/nets/sep_conv_gru.h"
 

@@ -1,5 +1,5 @@
 // SEA-RAFT. Module registration order follows the official __init__ order (state-dict order).
-#include "flowanything/nets/conv2d.h"
+#include "flowanything/nets/layers.h"
 #include "flowanything/nets/sea_raft.h"
 
 #include <torch/nn/init.h>
@@ -177,14 +177,14 @@ struct ConvNextBlock : nn::Module {
   Tensor gamma;
   Conv2d dwconv{nullptr}, proj{nullptr};
   nn::LayerNorm norm{nullptr};
-  nn::Linear pwconv1{nullptr}, pwconv2{nullptr};
+  Linear pwconv1{nullptr}, pwconv2{nullptr};
 
   ConvNextBlock(int64_t dim, int64_t output_dim) {
     gamma = register_parameter("gamma", torch::full({dim}, 1e-6));
     dwconv = register_module("dwconv", Conv(dim, dim, 7, 1, 3, dim));
     norm = register_module("norm", nn::LayerNorm(nn::LayerNormOptions({dim}).eps(1e-6)));
-    pwconv1 = register_module("pwconv1", nn::Linear(dim, 4 * output_dim));
-    pwconv2 = register_module("pwconv2", nn::Linear(4 * output_dim, dim));
+    pwconv1 = register_module("pwconv1", Linear(dim, 4 * output_dim));
+    pwconv2 = register_module("pwconv2", Linear(4 * output_dim, dim));
     proj = register_module("final", Conv(dim, output_dim, 1, 1, 0));
   }
   Tensor forward(const Tensor& input) {

@@ -7,7 +7,7 @@
 #include <torch/nn/modules/conv.h>
 #include <torch/types.h>
 
-#include "flowanything/nets/conv2d.h"
+#include "flowanything/nets/layers.h"
 
 namespace fa::nets {
 

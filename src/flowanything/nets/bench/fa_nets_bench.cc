@@ -44,7 +44,7 @@
 #include <vector>
 
 #include "flowanything/nets/checkpoint.h"
-#include "flowanything/nets/conv2d.h"
+#include "flowanything/nets/layers.h"
 #include "flowanything/nets/corr.h"
 #include "flowanything/nets/fixture_io.h"
 #include "flowanything/nets/flow_ops.h"

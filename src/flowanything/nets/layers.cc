@@ -1,4 +1,4 @@
-#include "flowanything/nets/conv2d.h"
+#include "flowanything/nets/layers.h"
 
 #include "flowanything/nets/numerics.h"
 
@@ -10,6 +10,7 @@
 #include <mutex>
 #include <optional>
 #include <unordered_map>
+#include <vector>
 
 #if FA_NETS_HAVE_DNNL
 #include <oneapi/dnnl/dnnl.hpp>
@@ -19,6 +20,23 @@ namespace fa::nets {
 namespace {
 
 std::atomic<int64_t> g_winograd_forwards{0};
+std::atomic<int64_t> g_onednn_products{0};
+
+// Fast numerics on, autograd off, float32 on the CPU: where the fast paths may run.
+bool FastPathFor(const torch::Tensor& t) {
+  return FastNumerics() && !torch::GradMode::is_enabled() && t.defined() && t.device().is_cpu() &&
+         t.scalar_type() == torch::kFloat;
+}
+
+bool PointwiseShape(const torch::nn::detail::ConvNdOptions<2>& o) {
+  const auto* pad = c10::get_if<torch::ExpandingArray<2>>(&o.padding());
+  return pad != nullptr && (**pad)[0] == 0 && (**pad)[1] == 0 && (*o.kernel_size())[0] == 1 && (*o.kernel_size())[1] == 1 &&
+         (*o.stride())[0] == 1 && (*o.stride())[1] == 1 && o.groups() == 1 && !o.transposed();
+}
+
+// (Ba, M, K) x (Bb, K, N) -> (B, M, N) contiguous, Ba and Bb = B or 1 (broadcast), + bias (N) when defined;
+// any strides oneDNN takes. Undefined when this build or oneDNN has no kernel for them.
+torch::Tensor OnednnProduct(const torch::Tensor& a, const torch::Tensor& b, const torch::Tensor& bias);
 
 // The options that the Winograd path computes exactly as LibTorch's convolution would.
 bool WinogradShape(const torch::nn::detail::ConvNdOptions<2>& o) {
@@ -31,6 +49,32 @@ bool WinogradShape(const torch::nn::detail::ConvNdOptions<2>& o) {
 }  // namespace
 
 int64_t WinogradForwardCount() { return g_winograd_forwards.load(); }
+int64_t OnednnMatmulCount() { return g_onednn_products.load(); }
+
+torch::Tensor Matmul(const torch::Tensor& a, const torch::Tensor& b) {
+  if (!FastPathFor(a) || !FastPathFor(b) || a.dim() < 2 || b.dim() < 2 || a.size(-1) != b.size(-2) ||
+      (b.dim() > 2 && a.sizes().slice(0, a.dim() - 2) != b.sizes().slice(0, b.dim() - 2))) {
+    return torch::matmul(a, b);
+  }
+  const int64_t m = a.size(-2), k = a.size(-1), n = b.size(-1);
+  const torch::Tensor out = OnednnProduct(a.reshape({-1, m, k}), b.dim() == 2 ? b.unsqueeze(0) : b.reshape({-1, k, n}), {});
+  if (!out.defined()) return torch::matmul(a, b);
+  std::vector<int64_t> sizes(a.sizes().begin(), a.sizes().end());
+  sizes.back() = n;
+  return out.view(sizes);
+}
+
+torch::Tensor LinearImpl::forward(const torch::Tensor& input) {
+  if (FastPathFor(input) && FastPathFor(weight) && input.dim() >= 2 && input.size(-1) == weight.size(1)) {
+    const torch::Tensor out = OnednnProduct(input.reshape({1, -1, weight.size(1)}), weight.t().unsqueeze(0), bias);
+    if (out.defined()) {
+      std::vector<int64_t> sizes(input.sizes().begin(), input.sizes().end());
+      sizes.back() = weight.size(0);
+      return out.view(sizes);
+    }
+  }
+  return torch::nn::LinearImpl::forward(input);
+}
 
 #if FA_NETS_HAVE_DNNL
 
@@ -60,6 +104,44 @@ dnnl::convolution_forward::primitive_desc MakePrimitiveDesc(int64_t n, int64_t c
 
 // A torch-owned buffer of `bytes` (the networks' allocator and memory policy serve it).
 torch::Tensor Buffer(size_t bytes) { return torch::empty({static_cast<int64_t>(std::max<size_t>(bytes, 1))}, torch::kUInt8); }
+
+// A 3-D tensor's dims and strides; the stride of a batch of one (which torch leaves at whatever an
+// unsqueeze made it) is set to the matrix size, so that oneDNN sees a plain layout.
+dnnl::memory::desc PlainDesc(const torch::Tensor& t) {
+  dnnl::memory::dims strides(t.strides().begin(), t.strides().end());
+  if (t.size(0) == 1) strides[0] = t.size(1) * t.size(2);
+  return dnnl::memory::desc(dnnl::memory::dims(t.sizes().begin(), t.sizes().end()), Dt::f32, strides);
+}
+
+torch::Tensor OnednnProduct(const torch::Tensor& a, const torch::Tensor& b, const torch::Tensor& bias) {
+  if (a.numel() == 0 || b.numel() == 0) return torch::Tensor();
+  const int64_t batch = std::max(a.size(0), b.size(0)), m = a.size(1), n = b.size(2);
+  torch::Tensor out = torch::empty({batch, m, n}, a.options());
+  const torch::Tensor bias3 = bias.defined() ? bias.contiguous().view({1, 1, n}) : torch::Tensor();
+  dnnl::matmul::primitive_desc pd;
+  try {
+    dnnl::primitive_attr attr;
+    attr.set_scratchpad_mode(dnnl::scratchpad_mode::user);
+    const dnnl::matmul::desc desc = bias3.defined()
+                                        ? dnnl::matmul::desc(PlainDesc(a), PlainDesc(b), PlainDesc(bias3), PlainDesc(out))
+                                        : dnnl::matmul::desc(PlainDesc(a), PlainDesc(b), PlainDesc(out));
+    pd = dnnl::matmul::primitive_desc(desc, attr, Engine());
+  } catch (const dnnl::error&) {
+    return torch::Tensor();
+  }
+  torch::Tensor scratch = Buffer(pd.scratchpad_desc().get_size());
+  std::unordered_map<int, dnnl::memory> args{
+      {DNNL_ARG_SRC, dnnl::memory(pd.src_desc(), Engine(), a.data_ptr())},
+      {DNNL_ARG_WEIGHTS, dnnl::memory(pd.weights_desc(), Engine(), b.data_ptr())},
+      {DNNL_ARG_DST, dnnl::memory(pd.dst_desc(), Engine(), out.data_ptr())},
+      {DNNL_ARG_SCRATCHPAD, dnnl::memory(pd.scratchpad_desc(), Engine(), scratch.data_ptr())}};
+  if (bias3.defined()) args.emplace(DNNL_ARG_BIAS, dnnl::memory(pd.bias_desc(), Engine(), bias3.data_ptr()));
+  dnnl::stream stream(Engine());
+  dnnl::matmul(pd).execute(stream, args);
+  stream.wait();
+  g_onednn_products.fetch_add(1);
+  return out;
+}
 
 }  // namespace
 
@@ -92,6 +174,15 @@ bool WinogradAvailable() {
 }
 
 torch::Tensor Conv2dImpl::forward(const torch::Tensor& input) {
+  if (FastPathFor(input) && FastPathFor(weight) && input.dim() == 4 && input.size(1) == weight.size(1) &&
+      PointwiseShape(options)) {  // a 1x1 convolution is W (K, C) x x (C, HW) per image
+    const int64_t n = input.size(0), h = input.size(2), w = input.size(3), k = weight.size(0);
+    torch::Tensor out = OnednnProduct(weight.view({1, k, weight.size(1)}), input.reshape({n, input.size(1), h * w}), {});
+    if (out.defined()) {
+      if (bias.defined()) out.add_(bias.view({1, k, 1}));
+      return out.view({n, k, h, w});
+    }
+  }
   if (!FastNumerics() || torch::GradMode::is_enabled() || !input.device().is_cpu() ||
       input.scalar_type() != torch::kFloat || input.dim() != 4 || !weight.device().is_cpu() ||
       weight.scalar_type() != torch::kFloat || !WinogradShape(options) || !WinogradAvailable()) {
@@ -180,8 +271,12 @@ torch::Tensor Conv2dImpl::forward(const torch::Tensor& input) {
 
 struct Conv2dImpl::WinogradCache {};
 bool WinogradAvailable() { return false; }
+namespace {
+torch::Tensor OnednnProduct(const torch::Tensor&, const torch::Tensor&, const torch::Tensor&) { return torch::Tensor(); }
+}  // namespace
 torch::Tensor Conv2dImpl::forward(const torch::Tensor& input) {
   (void)WinogradShape;
+  (void)PointwiseShape;
   return torch::nn::Conv2dImpl::forward(input);
 }
 

@@ -1,4 +1,4 @@
-#include "flowanything/nets/conv2d.h"
+#include "flowanything/nets/layers.h"
 
 #include "flowanything/nets/numerics.h"
 
@@ -100,6 +100,55 @@ TEST(Conv2d, LibTorchPathWhereWinogradMayNotRun) {
     EXPECT_EQ(MaxAbsDiff(plain(x), Exact(plain, x)), 0.0);
   }
   EXPECT_EQ(WinogradForwardCount(), before);
+}
+
+// The oneDNN products (Matmul, Linear, 1x1 Conv2d) against LibTorch's, and LibTorch's bit for bit
+// without fast numerics or with autograd on.
+TEST(Layers, OnednnProductsAgreeWithLibTorchWithinRounding) {
+  torch::manual_seed(7);
+  // The correlation volume's shape: a transposed view times a plain batch.
+  const torch::Tensor f1 = torch::randn({2, 1, 64, 300}), f2 = torch::randn({2, 1, 64, 280});
+  const torch::Tensor x = torch::randn({1, 17, 23, 96});  // channels last, as ConvNeXt's Linear sees it
+  const torch::Tensor img = torch::randn({2, 48, 19, 21});
+  Linear linear(96, 200);
+  Conv2d pointwise(torch::nn::Conv2dOptions(48, 80, 1));
+  torch::NoGradGuard no_grad;
+  const torch::Tensor vol_exact = torch::matmul(f1.transpose(-2, -1), f2);
+  const torch::Tensor lin_exact = torch::nn::functional::linear(x, linear->weight, linear->bias);
+  const torch::Tensor pw_exact = Exact(pointwise, img);
+  {  // no scope: LibTorch's (whose OpenBLAS products may differ from call to call in the last bit)
+    const int64_t before = OnednnMatmulCount();
+    Matmul(f1.transpose(-2, -1), f2);
+    linear(x);
+    EXPECT_EQ(MaxAbsDiff(pointwise(img), pw_exact), 0.0);
+    EXPECT_EQ(OnednnMatmulCount(), before);
+  }
+  const FastNumericsScope fast(true);
+  const int64_t before = OnednnMatmulCount();
+  const torch::Tensor vol = Matmul(f1.transpose(-2, -1), f2);
+  const torch::Tensor lin = linear(x);
+  const torch::Tensor pw = pointwise(img);
+  ASSERT_EQ(vol.sizes(), vol_exact.sizes());
+  ASSERT_EQ(lin.sizes(), lin_exact.sizes());
+  ASSERT_EQ(pw.sizes(), pw_exact.sizes());
+  EXPECT_LE(MaxAbsDiff(vol, vol_exact), 1e-5 * vol_exact.abs().max().item<double>());
+  EXPECT_LE(MaxAbsDiff(lin, lin_exact), 1e-5 * lin_exact.abs().max().item<double>());
+  EXPECT_LE(MaxAbsDiff(pw, pw_exact), 1e-5 * pw_exact.abs().max().item<double>());
+  if (WinogradAvailable()) {  // a oneDNN build on this CPU
+    EXPECT_EQ(OnednnMatmulCount(), before + 3) << "the products did not run on oneDNN";
+  }
+  // A 2-D right-hand side broadcast over the batch, and mismatched shapes left to torch::matmul.
+  const torch::Tensor w2 = torch::randn({300, 40});
+  const torch::Tensor a3 = torch::randn({3, 5, 300});
+  EXPECT_LE(MaxAbsDiff(Matmul(a3, w2), torch::matmul(a3, w2)), 1e-5 * torch::matmul(a3, w2).abs().max().item<double>());
+  EXPECT_THROW(Matmul(a3, torch::randn({299, 4})), c10::Error);
+  {
+    torch::AutoGradMode grad(true);  // autograd on: LibTorch's, with a graph
+    const int64_t products = OnednnMatmulCount();
+    const torch::Tensor y = linear(x);
+    EXPECT_TRUE(y.requires_grad());
+    EXPECT_EQ(OnednnMatmulCount(), products);
+  }
 }
 
 TEST(Conv2d, ScopesNestAndRestore) {

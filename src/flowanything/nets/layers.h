@@ -1,0 +1,61 @@
+// Layers whose inference can run on oneDNN kernels LibTorch does not use, under fast numerics
+// (numerics.h): same options, parameters, names, initialisation and training behaviour as the
+// torch::nn modules they extend, and LibTorch's forward, bit for bit, whenever the fast path does
+// not apply. The fast paths round differently from LibTorch (about 1e-6 relative per layer; flows
+// within the reference tolerances, 1e-4 px, of the official ones; docs/performance.md) and are
+// taken only when fast numerics are on for the calling thread (Estimate turns them on unless
+// EstimateOptions::exact), autograd is off, the tensors are float32 on the CPU, and this build has
+// oneDNN (libdnnl-dev, FA_NETS_HAVE_DNNL).
+//
+// Conv2d: 3x3, stride 1, dilation 1, one group, numeric zero padding -> oneDNN's Winograd
+//   F(4x4, 3x3): 36 instead of 144 multiplications per 4x4 output tile and channel pair, 2-3x
+//   faster than the direct convolution LibTorch uses, where the CPU runs it (oneDNN 2.x: AVX-512;
+//   WinogradAvailable()). The transformed weights are cached per input shape and remade when the
+//   weight tensor changes (its storage or version counter), so training between two inference
+//   calls is seen. 1x1, stride 1, one group, no padding -> Matmul below.
+// Linear, Matmul: oneDNN's matrix product (about 200 GFLOP/s on one core here, against 50-100 for
+//   LibTorch's OpenBLAS on these shapes).
+#pragma once
+
+#include <torch/nn/modules/conv.h>
+#include <torch/nn/modules/linear.h>
+#include <torch/nn/pimpl.h>
+#include <torch/types.h>
+
+#include <memory>
+
+namespace fa::nets {
+
+class Conv2dImpl : public torch::nn::Conv2dImpl {
+ public:
+  using torch::nn::Conv2dImpl::Conv2dImpl;
+  torch::Tensor forward(const torch::Tensor& input);
+
+  struct WinogradCache;  // the oneDNN primitives and weights of each input shape (layers.cc)
+
+ private:
+  std::shared_ptr<WinogradCache> winograd_;
+};
+TORCH_MODULE(Conv2d);
+
+class LinearImpl : public torch::nn::LinearImpl {
+ public:
+  using torch::nn::LinearImpl::LinearImpl;
+  torch::Tensor forward(const torch::Tensor& input);
+};
+TORCH_MODULE(Linear);
+
+// a @ b as torch::matmul for (..., M, K) x (..., K, N) with equal batch dimensions (or b 2-D);
+// oneDNN's product under the conditions above, else torch::matmul's.
+torch::Tensor Matmul(const torch::Tensor& a, const torch::Tensor& b);
+
+// True when this build has oneDNN and the CPU runs its Winograd convolution (checked once on a
+// 64 -> 64 channel 3x3 convolution of a 32x32 input).
+bool WinogradAvailable();
+
+// Number of Conv2d forwards the Winograd path computed, and of products (Matmul, Linear, 1x1
+// Conv2d) oneDNN computed, in this process (for tests and benches).
+int64_t WinogradForwardCount();
+int64_t OnednnMatmulCount();
+
+}  // namespace fa::nets
