@@ -338,6 +338,16 @@ TEST(FlowCli, RaftSmallCheckpointReproducesTheOfficialOutput) {
   const cv::Mat2f flow = ReadFlowFile(d + "/f.flo").flow;
   EXPECT_LE(MaxDiffToNpy(flow, ref + "raft_small_seed0/forward/sintel_alley_128x160/iters12_flow_up_itr11.npy"), 1e-4)
       << "max abs difference to the official RAFT-small output";
+  // --exact: the official output bit for bit.
+  ASSERT_EQ(RunCliBinary("flow " + ref + "inputs/sintel_alley_128x160_img1.png " + ref + "inputs/sintel_alley_128x160_img2.png" +
+                             " --model raft-small --weights " + d + "/w.pth --threads 1 --exact --out " + d + "/exact.flo",
+                         &err),
+            0)
+      << err;
+  EXPECT_EQ(MaxDiffToNpy(ReadFlowFile(d + "/exact.flo").flow,
+                         ref + "raft_small_seed0/forward/sintel_alley_128x160/iters12_flow_up_itr11.npy"),
+            0.0)
+      << "--exact: max abs difference to the official RAFT-small output";
   // --device: auto runs where it can (here the CPU: the same flow); CUDA on a build without it is
   // one clear error; a name that is no device is refused before anything loads.
   const std::string base = "flow " + ref + "inputs/sintel_alley_128x160_img1.png " + ref + "inputs/sintel_alley_128x160_img2.png" +

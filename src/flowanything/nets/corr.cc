@@ -46,9 +46,9 @@ bool ExactSqrtScale(int64_t dim) {
 
 // The scaled all-pairs product fmap1^T fmap2 / sqrt(C) for (N, ..., C, P1) x (N, ..., C, P2). The
 // division goes on fmap1 when that is exact, or when fast numerics allow a different rounding
-// (numerics.h); else on the volume, as the official code divides.
+// (numerics.h; CPU inference); else on the volume, as the official code divides.
 torch::Tensor ScaledProduct(const torch::Tensor& a, const torch::Tensor& b, int64_t c) {
-  if (ExactSqrtScale(c) || (FastNumerics() && !c10::GradMode::is_enabled())) {
+  if (ExactSqrtScale(c) || (FastNumerics() && !c10::GradMode::is_enabled() && a.device().is_cpu())) {
     return Matmul((a / InvSqrtDim(c, a)).transpose(-2, -1), b);  // oneDNN's under fast numerics
   }
   const auto corr = torch::matmul(a.transpose(-2, -1), b);

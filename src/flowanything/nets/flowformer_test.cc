@@ -89,7 +89,9 @@ void RunForwardReference(const std::string& weights, const std::string& tag, boo
     const auto i1 = DevImage(input, 1), i2 = DevImage(input, 2);
     FlowOutput out;
     if (fn == "ffpp_padded") {
-      out = Estimate(*net, i1, i2);  // sintel mode, replicate: visualize_flow.compute_flow
+      EstimateOptions eo;  // sintel mode, replicate: visualize_flow.compute_flow
+      eo.exact = true;     // as the Forward recipes (fast numerics: the flow CLI test)
+      out = Estimate(*net, i1, i2, eo);
     } else {
       ForwardOptions fo;
       if (fn == "ffpp_list") {

@@ -2,6 +2,7 @@
 
 #include "flowanything/nets/numerics.h"
 
+#include <ATen/autocast_mode.h>
 #include <torch/torch.h>
 
 #include <array>
@@ -22,10 +23,10 @@ namespace {
 std::atomic<int64_t> g_winograd_forwards{0};
 std::atomic<int64_t> g_onednn_products{0};
 
-// Fast numerics on, autograd off, float32 on the CPU: where the fast paths may run.
+// Fast numerics on, autograd and CPU autocast off, float32 on the CPU: where the fast paths may run.
 bool FastPathFor(const torch::Tensor& t) {
-  return FastNumerics() && !torch::GradMode::is_enabled() && t.defined() && t.device().is_cpu() &&
-         t.scalar_type() == torch::kFloat;
+  return FastNumerics() && !torch::GradMode::is_enabled() && !at::autocast::is_cpu_enabled() && t.defined() &&
+         t.device().is_cpu() && t.scalar_type() == torch::kFloat;
 }
 
 bool PointwiseShape(const torch::nn::detail::ConvNdOptions<2>& o) {
@@ -52,7 +53,8 @@ int64_t WinogradForwardCount() { return g_winograd_forwards.load(); }
 int64_t OnednnMatmulCount() { return g_onednn_products.load(); }
 
 torch::Tensor Matmul(const torch::Tensor& a, const torch::Tensor& b) {
-  if (!FastPathFor(a) || !FastPathFor(b) || a.dim() < 2 || b.dim() < 2 || a.size(-1) != b.size(-2) ||
+  if (!FastPathFor(a) || !FastPathFor(b) || a.dim() < 2 || b.dim() < 2 || a.numel() == 0 || b.numel() == 0 ||
+      a.size(-1) != b.size(-2) ||
       (b.dim() > 2 && a.sizes().slice(0, a.dim() - 2) != b.sizes().slice(0, b.dim() - 2))) {
     return torch::matmul(a, b);
   }
@@ -145,6 +147,8 @@ torch::Tensor OnednnProduct(const torch::Tensor& a, const torch::Tensor& b, cons
 
 }  // namespace
 
+bool OnednnAvailable() { return true; }
+
 struct Conv2dImpl::WinogradCache {
   struct Entry {
     bool supported = false;
@@ -153,12 +157,16 @@ struct Conv2dImpl::WinogradCache {
     dnnl::memory::desc user_src, user_dst;  // NCHW, as the torch tensors
     std::optional<dnnl::reorder> to_src, from_dst;  // unset when the primitive takes NCHW as it is
     torch::Tensor weights;                          // in the primitive's (transformed) layout
-    const void* weights_of = nullptr;               // the weight tensor they were made from,
-    const void* weights_data = nullptr;             // its storage (set_data swaps it)
-    int64_t weights_version = -1;                   // and its version (in-place updates bump it)
+    // What they were made from: the weight's storage (held, so that a new one cannot take its
+    // address; set_data swaps it) and version (in-place updates bump it).
+    c10::Storage weights_storage;
+    int64_t weights_version = -1;
   };
+  // At most this many input shapes per module (each holds its own transformed weights, about 4x the
+  // weights): a new shape beyond it starts the cache afresh.
+  static constexpr size_t kMaxShapes = 4;
   std::mutex mutex;
-  std::map<std::array<int64_t, 4>, std::shared_ptr<Entry>> entries;
+  std::map<std::array<int64_t, 6>, std::shared_ptr<Entry>> entries;  // (n, c, h, w, k, bias)
 };
 
 bool WinogradAvailable() {
@@ -177,7 +185,7 @@ torch::Tensor Conv2dImpl::forward(const torch::Tensor& input) {
   if (FastPathFor(input) && FastPathFor(weight) && input.dim() == 4 && input.size(1) == weight.size(1) &&
       PointwiseShape(options)) {  // a 1x1 convolution is W (K, C) x x (C, HW) per image
     const int64_t n = input.size(0), h = input.size(2), w = input.size(3), k = weight.size(0);
-    torch::Tensor out = OnednnProduct(weight.view({1, k, weight.size(1)}), input.reshape({n, input.size(1), h * w}), {});
+    torch::Tensor out = OnednnProduct(weight.reshape({1, k, weight.size(1)}), input.reshape({n, input.size(1), h * w}), {});
     if (out.defined()) {
       if (bias.defined()) out.add_(bias.view({1, k, 1}));
       return out.view({n, k, h, w});
@@ -196,9 +204,17 @@ torch::Tensor Conv2dImpl::forward(const torch::Tensor& input) {
   std::shared_ptr<WinogradCache::Entry> entry;
   torch::Tensor weights;
   {
-    if (!winograd_) winograd_ = std::make_shared<WinogradCache>();
+    {
+      static std::mutex creation;  // the first forwards of a module may come from several threads
+      std::lock_guard<std::mutex> lock(creation);
+      if (!winograd_) winograd_ = std::make_shared<WinogradCache>();
+    }
     std::lock_guard<std::mutex> lock(winograd_->mutex);
-    auto& slot = winograd_->entries[{n, c, h, w}];
+    const std::array<int64_t, 6> key{n, c, h, w, k, has_bias ? 1 : 0};
+    if (winograd_->entries.size() >= WinogradCache::kMaxShapes && !winograd_->entries.count(key)) {
+      winograd_->entries.clear();
+    }
+    auto& slot = winograd_->entries[key];
     if (!slot) {
       slot = std::make_shared<WinogradCache::Entry>();
       try {
@@ -218,7 +234,7 @@ torch::Tensor Conv2dImpl::forward(const torch::Tensor& input) {
       }
     }
     entry = slot;
-    if (entry->supported && (entry->weights_of != weight.unsafeGetTensorImpl() || entry->weights_data != weight.data_ptr() ||
+    if (entry->supported && (!entry->weights_storage.is_alias_of(weight.storage()) ||
                              entry->weights_version != static_cast<int64_t>(weight._version()))) {
       const torch::Tensor plain = weight.contiguous();
       torch::Tensor transformed = Buffer(entry->pd.weights_desc().get_size());
@@ -228,8 +244,7 @@ torch::Tensor Conv2dImpl::forward(const torch::Tensor& input) {
       dnnl::reorder(from, to).execute(stream, from, to);
       stream.wait();
       entry->weights = transformed;
-      entry->weights_of = weight.unsafeGetTensorImpl();
-      entry->weights_data = weight.data_ptr();
+      entry->weights_storage = weight.storage();
       entry->weights_version = static_cast<int64_t>(weight._version());
     }
     weights = entry->weights;
@@ -271,6 +286,7 @@ torch::Tensor Conv2dImpl::forward(const torch::Tensor& input) {
 
 struct Conv2dImpl::WinogradCache {};
 bool WinogradAvailable() { return false; }
+bool OnednnAvailable() { return false; }
 namespace {
 torch::Tensor OnednnProduct(const torch::Tensor&, const torch::Tensor&, const torch::Tensor&) { return torch::Tensor(); }
 }  // namespace

@@ -58,4 +58,8 @@ bool WinogradAvailable();
 int64_t WinogradForwardCount();
 int64_t OnednnMatmulCount();
 
+// True when this build has oneDNN (FA_NETS_HAVE_DNNL): the products above then run on it under fast
+// numerics on any x86-64 CPU; the Winograd convolution needs WinogradAvailable() as well.
+bool OnednnAvailable();
+
 }  // namespace fa::nets

@@ -70,6 +70,32 @@ TEST(Conv2d, WinogradSeesWeightsChangedInPlace) {
   }
   const torch::Tensor exact2 = Exact(conv, x);
   EXPECT_LE(MaxAbsDiff(WinogradForward(conv, x), exact2), 1e-5 * exact2.abs().max().item<double>());
+  // Twice in a row without a forward between (the freed storage's address must not look unchanged),
+  // and one with another output width (its own primitive).
+  {
+    torch::NoGradGuard no_grad;
+    conv->weight.set_data(torch::randn_like(conv->weight));
+    conv->weight.set_data(torch::randn_like(conv->weight));
+  }
+  const int64_t before = WinogradForwardCount();
+  const torch::Tensor exact3 = Exact(conv, x);
+  EXPECT_LE(MaxAbsDiff(WinogradForward(conv, x), exact3), 1e-5 * exact3.abs().max().item<double>());
+  {
+    torch::NoGradGuard no_grad;
+    conv->weight.set_data(torch::randn({32, 64, 3, 3}));
+    conv->bias.set_data(torch::randn({32}));
+  }
+  const torch::Tensor exact4 = Exact(conv, x);
+  const torch::Tensor fast4 = WinogradForward(conv, x);
+  ASSERT_EQ(fast4.sizes(), exact4.sizes());
+  EXPECT_LE(MaxAbsDiff(fast4, exact4), 1e-5 * exact4.abs().max().item<double>());
+  EXPECT_EQ(WinogradForwardCount(), before + 2) << "not the Winograd path";
+  // More input shapes than the cache keeps: each still right.
+  for (int64_t side : {12, 13, 14, 15, 16, 17, 12}) {
+    const torch::Tensor xs = torch::randn({1, 64, side, side + 1});
+    const torch::Tensor e = Exact(conv, xs);
+    EXPECT_LE(MaxAbsDiff(WinogradForward(conv, xs), e), 1e-5 * e.abs().max().item<double>()) << side;
+  }
 }
 
 TEST(Conv2d, LibTorchPathWhereWinogradMayNotRun) {
@@ -134,10 +160,14 @@ TEST(Layers, OnednnProductsAgreeWithLibTorchWithinRounding) {
   EXPECT_LE(MaxAbsDiff(vol, vol_exact), 1e-5 * vol_exact.abs().max().item<double>());
   EXPECT_LE(MaxAbsDiff(lin, lin_exact), 1e-5 * lin_exact.abs().max().item<double>());
   EXPECT_LE(MaxAbsDiff(pw, pw_exact), 1e-5 * pw_exact.abs().max().item<double>());
-  if (WinogradAvailable()) {  // a oneDNN build on this CPU
+  if (OnednnAvailable()) {
     EXPECT_EQ(OnednnMatmulCount(), before + 3) << "the products did not run on oneDNN";
+  } else {
+    EXPECT_EQ(OnednnMatmulCount(), before);
   }
-  // A 2-D right-hand side broadcast over the batch, and mismatched shapes left to torch::matmul.
+  // Empty, a 2-D right-hand side broadcast over the batch, and mismatched shapes left to torch::matmul.
+  EXPECT_EQ(Matmul(torch::randn({2, 0, 8}), torch::randn({2, 8, 3})).sizes(), (std::vector<int64_t>{2, 0, 3}));
+  EXPECT_EQ(Matmul(torch::randn({4, 0}), torch::randn({0, 3})).abs().sum().item<double>(), 0.0);
   const torch::Tensor w2 = torch::randn({300, 40});
   const torch::Tensor a3 = torch::randn({3, 5, 300});
   EXPECT_LE(MaxAbsDiff(Matmul(a3, w2), torch::matmul(a3, w2)), 1e-5 * torch::matmul(a3, w2).abs().max().item<double>());

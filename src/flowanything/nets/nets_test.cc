@@ -173,8 +173,8 @@ void RunRaftReference(const std::string& model, bool small, bool fast = false) {
     std::snprintf(buf, sizeof buf, "iters12_flow_low_itr%02d", k);
     CheckIntermediate(model, buf, trace.flow_low.at(k), dir + buf + ".npy");
   }
-  EXPECT_EQ(WinogradForwardCount() > winograd_before, fast) << "the Winograd path was (not) taken";
-  EXPECT_EQ(OnednnMatmulCount() > products_before, fast) << "oneDNN's products were (not) taken";
+  EXPECT_EQ(WinogradForwardCount() > winograd_before, fast && WinogradAvailable()) << "the Winograd path was (not) taken";
+  EXPECT_EQ(OnednnMatmulCount() > products_before, fast && OnednnAvailable()) << "oneDNN's products were (not) taken";
 }
 
 TEST(RaftReference, Small) {
@@ -189,13 +189,11 @@ TEST(RaftReference, Full) {
 
 TEST(RaftReference, SmallFastNumerics) {
   FA_REQUIRE_REF();
-  if (!WinogradAvailable()) GTEST_SKIP() << "no oneDNN Winograd convolution in this build or on this CPU";
   RunRaftReference("raft_small_seed0", true, true);
 }
 
 TEST(RaftReference, FullFastNumerics) {
   FA_REQUIRE_REF();
-  if (!WinogradAvailable()) GTEST_SKIP() << "no oneDNN Winograd convolution in this build or on this CPU";
   RunRaftReference("raft_full_seed0", false, true);
 }
 
@@ -279,8 +277,8 @@ void RunSeaRaftReference(const std::string& weights_file, bool fast = false) {
     std::snprintf(buf, sizeof buf, "iters4_flow_head_itr%02d", k);
     CheckIntermediate(model, buf, trace.flow_head.at(k), dir + buf + ".npy");
   }
-  EXPECT_EQ(WinogradForwardCount() > winograd_before, fast) << "the Winograd path was (not) taken";
-  EXPECT_EQ(OnednnMatmulCount() > products_before, fast) << "oneDNN's products were (not) taken";
+  EXPECT_EQ(WinogradForwardCount() > winograd_before, fast && WinogradAvailable()) << "the Winograd path was (not) taken";
+  EXPECT_EQ(OnednnMatmulCount() > products_before, fast && OnednnAvailable()) << "oneDNN's products were (not) taken";
 }
 
 TEST(SeaRaftReference, SFromPth) {
@@ -295,7 +293,6 @@ TEST(SeaRaftReference, SFromSafetensors) {
 
 TEST(SeaRaftReference, SFastNumerics) {
   FA_REQUIRE_REF();
-  if (!WinogradAvailable()) GTEST_SKIP() << "no oneDNN Winograd convolution in this build or on this CPU";
   RunSeaRaftReference("sea_raft_S_seed0.pth", true);
 }
 

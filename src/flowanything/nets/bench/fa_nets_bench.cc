@@ -351,10 +351,10 @@ int main(int argc, char** argv) {
           total += Ms(a, b);
         }
         const bool winograd = fa::nets::WinogradForwardCount() > winograd_before;
-        std::printf("%-11s %5lldx%-5lld threads %d iters %2d corr %-9s conv %-8s: %8.1f ms/pair (mean of %d), best %8.1f ms, "
+        std::printf("%-11s %5lldx%-5lld threads %d iters %2d corr %-9s numerics %-13s: %8.1f ms/pair (mean of %d), best %8.1f ms, "
                     "peak RSS %7.1f MiB%s\n",
                     model.c_str(), static_cast<long long>(h), static_cast<long long>(w), th, net->DefaultIters(),
-                    on_demand ? "on-demand" : "all-pairs", winograd ? "winograd" : "libtorch", total / runs, runs, best, PeakRssMiB(),
+                    on_demand ? "on-demand" : "all-pairs", exact ? "exact" : winograd ? "fast+winograd" : "fast", total / runs, runs, best, PeakRssMiB(),
                     device.is_cpu() ? "" : (" on " + device.str()).c_str());
         std::fflush(stdout);
         if (!profile.empty()) {
