@@ -39,8 +39,9 @@ nn::LayerNorm LN(int64_t dim, double eps) { return nn::LayerNorm(nn::LayerNormOp
 
 // nn.Linear as PyTorch applies it: at::linear, which for contiguous 3-D input folds the bias into
 // the GEMM (addmm). LibTorch's nn::Linear::forward adds the bias after a matmul instead, which
-// rounds differently. Apply(Conv2d) is the module's forward.
-Tensor Apply(nn::Linear& l, const Tensor& x) { return torch::linear(x, l->weight, l->bias); }
+// rounds differently. Under fast numerics oneDNN's product (layers.h). Apply(Conv2d) is the
+// module's forward.
+Tensor Apply(nn::Linear& l, const Tensor& x) { return LinearProduct(x, l->weight, l->bias); }
 Tensor Apply(Conv2d& c, const Tensor& x) { return c->forward(x); }
 
 // LinearPositionEmbeddingSine (attention.py): x (..., 2) with x[..., 0] = column, x[..., 1] = row;

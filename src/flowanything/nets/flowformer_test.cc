@@ -16,6 +16,7 @@
 #include "flowanything/nets/checkpoint.h"
 #include "flowanything/nets/flow_net.h"
 #include "flowanything/nets/flowformer.h"
+#include "flowanything/nets/numerics.h"
 #include "flowanything/nets/test_support.h"
 #include "flowanything/nets/tiling.h"
 #include "flowanything/nets/training.h"
@@ -70,8 +71,10 @@ void Report(const std::string& what, const std::string& entry, double diff, doub
 // ------------------------------------------------------------------------------------------------
 // Forward references
 
-void RunForwardReference(const std::string& weights, const std::string& tag, bool intermediates) {
+// fast: every forward with fast numerics (numerics.h), against the same references and tolerances.
+void RunForwardReference(const std::string& weights, const std::string& tag, bool intermediates, bool fast = false) {
   torch::set_num_threads(1);
+  const FastNumericsScope numerics(fast);
   auto net = MakeFlowNet("flowformer++");
   LoadWeights(*net, weights);
   net->to(testing::TestDevice());
@@ -90,7 +93,7 @@ void RunForwardReference(const std::string& weights, const std::string& tag, boo
     FlowOutput out;
     if (fn == "ffpp_padded") {
       EstimateOptions eo;  // sintel mode, replicate: visualize_flow.compute_flow
-      eo.exact = true;     // as the Forward recipes (fast numerics: the flow CLI test)
+      eo.exact = !fast;
       out = Estimate(*net, i1, i2, eo);
     } else {
       ForwardOptions fo;
@@ -181,6 +184,11 @@ TEST(FlowFormerReference, FromDataParallelPth) {
 TEST(FlowFormerReference, FromPthWithoutPrefix) {
   FA_REQUIRE_REF();
   RunForwardReference(FfppWeightsNoPrefix(), "/np", false);
+}
+
+TEST(FlowFormerReference, FastNumerics) {
+  FA_REQUIRE_REF();
+  RunForwardReference(FfppWeights(), "/fast", true, true);
 }
 
 // ------------------------------------------------------------------------------------------------

@@ -66,16 +66,29 @@ torch::Tensor Matmul(const torch::Tensor& a, const torch::Tensor& b) {
   return out.view(sizes);
 }
 
-torch::Tensor LinearImpl::forward(const torch::Tensor& input) {
-  if (FastPathFor(input) && FastPathFor(weight) && input.dim() >= 2 && input.size(-1) == weight.size(1)) {
-    const torch::Tensor out = OnednnProduct(input.reshape({1, -1, weight.size(1)}), weight.t().unsqueeze(0), bias);
-    if (out.defined()) {
-      std::vector<int64_t> sizes(input.sizes().begin(), input.sizes().end());
-      sizes.back() = weight.size(0);
-      return out.view(sizes);
-    }
+namespace {
+// oneDNN's x @ weight^T + bias, or undefined where the fast path does not apply.
+torch::Tensor FastLinear(const torch::Tensor& x, const torch::Tensor& weight, const torch::Tensor& bias) {
+  if (!FastPathFor(x) || !FastPathFor(weight) || x.dim() < 2 || weight.dim() != 2 || x.size(-1) != weight.size(1) ||
+      x.numel() == 0 || (bias.defined() && !FastPathFor(bias))) {
+    return torch::Tensor();
   }
-  return torch::nn::LinearImpl::forward(input);
+  const torch::Tensor out = OnednnProduct(x.reshape({1, -1, weight.size(1)}), weight.t().unsqueeze(0), bias);
+  if (!out.defined()) return out;
+  std::vector<int64_t> sizes(x.sizes().begin(), x.sizes().end());
+  sizes.back() = weight.size(0);
+  return out.view(sizes);
+}
+}  // namespace
+
+torch::Tensor LinearProduct(const torch::Tensor& x, const torch::Tensor& weight, const torch::Tensor& bias) {
+  const torch::Tensor out = FastLinear(x, weight, bias);
+  return out.defined() ? out : torch::linear(x, weight, bias);
+}
+
+torch::Tensor LinearImpl::forward(const torch::Tensor& input) {
+  const torch::Tensor out = FastLinear(input, weight, bias);
+  return out.defined() ? out : torch::nn::LinearImpl::forward(input);
 }
 
 #if FA_NETS_HAVE_DNNL

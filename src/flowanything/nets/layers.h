@@ -45,6 +45,10 @@ class LinearImpl : public torch::nn::LinearImpl {
 };
 TORCH_MODULE(Linear);
 
+// x @ weight^T + bias: oneDNN's product under the conditions above, else torch::linear (PyTorch's
+// F.linear, which folds the bias into the GEMM for 2-D and contiguous 3-D inputs).
+torch::Tensor LinearProduct(const torch::Tensor& x, const torch::Tensor& weight, const torch::Tensor& bias);
+
 // a @ b as torch::matmul for (..., M, K) x (..., K, N) with equal batch dimensions (or b 2-D);
 // oneDNN's product under the conditions above, else torch::matmul's.
 torch::Tensor Matmul(const torch::Tensor& a, const torch::Tensor& b);
