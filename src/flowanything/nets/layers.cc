@@ -10,6 +10,7 @@
 #include <map>
 #include <mutex>
 #include <optional>
+#include <string>
 #include <unordered_map>
 #include <vector>
 
@@ -144,6 +145,8 @@ torch::Tensor OnednnProduct(const torch::Tensor& a, const torch::Tensor& b, cons
   } catch (const dnnl::error&) {
     return torch::Tensor();
   }
+  // oneDNN's reference kernel takes any layout but is many times slower than LibTorch's product.
+  if (std::string(pd.impl_info_str()).find("ref") != std::string::npos) return torch::Tensor();
   torch::Tensor scratch = Buffer(pd.scratchpad_desc().get_size());
   std::unordered_map<int, dnnl::memory> args{
       {DNNL_ARG_SRC, dnnl::memory(pd.src_desc(), Engine(), a.data_ptr())},

@@ -172,6 +172,9 @@ TEST(Layers, OnednnProductsAgreeWithLibTorchWithinRounding) {
   const torch::Tensor a3 = torch::randn({3, 5, 300});
   EXPECT_LE(MaxAbsDiff(Matmul(a3, w2), torch::matmul(a3, w2)), 1e-5 * torch::matmul(a3, w2).abs().max().item<double>());
   EXPECT_THROW(Matmul(a3, torch::randn({299, 4})), c10::Error);
+  const torch::Tensor strided = torch::randn({3, 5, 600}).slice(2, 0, 600, 2);  // inner stride 2
+  EXPECT_LE(MaxAbsDiff(Matmul(strided, w2), torch::matmul(strided, w2)),
+            1e-5 * torch::matmul(strided, w2).abs().max().item<double>());
   {
     torch::AutoGradMode grad(true);  // autograd on: LibTorch's, with a graph
     const int64_t products = OnednnMatmulCount();
