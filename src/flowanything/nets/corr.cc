@@ -1,7 +1,6 @@
 #include "flowanything/nets/corr.h"
 
 #include "flowanything/nets/layers.h"
-#include "flowanything/nets/numerics.h"
 
 #include <ATen/Parallel.h>
 #include <c10/core/GradMode.h>
@@ -48,7 +47,7 @@ bool ExactSqrtScale(int64_t dim) {
 // division goes on fmap1 when that is exact, or when fast numerics allow a different rounding
 // (numerics.h; CPU inference); else on the volume, as the official code divides.
 torch::Tensor ScaledProduct(const torch::Tensor& a, const torch::Tensor& b, int64_t c) {
-  if (ExactSqrtScale(c) || (FastNumerics() && !c10::GradMode::is_enabled() && a.device().is_cpu())) {
+  if (ExactSqrtScale(c) || FastPathFor(a)) {
     return Matmul((a / InvSqrtDim(c, a)).transpose(-2, -1), b);  // oneDNN's under fast numerics
   }
   const auto corr = torch::matmul(a.transpose(-2, -1), b);

@@ -24,31 +24,36 @@ namespace {
 std::atomic<int64_t> g_winograd_forwards{0};
 std::atomic<int64_t> g_onednn_products{0};
 
-// Fast numerics on, autograd and CPU autocast off, float32 on the CPU: where the fast paths may run.
-bool FastPathFor(const torch::Tensor& t) {
-  return FastNumerics() && !torch::GradMode::is_enabled() && !at::autocast::is_cpu_enabled() && t.defined() &&
-         t.device().is_cpu() && t.scalar_type() == torch::kFloat;
+// A k x k, stride-1, undilated, single-group, untransposed convolution with its padding given as
+// numbers: the padding, else nullptr.
+const torch::ExpandingArray<2>* PlainConvPadding(const torch::nn::detail::ConvNdOptions<2>& o, int64_t k) {
+  const bool plain = (*o.kernel_size())[0] == k && (*o.kernel_size())[1] == k && (*o.stride())[0] == 1 &&
+                     (*o.stride())[1] == 1 && (*o.dilation())[0] == 1 && (*o.dilation())[1] == 1 && o.groups() == 1 &&
+                     !o.transposed();
+  return plain ? c10::get_if<torch::ExpandingArray<2>>(&o.padding()) : nullptr;
 }
 
+// 1x1 without padding: a product per image.
 bool PointwiseShape(const torch::nn::detail::ConvNdOptions<2>& o) {
-  const auto* pad = c10::get_if<torch::ExpandingArray<2>>(&o.padding());
-  return pad != nullptr && (**pad)[0] == 0 && (**pad)[1] == 0 && (*o.kernel_size())[0] == 1 && (*o.kernel_size())[1] == 1 &&
-         (*o.stride())[0] == 1 && (*o.stride())[1] == 1 && o.groups() == 1 && !o.transposed();
+  const auto* pad = PlainConvPadding(o, 1);
+  return pad != nullptr && (**pad)[0] == 0 && (**pad)[1] == 0;
 }
 
 // (Ba, M, K) x (Bb, K, N) -> (B, M, N) contiguous, Ba and Bb = B or 1 (broadcast), + bias (N) when defined;
 // any strides oneDNN takes. Undefined when this build or oneDNN has no kernel for them.
 torch::Tensor OnednnProduct(const torch::Tensor& a, const torch::Tensor& b, const torch::Tensor& bias);
 
-// The options that the Winograd path computes exactly as LibTorch's convolution would.
+// 3x3 with zero padding: what the Winograd primitive computes.
 bool WinogradShape(const torch::nn::detail::ConvNdOptions<2>& o) {
-  const auto* pad = c10::get_if<torch::ExpandingArray<2>>(&o.padding());
-  return pad != nullptr && (*o.kernel_size())[0] == 3 && (*o.kernel_size())[1] == 3 && (*o.stride())[0] == 1 &&
-         (*o.stride())[1] == 1 && (*o.dilation())[0] == 1 && (*o.dilation())[1] == 1 && o.groups() == 1 &&
-         !o.transposed() && c10::holds_alternative<torch::enumtype::kZeros>(o.padding_mode());
+  return PlainConvPadding(o, 3) != nullptr && c10::holds_alternative<torch::enumtype::kZeros>(o.padding_mode());
 }
 
 }  // namespace
+
+bool FastPathFor(const torch::Tensor& t) {
+  return FastNumerics() && !torch::GradMode::is_enabled() && !at::autocast::is_cpu_enabled() && t.defined() &&
+         t.device().is_cpu() && t.scalar_type() == torch::kFloat;
+}
 
 int64_t WinogradForwardCount() { return g_winograd_forwards.load(); }
 int64_t OnednnMatmulCount() { return g_onednn_products.load(); }
@@ -207,9 +212,8 @@ torch::Tensor Conv2dImpl::forward(const torch::Tensor& input) {
       return out.view({n, k, h, w});
     }
   }
-  if (!FastNumerics() || torch::GradMode::is_enabled() || !input.device().is_cpu() ||
-      input.scalar_type() != torch::kFloat || input.dim() != 4 || !weight.device().is_cpu() ||
-      weight.scalar_type() != torch::kFloat || !WinogradShape(options) || !WinogradAvailable()) {
+  if (!FastPathFor(input) || !FastPathFor(weight) || input.dim() != 4 || !WinogradShape(options) ||
+      !WinogradAvailable()) {
     return torch::nn::Conv2dImpl::forward(input);
   }
   const auto& pad = c10::get<torch::ExpandingArray<2>>(options.padding());
@@ -290,7 +294,7 @@ torch::Tensor Conv2dImpl::forward(const torch::Tensor& input) {
       {DNNL_ARG_WEIGHTS, dnnl::memory(entry->pd.weights_desc(), Engine(), weights.data_ptr())},
       {DNNL_ARG_DST, dst},
       {DNNL_ARG_SCRATCHPAD, dnnl::memory(entry->pd.scratchpad_desc(), Engine(), scratch.data_ptr())}};
-  if (has_bias) args.emplace(DNNL_ARG_BIAS, dnnl::memory(dnnl::memory::desc({k}, Dt::f32, Tag::x), Engine(), b.data_ptr()));
+  if (has_bias) args.emplace(DNNL_ARG_BIAS, dnnl::memory(entry->pd.bias_desc(), Engine(), b.data_ptr()));
   entry->conv.execute(stream, args);
   if (entry->from_dst) entry->from_dst->execute(stream, dst, user_dst);
   stream.wait();

@@ -45,6 +45,10 @@ class LinearImpl : public torch::nn::LinearImpl {
 };
 TORCH_MODULE(Linear);
 
+// The conditions above for a tensor: fast numerics on for this thread, autograd and CPU autocast
+// off, float32 on the CPU. Other fast paths (corr.cc) use it too.
+bool FastPathFor(const torch::Tensor& t);
+
 // x @ weight^T + bias: oneDNN's product under the conditions above, else torch::linear (PyTorch's
 // F.linear, which folds the bias into the GEMM for 2-D and contiguous 3-D inputs).
 torch::Tensor LinearProduct(const torch::Tensor& x, const torch::Tensor& weight, const torch::Tensor& bias);

@@ -4,7 +4,7 @@
 //   fa_nets_bench [--models raft,raft-small,sea-raft-s,flowformer++] [--sizes 368x496,440x1024] [--threads 1,2]
 //                 [--runs 3] [--on-demand] [--exact] [--checkpoint FILE ...] [--profile PREFIX]
 //   --exact: exact numerics (EstimateOptions::exact, bit for bit the official outputs); by default
-//   Estimate's fast numerics (numerics.h: Winograd 3x3 convolutions where the CPU has them)
+//   Estimate's fast numerics (numerics.h, layers.h: Winograd convolutions, oneDNN's products)
 //   fa_nets_bench --lookup [--sizes ..] [--threads ..] [--runs N]   the all-pairs window lookup alone
 //                 (RAFT's 4 levels, radius 4, C = 256): the fused inference lookup against
 //                 grid_sample per level (the path autograd takes), ms per lookup and CPU ms
@@ -44,11 +44,11 @@
 #include <vector>
 
 #include "flowanything/nets/checkpoint.h"
-#include "flowanything/nets/layers.h"
 #include "flowanything/nets/corr.h"
 #include "flowanything/nets/fixture_io.h"
 #include "flowanything/nets/flow_ops.h"
 #include "flowanything/nets/flow_net.h"
+#include "flowanything/nets/layers.h"
 #include "flowanything/nets/training.h"
 
 namespace {
