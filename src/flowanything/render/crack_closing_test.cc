@@ -220,7 +220,10 @@ TEST(Cracks, ThinHolesWithTwoProposedObjectsOnTheSharedPhotosBelowFiveHundredths
   // pixels of a moved object lagged behind it as specks over the region it vacated.
   EXPECT_LT(cracks / n, 0.0005);
   EXPECT_LT(thin / n, 0.0005);
-  EXPECT_GE(with_two, 7);
+  // 5 of 8: coffee.png and chelsea.png hold nothing whole within max_area (their only candidates are
+  // pieces of the cup and saucer, of the table and of the cat, ObjectProposalOptions::
+  // max_run_on_edge_share), camera.png holds one object.
+  EXPECT_GE(with_two, 5);
 }
 
 }  // namespace

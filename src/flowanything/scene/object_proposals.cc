@@ -21,6 +21,7 @@ void ObjectProposalOptions::Check() const {
   if (!(graph_sigma >= 0 && graph_k > 0 && depth_weight >= 0)) throw Error("object proposals: bad graph segmentation parameters");
   if (!(edge_step > 0 && max_edge_share >= 0 && max_edge_share <= 1)) throw Error("object proposals: bad depth edge parameters");
   if (border_grow < 0 || border_grow > 8) throw Error("object proposals: border_grow must be in 0..8 px");
+  if (!(max_run_on_edge_share <= 1)) throw Error("object proposals: max_run_on_edge_share must be at most 1 (negative: off)");
 }
 
 namespace {
@@ -48,6 +49,29 @@ void ForEachBorderPair(const cv::Mat1i& labels, const cv::Mat1f& disp, F&& f) {
       if (y + 1 < h && labels(y + 1, x) != a)
         f(a, labels(y + 1, x), std::abs(disp(std::max(0, y - 1), x) - disp(std::min(h - 1, y + 2), x)));
     }
+}
+
+// Whether `m` (working size) is a piece of a larger region of continuous depth: whether a stretch
+// of its border of at least 10 % of its perimeter (and 3 pairs) meets one region of `labels` outside
+// it across which at most `max_edge_share` of the pairs are a depth edge. Regions that continuous
+// were cut apart only by the merges' area cap, or a strict proposal ends inside a depth ramp.
+bool RunsOn(const cv::Mat1b& m, const cv::Mat1i& labels, const cv::Mat1f& disp, float edge, double max_edge_share) {
+  cv::Mat1i probe = labels.clone();
+  probe.setTo(-1, m);
+  double lo, hi;
+  cv::minMaxLoc(labels, &lo, &hi);
+  std::vector<int> pairs(static_cast<int>(hi) + 1, 0), edges(pairs.size(), 0);
+  int perimeter = 0;
+  ForEachBorderPair(probe, disp, [&](int p, int q, float jump) {
+    if (p != -1 && q != -1) return;
+    const int outside = p == -1 ? q : p;
+    ++perimeter;
+    ++pairs[outside];
+    edges[outside] += jump > edge;
+  });
+  for (size_t r = 0; r < pairs.size(); ++r)
+    if (pairs[r] >= std::max(3.0, 0.1 * perimeter) && edges[r] <= max_edge_share * pairs[r]) return true;
+  return false;
 }
 
 struct Candidate {
@@ -281,7 +305,8 @@ cv::Mat1i ProposeObjects(const cv::Mat3b& image, const cv::Mat1f& disparity, dou
   std::stable_sort(graph.begin(), graph.end(), [](const Candidate& a, const Candidate& b) { return a.score > b.score; });
   for (Candidate& g : graph) candidates.push_back(std::move(g));
 
-  // Take them in order. A candidate mostly inside objects already taken, or continuous in depth with
+  // Take them in order. A candidate whose depth runs on into a region outside it is a piece of
+  // something larger. A candidate mostly inside objects already taken, or continuous in depth with
   // one along a good part of its border, is part of that object, not another one.
   cv::Mat1i taken_small(ws, 0);  // object id + 1 at the working size
   cv::Mat1b taken(h, w, uchar(0));
@@ -294,6 +319,7 @@ cv::Mat1i ProposeObjects(const cv::Mat3b& image, const cv::Mat1f& disparity, dou
     const cv::Mat1b left = c.mask & (taken_small == 0);
     const int left_area = cv::countNonZero(left);
     if (left_area < 0.6 * a) continue;
+    if (RunsOn(left, labels, small_disp, edge, o.max_run_on_edge_share)) continue;
     if (!objects.empty()) {
       cv::Mat1i probe(ws, 0);
       probe.setTo(-1, left);

@@ -7,8 +7,10 @@
 // regions holding the places that stand clearly in front of their surroundings
 // (ProposeObjectsFromDepth), then, while fewer than wanted, the regions ranked by how much nearer
 // they are than the ring around them. A region continuous in depth with an object already taken is
-// not taken as another object. Each object's border is snapped at full resolution to the nearer
-// depth (or, where the depths on both sides agree, colour) side, then grown by border_grow px.
+// not taken as another object, nor is a candidate whose depth runs on into a region outside it
+// along a stretch of its border (a piece of something larger). Each object's border is snapped at
+// full resolution to the nearer depth (or, where the depths on both sides agree, colour) side, then
+// grown by border_grow px.
 #include <opencv2/core.hpp>
 
 namespace fa {
@@ -27,6 +29,12 @@ struct ObjectProposalOptions {
   // The snapped border grown by this many px: the pixels of the edge blend the object's colour with
   // the background's, and left in the background they stay behind as an outline of the moved object.
   int border_grow = 1;
+  // Whole objects, not pieces: a candidate is dropped when a stretch of its border (at least 10 % of
+  // it) meets one region outside it across which at most this share is a depth edge. Pieces of a
+  // region too large to be one object (the cat filling chelsea.png, cut by max_area) and the front
+  // part of a depth ramp run on like that; an object's contact with what it stands on is shorter or
+  // more of an edge. Negative: no candidate is dropped for it.
+  double max_run_on_edge_share = 0.2;
   void Check() const;              // throws fa::Error on a bad value
 };
 

@@ -95,10 +95,51 @@ TEST(ObjectProposals, ACentreNearerByALargeDepthStepMayBeItsOwnObject) {
   EXPECT_GT(std::max(IoU(a, scene.centre), IoU(b, scene.centre)), 0.85);
 }
 
+TEST(ObjectProposals, NoPieceOfARegionTooLargeToBeAnObjectIsProposed) {
+  // A 200x120 scene: a box of one continuous depth (disparity 1.8) filling the left 54 % of the
+  // image to the frame (as the cat fills chelsea.png), in four colour stripes, beside a small disc
+  // (1.6) on a far background (1.0). The box is larger than max_area (35 %), so its stripes merge
+  // only up to the cap: a piece of it stands in front of the far background on part of its border
+  // and runs on in depth into the rest of the box on the other.
+  cv::Mat3b image(120, 200, cv::Vec3b(70, 130, 80));
+  cv::Mat1f disparity(120, 200, 1.f);
+  cv::Mat1b box(120, 200, uchar(0)), disc(120, 200, uchar(0));
+  box(cv::Rect(0, 0, 108, 120)).setTo(255);
+  cv::circle(disc, {164, 60}, 14, 255, cv::FILLED);
+  static const cv::Vec3b stripes[] = {{40, 40, 200}, {200, 60, 40}, {40, 200, 200}, {200, 200, 60}};
+  for (int y = 0; y < 120; ++y)
+    for (int x = 0; x < 200; ++x) {
+      if (box(y, x)) {
+        image(y, x) = stripes[x / 27];
+        disparity(y, x) = 1.8f;
+      } else if (disc(y, x)) {
+        image(y, x) = cv::Vec3b(220, 120, 230);
+        disparity(y, x) = 1.6f;
+      }
+    }
+  ObjectProposalOptions o;
+  o.wanted = 2;
+  const cv::Mat1i instances = ProposeObjects(image, disparity, 1.0, 2.0, o);
+  EXPECT_EQ(cv::countNonZero((instances > 0) & box), 0) << "a piece of the box proposed as an object";
+  ASSERT_EQ(Count(instances), 1);
+  EXPECT_GT(IoU(instances == 1, disc), 0.85);
+  // Without the rule on the border the box's pieces are taken (what the rule is for).
+  ObjectProposalOptions any = o;
+  any.max_run_on_edge_share = -1;
+  EXPECT_GT(cv::countNonZero((ProposeObjects(image, disparity, 1.0, 2.0, any) > 0) & box), 0.05 * cv::countNonZero(box));
+}
+
 // With FA_PROPOSALS_DEBUG_DIR set, the shared-photo test writes each photo's proposals there.
-void WriteOverlay(const std::string& name, const cv::Mat3b& photo, const cv::Mat1i& instances) {
+// (and its disparity as grey, p_min black to p_max white).
+void WriteOverlay(const std::string& name, const cv::Mat3b& photo, const cv::Mat1i& instances, const SceneDepth& depth) {
   const char* dir = std::getenv("FA_PROPOSALS_DEBUG_DIR");
   if (!dir) return;
+  {
+    cv::Mat1b grey;
+    depth.disparity.convertTo(grey, CV_8U, 255 / (depth.p_max - depth.p_min), -255 * depth.p_min / (depth.p_max - depth.p_min));
+    std::filesystem::create_directories(dir);
+    WritePng(std::string(dir) + "/" + name + "-disparity.png", grey);
+  }
   static const cv::Vec3b colours[] = {{0, 0, 255}, {255, 128, 0}, {0, 255, 0}, {255, 0, 255}, {0, 255, 255}};
   cv::Mat3b out = photo.clone();
   for (int y = 0; y < photo.rows; ++y)
@@ -115,7 +156,7 @@ void WriteOverlay(const std::string& name, const cv::Mat3b& photo, const cv::Mat
 }
 
 
-TEST(ObjectProposals, TwoObjectsWithoutMasksOnAtLeastSevenOfTheEightSharedPhotos) {
+TEST(ObjectProposals, TwoWholeObjectsWithoutMasksOnAtLeastFiveOfTheEightSharedPhotos) {
   FA_REQUIRE_SHARED_DATA(data);
   const NetworkDepth model(std::shared_ptr<const InferenceEngine>(LoadEngine(data + "/models/tcmonodepth_tcsmallnet_192x320.onnx", 2)),
                            FindDepthPreset("tcmonodepth"));
@@ -128,7 +169,7 @@ TEST(ObjectProposals, TwoObjectsWithoutMasksOnAtLeastSevenOfTheEightSharedPhotos
     ObjectProposalOptions o;
     o.wanted = 2;
     const cv::Mat1i instances = ProposeObjects(photo, depth.disparity, depth.p_min, depth.p_max, o);
-    WriteOverlay(e.path().stem().string(), photo, instances);
+    WriteOverlay(e.path().stem().string(), photo, instances, depth);
     ObjectPick pick;
     pick.max_objects = 2;
     const Segmentation s = PickObjects(instances, pick, 0);
@@ -141,7 +182,11 @@ TEST(ObjectProposals, TwoObjectsWithoutMasksOnAtLeastSevenOfTheEightSharedPhotos
     }
   }
   ASSERT_EQ(photos, 8);
-  EXPECT_GE(with_two, 7);
+  // 5 of 8 (coffee 0, camera 1, chelsea 0): with tcmonodepth's depth the cup with its saucer (46 %
+  // of coffee.png) and the cat (most of chelsea.png) are larger than max_area, and their pieces are
+  // not objects (NoPieceOfARegionTooLargeToBeAnObjectIsProposed); until 2026-12-22 those pieces
+  // made it 7 of 8, with a cat cut in half along its face.
+  EXPECT_GE(with_two, 5);
 }
 
 TEST(ObjectProposals, ARunPlacingFewerThanAskedSaysSoAndRecordsBothNumbers) {
