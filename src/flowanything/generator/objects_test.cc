@@ -82,9 +82,10 @@ TEST(Objects, FlowIsTheObjectsMotionInsideTheMaskAndTheCamerasOutside) {
 }
 
 // The box's outer 4 px carry the wall's depth, as a monocular depth map blurred across a silhouette
-// does. The object is held to its slab (scene/object_depth.h): 70 px wide at 2 m is 0.505 m, so
-// depths 1.747..2.253 m. depth1 says so, and the flow is exact for that depth.
-TEST(Objects, AnObjectKeepsASlabAsDeepAsItIsWideAndItsFlowIsExactForIt) {
+// does. The object is held to its slab (scene/object_depth.h: 70 px wide at 2 m is 0.505 m, so
+// depths 1.747..2.253 m) and no farther than its interior, all at 2 m. depth1 says so, and the flow
+// is exact for that depth.
+TEST(Objects, AnObjectsRampedBorderKeepsItsInteriorsDepthAndItsFlowIsExactForIt) {
   BoxScene b = MakeBoxScene({{kBox, 2.f}});
   const cv::Rect inner(kBox.x + 4, kBox.y + 4, kBox.width - 8, kBox.height - 8);
   cv::Mat1f ramp(kBox.size(), 8.f);
@@ -95,8 +96,8 @@ TEST(Objects, AnObjectKeepsASlabAsDeepAsItIsWideAndItsFlowIsExactForIt) {
   m.camera = kCamera;
   const Pair p = scene.Render(m);
   ASSERT_EQ(p.segments.size(), 2u);
-  const double back = 2.0 + 0.5 * 2.0 * kBox.width / kK.fx;
-  EXPECT_NEAR(p.depth1(kBox.y, kBox.x), back, 1e-4) << "the ring stops at the slab's back";
+  // The box's interior (eroded by 60 / 8 = 7 px) is all at depth 2, nearer than the slab's back.
+  EXPECT_NEAR(p.depth1(kBox.y, kBox.x), 2.0, 1e-4) << "the ring stops at the interior's depth";
   EXPECT_NEAR(p.depth1(kBox.y + 30, kBox.x + 35), 2.0, 1e-6) << "the body keeps its depth";
   EXPECT_NEAR(p.depth1(10, 10), 8.0, 1e-6) << "the background keeps its depth";
   const Rigid3 expect = kCamera * kOwn;

@@ -1,7 +1,10 @@
 #include "flowanything/scene/object_depth.h"
 
 #include <algorithm>
+#include <limits>
 #include <vector>
+
+#include <opencv2/imgproc.hpp>
 
 #include "flowanything/util/error.h"
 
@@ -42,6 +45,27 @@ cv::Mat1f BoundObjectDepths(const cv::Mat1f& disparity, const cv::Mat1b& labels,
       if (k <= 0 || hi[k] == 0 || (!known.empty() && !known(y, x))) continue;
       out(y, x) = std::clamp(out(y, x), lo[k], hi[k]);
     }
+  // And no farther than its interior: a pixel within e of the object's border (e = an eighth of its
+  // bounding box's smaller side) is no farther than the farthest interior pixel within 2e of it.
+  for (int k = 1; k <= count; ++k) {
+    const int e = std::min(box[k].width, box[k].height) / 8;
+    if (hi[k] == 0 || e < 1) continue;
+    const cv::Mat1b member = labels(box[k]) == k;
+    cv::Mat1b interior = member.clone();
+    if (!known.empty()) interior &= known(box[k]) != 0;
+    cv::erode(interior, interior, cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * e + 1, 2 * e + 1}), {-1, -1}, 1,
+              cv::BORDER_CONSTANT, 0);
+    cv::Mat1f far(box[k].size(), std::numeric_limits<float>::max());
+    out(box[k]).copyTo(far, interior);
+    cv::erode(far, far, cv::getStructuringElement(cv::MORPH_RECT, {4 * e + 1, 4 * e + 1}), {-1, -1}, 1,
+              cv::BORDER_CONSTANT, std::numeric_limits<float>::max());
+    cv::Mat1f o = out(box[k]);
+    for (int y = 0; y < o.rows; ++y)
+      for (int x = 0; x < o.cols; ++x)
+        if (member(y, x) && !interior(y, x) && (known.empty() || known(box[k].y + y, box[k].x + x)) &&
+            far(y, x) < std::numeric_limits<float>::max())
+          o(y, x) = std::max(o(y, x), std::min(far(y, x), hi[k]));
+  }
   return out;
 }
 

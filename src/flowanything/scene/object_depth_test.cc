@@ -9,7 +9,9 @@ namespace {
 
 // A 40 x 20 px object at depth 2 seen with f = 100 px is 0.8 wide: its slab is depth 1.6..2.4.
 // Its outer ring ramps to the background's depth 20 as a blurred monocular depth map does, one
-// pixel is nearer than the slab, one has no depth; a second object keeps its own slab.
+// pixel is nearer than the slab, one has no depth; a second object keeps its own slab. The first
+// object's interior (eroded by 20 / 8 = 2 px) still holds ring pixels at the background's depth,
+// so only the slab's back bounds its ring; the second's far pixel is inside its interior.
 TEST(ObjectDepth, ObjectsAreHeldToASlabAsDeepAsTheyAreWide) {
   cv::Mat1f disparity(60, 100, 1.f / 20);
   cv::Mat1b labels(60, 100, uchar(0)), known(60, 100, uchar(255));
@@ -36,6 +38,31 @@ TEST(ObjectDepth, ObjectsAreHeldToASlabAsDeepAsTheyAreWide) {
   // Without objects nothing changes; sizes must agree.
   EXPECT_EQ(cv::norm(BoundObjectDepths(disparity, cv::Mat1b(60, 100, uchar(0)), {}, k), disparity, cv::NORM_INF), 0.0);
   EXPECT_THROW(BoundObjectDepths(disparity, cv::Mat1b(10, 10, uchar(0)), {}, k), Error);
+}
+
+// An 80 x 48 px object at depth 2 (f = 100: slab 1.2..2.8) with a flat interior and a 4 px ring
+// ramping to the background's depth 20: eroded by 48 / 8 = 6 px its interior is all at depth 2,
+// so the ring stops there, not at the slab's back, and a nearer interior pixel still stops at
+// the slab's front.
+TEST(ObjectDepth, AnObjectsBorderIsNoFartherThanItsInterior) {
+  cv::Mat1f disparity(80, 120, 1.f / 20);
+  cv::Mat1b labels(80, 120, uchar(0));
+  const cv::Rect object(20, 16, 80, 48);
+  labels(object).setTo(1);
+  for (int y = object.y; y < object.br().y; ++y)
+    for (int x = object.x; x < object.br().x; ++x) {
+      const int ring = std::min({x - object.x, object.br().x - 1 - x, y - object.y, object.br().y - 1 - y});
+      if (ring < 4) disparity(y, x) = 1.f / (20 - 4.5f * (ring + 0.5f));  // depth 17.75 .. 4.25
+      else disparity(y, x) = 1.f / 2;
+    }
+  disparity(30, 60) = 1.f;  // depth 1, nearer than the slab
+  const Intrinsics k{100, 100, 60, 40};
+  const cv::Mat1f out = BoundObjectDepths(disparity, labels, {}, k);
+  EXPECT_FLOAT_EQ(out(16, 20), 1.f / 2) << "the ring stops at the interior's depth";
+  EXPECT_FLOAT_EQ(out(40, 23), 1.f / 2);
+  EXPECT_FLOAT_EQ(out(40, 60), 1.f / 2) << "the interior stays";
+  EXPECT_FLOAT_EQ(out(30, 60), 1.f / 1.2f) << "a nearer pixel stops at the slab's front";
+  EXPECT_FLOAT_EQ(out(5, 5), 1.f / 20) << "the background stays";
 }
 
 }  // namespace
