@@ -9,6 +9,8 @@
 #include <string>
 #include <vector>
 
+#include <opencv2/imgproc.hpp>
+
 #include "flowanything/dataset/sample.h"
 #include "flowanything/depth/scene_depth.h"
 #include "flowanything/inpaint/inpainter.h"
@@ -17,6 +19,7 @@
 #include "flowanything/render/fill_mask.h"
 #include "flowanything/render/renderer.h"
 #include "flowanything/scene/demo_scene.h"
+#include "flowanything/scene/object_depth.h"
 #include "flowanything/train/training_data.h"
 #include "flowanything/util/parallel.h"
 
@@ -125,6 +128,15 @@ void BM_SmoothFill(benchmark::State& state) {
   const cv::Mat1b none;
   for (auto _ : state) benchmark::DoNotOptimize(fa::SmoothFill({unfilled, P().hole, depth, none}, fa::SmoothFillOptions{}));
 }
+// Two objects' depths held to their slabs and interiors (once per photo with --objects): a disc of
+// radius 120 px, as large as the flower of flower.jpg (e = 30 px), and a 100 x 60 px box.
+void BM_BoundObjectDepths(benchmark::State& state) {
+  cv::Mat1b labels(480, 640, uchar(0));
+  cv::circle(labels, {320, 240}, 120, 1, cv::FILLED);
+  labels(cv::Rect(480, 40, 100, 60)).setTo(2);
+  for (auto _ : state)
+    benchmark::DoNotOptimize(fa::BoundObjectDepths(F().depth.disparity, labels, {}, F().demo.intrinsics));
+}
 // The photo's depth to disparity (per photo), and the pair's flow statistics (per pair).
 void BM_MakeSceneDepth(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(fa::MakeSceneDepth(F().demo.depth, fa::DepthKind::kDepth, 1.0, "demo"));
@@ -177,6 +189,7 @@ BENCHMARK(BM_PullPushFill)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_FillReasons)->Arg(1)->Arg(0)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Stretched)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_SmoothFill)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_BoundObjectDepths)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_MakeSceneDepth)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_ComputeStats)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_EncodePng)->Unit(benchmark::kMillisecond);

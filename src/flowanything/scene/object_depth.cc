@@ -46,25 +46,33 @@ cv::Mat1f BoundObjectDepths(const cv::Mat1f& disparity, const cv::Mat1b& labels,
       out(y, x) = std::clamp(out(y, x), lo[k], hi[k]);
     }
   // And no farther than its interior: a pixel within e of the object's border (e = an eighth of its
-  // bounding box's smaller side) is no farther than the farthest interior pixel within 2e of it.
+  // bounding box's smaller side) is no farther than its nearest interior pixel (the object eroded
+  // by e). Distance transforms throughout: the cost does not grow with e.
   for (int k = 1; k <= count; ++k) {
     const int e = std::min(box[k].width, box[k].height) / 8;
     if (hi[k] == 0 || e < 1) continue;
-    const cv::Mat1b member = labels(box[k]) == k;
-    cv::Mat1b interior = member.clone();
-    if (!known.empty()) interior &= known(box[k]) != 0;
-    cv::erode(interior, interior, cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * e + 1, 2 * e + 1}), {-1, -1}, 1,
-              cv::BORDER_CONSTANT, 0);
-    cv::Mat1f far(box[k].size(), std::numeric_limits<float>::max());
-    out(box[k]).copyTo(far, interior);
-    cv::erode(far, far, cv::getStructuringElement(cv::MORPH_RECT, {4 * e + 1, 4 * e + 1}), {-1, -1}, 1,
-              cv::BORDER_CONSTANT, std::numeric_limits<float>::max());
-    cv::Mat1f o = out(box[k]);
-    for (int y = 0; y < o.rows; ++y)
-      for (int x = 0; x < o.cols; ++x)
-        if (member(y, x) && !interior(y, x) && (known.empty() || known(box[k].y + y, box[k].x + x)) &&
-            far(y, x) < std::numeric_limits<float>::max())
-          o(y, x) = std::max(o(y, x), std::min(far(y, x), hi[k]));
+    const cv::Rect all(0, 0, labels.cols, labels.rows);
+    const cv::Rect roi = cv::Rect(box[k].x - 1, box[k].y - 1, box[k].width + 2, box[k].height + 2) & all;
+    cv::Mat1b member = labels(roi) == k;
+    if (!known.empty()) member &= known(roi) != 0;
+    cv::Mat1b padded;  // 0 outside the image too
+    cv::copyMakeBorder(member, padded, 1, 1, 1, 1, cv::BORDER_CONSTANT, 0);
+    cv::Mat1f to_outside;
+    cv::distanceTransform(padded, to_outside, cv::DIST_L2, cv::DIST_MASK_3);
+    const cv::Mat1b interior = to_outside(cv::Rect(1, 1, roi.width, roi.height)) > e;
+    if (cv::countNonZero(interior) == 0) continue;
+    // The nearest interior pixel of each pixel: OpenCV numbers the zero pixels in raster order.
+    cv::Mat1f unused;
+    cv::Mat1i nearest;
+    cv::distanceTransform(~interior, unused, nearest, cv::DIST_L2, cv::DIST_MASK_3, cv::DIST_LABEL_PIXEL);
+    std::vector<float> interior_disparity(1, 0.f);
+    cv::Mat1f o = out(roi);
+    for (int y = 0; y < roi.height; ++y)
+      for (int x = 0; x < roi.width; ++x)
+        if (interior(y, x)) interior_disparity.push_back(o(y, x));
+    for (int y = 0; y < roi.height; ++y)
+      for (int x = 0; x < roi.width; ++x)
+        if (member(y, x) && !interior(y, x)) o(y, x) = std::max(o(y, x), interior_disparity[nearest(y, x)]);
   }
   return out;
 }

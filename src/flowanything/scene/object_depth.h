@@ -10,8 +10,8 @@
 // whose thickness is the object's width there: z in [z_m - W/2, z_m + W/2], W = the larger side of
 // its bounding box in pixels over the focal length, times z_m (a compact body is about as deep as
 // it is wide). And since the ramp is the depth map's blur, not the object's shape, a pixel within e
-// of the object's border (e = an eighth of its bounding box's smaller side) is no farther than the
-// farthest pixel of its interior (the object eroded by e) within 2e of it: on flower.jpg the
+// of the object's border (e = an eighth of its bounding box's smaller side) is no farther than its
+// nearest interior pixel (the object eroded by e): on flower.jpg the
 // flower's outer pixels otherwise sat at the slab's back and, moved with it, trailed it as a bright
 // rim and specks over what it vacates. The background and the pixels of unknown depth are
 // unchanged.
