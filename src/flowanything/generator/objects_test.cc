@@ -110,6 +110,33 @@ TEST(Objects, AnObjectsRampedBorderKeepsItsInteriorsDepthAndItsFlowIsExactForIt)
   EXPECT_LT(worst, 0.01) << "largest flow error on the object, px";
 }
 
+// With --missing-depth farthest an object's pixels without a depth value are rendered at the
+// farthest neighbour's depth, here the wall's: they are held to the object's depth like the rest of
+// it (and left out of its centroid), so they move with it and the flow stays exact.
+TEST(Objects, AnObjectsPixelsWithoutDepthRenderedAtTheFarthestAreHeldToItsDepth) {
+  BoxScene b = MakeBoxScene({{kBox, 2.f}});
+  b.depth(cv::Rect(kBox.x, kBox.y + 20, 2, 6)).setTo(0.f);  // unknown, on the box's left edge
+  GeneratorOptions o;
+  o.objects.pick.max_objects = 1;
+  o.objects.explicit_own = {{1, kOwn}};
+  o.inpainter = MakeInpainter("pullpush");
+  o.missing_depth = MissingDepth::kFarthest;
+  const ImageScene scene(b.image, MakeSceneDepth(b.depth, DepthKind::kDepth, 1.0, "boxes"), kK, o, b.instances);
+  PairMotion m = scene.MotionFor(1);
+  m.camera = kCamera;
+  const Pair p = scene.Render(m);
+  ASSERT_EQ(p.segments.size(), 2u);
+  EXPECT_NEAR(p.depth1(kBox.y + 22, kBox.x), 2.0, 1e-4) << "the unknown pixel takes the box's depth";
+  const Rigid3 expect = kCamera * kOwn;
+  double worst = 0;
+  for (int y = kBox.y; y < kBox.br().y; ++y)
+    for (int x = kBox.x; x < kBox.br().x; ++x) {
+      const cv::Vec2d t = Project(expect, x, y, p.depth1(y, x));
+      worst = std::max({worst, std::abs(x + p.flow(y, x)[0] - t[0]), std::abs(y + p.flow(y, x)[1] - t[1])});
+    }
+  EXPECT_LT(worst, 0.01) << "largest flow error on the object, px";
+}
+
 TEST(Objects, AnObjectWithoutOwnMotionMovesWithTheScene) {
   const BoxScene b = MakeBoxScene({{kBox, 2.f}});
   const Pair with = MakeScene(b, 1, {{1, Rigid3::Identity()}}).Render(kCamera);

@@ -118,9 +118,12 @@ ImageScene::Segmented ImageScene::Build(const Segmentation& s) const {
   const auto t0 = std::chrono::steady_clock::now();
   Segmented out;
   out.segmentation = s;
-  // What the MPIs are built from: the depth map, each object's pixels within its slab.
+  // Pixels without a depth value are in no segment unless asked for: what they show is filled.
+  const bool drop_unknown = options_.missing_depth != MissingDepth::kFarthest && !depth_.known.empty();
+  const cv::Mat1b rendered = drop_unknown ? depth_.known : cv::Mat1b();  // empty: every pixel
+  // What the MPIs are built from: the depth map, each object's rendered pixels within its slab.
   const bool bounded = s.count() > 0 && !options_.mpi_model;
-  out.disparity = bounded ? BoundObjectDepths(depth_.disparity, s.labels, depth_.known, intrinsics_) : depth_.disparity;
+  out.disparity = bounded ? BoundObjectDepths(depth_.disparity, s.labels, rendered, intrinsics_) : depth_.disparity;
   if (bounded) {
     cv::divide(1.0, out.disparity, out.depth);
   } else {
@@ -140,12 +143,10 @@ ImageScene::Segmented ImageScene::Build(const Segmentation& s) const {
       for (int k = 0; k <= s.count(); ++k) out.mpis.push_back(RestrictToSegment(full, s.labels == k));
     }
   } else {
-    // Pixels without a depth value are in no segment unless asked for: what they show is filled.
-    const bool drop_unknown = options_.missing_depth != MissingDepth::kFarthest && !depth_.known.empty();
     auto member = [&](int k) {
-      if (s.count() == 0) return drop_unknown ? depth_.known : cv::Mat1b();
+      if (s.count() == 0) return rendered;
       cv::Mat1b m = s.labels == k;
-      if (drop_unknown) m &= depth_.known != 0;
+      if (!rendered.empty()) m &= rendered != 0;
       return m;
     };
     // What a moving object uncovers is filled like every other disocclusion.
@@ -155,15 +156,16 @@ ImageScene::Segmented ImageScene::Build(const Segmentation& s) const {
   out.centroids.assign(s.count() + 1, cv::Vec3d(0, 0, 0));
   std::vector<double> n(s.count() + 1, 0);
   const cv::Matx33d kinv = intrinsics_.KInv();
-  if (s.count() > 0) {  // the objects' centroids (the background's stays unused)
+  if (s.count() > 0) {  // the objects' centroids, of their rendered pixels (the background's stays unused)
     for (int y = 0; y < image_.rows; ++y)
       for (int x = 0; x < image_.cols; ++x) {
         const int k = s.labels(y, x);
-        if (k == 0) continue;
+        if (k == 0 || (!rendered.empty() && !rendered(y, x))) continue;
         out.centroids[k] += kinv * cv::Vec3d(x, y, 1) * static_cast<double>(out.depth(y, x));
         ++n[k];
       }
-    for (int k = 1; k <= s.count(); ++k) out.centroids[k] /= n[k];
+    for (int k = 1; k <= s.count(); ++k)
+      if (n[k] > 0) out.centroids[k] /= n[k];
   }
   mpi_ms_ = MsSince(t0);
   return out;
