@@ -81,9 +81,10 @@ struct Candidate {
 };
 
 // The border of `m` (full size) snapped to the depth edge: each pixel within `r` of the border goes
-// to the side (inside / outside, means over a window of 4r+1 px) whose disparity is closer, or,
-// where both sides have about the same disparity, whose colour is closer. Then opened and closed by
-// 3x3 and reduced to its largest piece.
+// to the side (inside / outside, means over a window of 4r+1 px) whose disparity is clearly its
+// own, or, where both sides have about the same disparity or the pixel's lies in the middle third
+// between them, whose colour is closer. Then opened and closed by 3x3 and reduced to its largest
+// piece.
 cv::Mat1b SnapBorder(const cv::Mat1b& m, const cv::Mat3b& image, const cv::Mat1f& disp, int r, float edge) {
   const cv::Rect all(0, 0, m.cols, m.rows);
   const cv::Rect box = cv::boundingRect(m);
@@ -123,8 +124,12 @@ cv::Mat1b SnapBorder(const cv::Mat1b& m, const cv::Mat3b& image, const cv::Mat1f
         object = mr(y, x) != 0;
       } else {
         const float di = in_sum[0](y, x) / ni, d_o = out_sum[0](y, x) / no, d = values[0](y, x);
-        if (std::abs(di - d_o) >= edge) {
-          object = std::abs(d - di) < std::abs(d - d_o);
+        // Where the sides differ in depth, a pixel whose depth is clearly one side's goes there;
+        // one in the middle third between them is on the depth map's blurred ramp, and its colour
+        // decides.
+        const float t = std::abs(di - d_o) >= edge ? (d - d_o) / (di - d_o) : 0.5f;
+        if (t > 2.f / 3 || t < 1.f / 3) {
+          object = t > 0.5f;
         } else {
           float ci = 0, co = 0;
           for (int c = 1; c < 4; ++c) {
@@ -311,7 +316,9 @@ cv::Mat1i ProposeObjects(const cv::Mat3b& image, const cv::Mat1f& disparity, dou
   cv::Mat1i taken_small(ws, 0);  // object id + 1 at the working size
   cv::Mat1b taken(h, w, uchar(0));
   std::vector<cv::Mat1b> objects;
-  const int snap_radius = std::max(2, static_cast<int>(std::ceil(1 / s)) + 1);
+  // The working size's borders lie where the graph cut the depth map's blurred ramp, up to about
+  // 3 working px from the silhouette: the snap reaches that far.
+  const int snap_radius = std::max(2, static_cast<int>(std::ceil(3 / s)));
   for (const Candidate& c : candidates) {
     const bool is_strict = !c.strict.empty();
     if (!is_strict && static_cast<int>(objects.size()) >= o.wanted) break;

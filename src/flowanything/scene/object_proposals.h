@@ -9,8 +9,8 @@
 // they are than the ring around them. A region continuous in depth with an object already taken is
 // not taken as another object, nor is a candidate whose depth runs on into a region outside it
 // along a stretch of its border (a piece of something larger). Each object's border is snapped at
-// full resolution to the nearer depth (or, where the depths on both sides agree, colour) side, then
-// grown by border_grow px.
+// full resolution to the nearer depth (or, where the depths on both sides agree or the pixel's
+// lies on the blurred ramp between them, colour) side, then grown by border_grow px.
 #include <opencv2/core.hpp>
 
 namespace fa {
