@@ -1,7 +1,6 @@
 #include "flowanything/scene/object_depth.h"
 
 #include <algorithm>
-#include <limits>
 #include <vector>
 
 #include <opencv2/imgproc.hpp>
@@ -9,6 +8,43 @@
 #include "flowanything/util/error.h"
 
 namespace fa {
+
+namespace {
+
+// A pixel of object k within e of its border (e = an eighth of its bounding box's smaller side; the
+// image frame is no border) is no farther than its nearest interior pixel of known depth (the
+// object eroded by e), if that is within 2e of it: a part of the object too thin to have an
+// interior of its own (a stem, a leg) keeps its depth. Distance transforms: the cost does not grow
+// with e.
+void HoldBorderToInterior(cv::Mat1f& out, const cv::Mat1b& labels, const cv::Mat1b& known, int k, const cv::Rect& box) {
+  const int e = std::min(box.width, box.height) / 8;
+  if (e < 1) return;
+  const cv::Rect roi = cv::Rect(box.x - 1, box.y - 1, box.width + 2, box.height + 2) & cv::Rect(0, 0, labels.cols, labels.rows);
+  const cv::Mat1b member = labels(roi) == k;
+  cv::Mat1b padded;  // beyond the image frame counts as the object's
+  cv::copyMakeBorder(member, padded, 1, 1, 1, 1, cv::BORDER_CONSTANT, 255);
+  cv::Mat1f to_outside;
+  cv::distanceTransform(padded, to_outside, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+  cv::Mat1b interior = to_outside(cv::Rect(1, 1, roi.width, roi.height)) > e;
+  if (!known.empty()) interior &= known(roi) != 0;
+  if (cv::countNonZero(interior) == 0) return;
+  // Each pixel's nearest interior pixel (labelled: each zero pixel of the input gets its own label).
+  cv::Mat1f to_interior;
+  cv::Mat1i nearest;
+  cv::distanceTransform(~interior, to_interior, nearest, cv::DIST_L2, cv::DIST_MASK_5, cv::DIST_LABEL_PIXEL);
+  cv::Mat1f o = out(roi);
+  std::vector<float> disparity_of(static_cast<size_t>(cv::countNonZero(interior)) + 1, 0.f);
+  for (int y = 0; y < roi.height; ++y)
+    for (int x = 0; x < roi.width; ++x)
+      if (interior(y, x)) disparity_of[std::min<size_t>(nearest(y, x), disparity_of.size() - 1)] = o(y, x);
+  for (int y = 0; y < roi.height; ++y)
+    for (int x = 0; x < roi.width; ++x)
+      if (member(y, x) && !interior(y, x) && to_interior(y, x) <= 2 * e &&
+          (known.empty() || known(roi.y + y, roi.x + x)))
+        o(y, x) = std::max(o(y, x), disparity_of[std::min<size_t>(nearest(y, x), disparity_of.size() - 1)]);
+}
+
+}  // namespace
 
 cv::Mat1f BoundObjectDepths(const cv::Mat1f& disparity, const cv::Mat1b& labels, const cv::Mat1b& known,
                             const Intrinsics& intrinsics) {
@@ -45,35 +81,8 @@ cv::Mat1f BoundObjectDepths(const cv::Mat1f& disparity, const cv::Mat1b& labels,
       if (k <= 0 || hi[k] == 0 || (!known.empty() && !known(y, x))) continue;
       out(y, x) = std::clamp(out(y, x), lo[k], hi[k]);
     }
-  // And no farther than its interior: a pixel within e of the object's border (e = an eighth of its
-  // bounding box's smaller side) is no farther than its nearest interior pixel (the object eroded
-  // by e). Distance transforms throughout: the cost does not grow with e.
-  for (int k = 1; k <= count; ++k) {
-    const int e = std::min(box[k].width, box[k].height) / 8;
-    if (hi[k] == 0 || e < 1) continue;
-    const cv::Rect all(0, 0, labels.cols, labels.rows);
-    const cv::Rect roi = cv::Rect(box[k].x - 1, box[k].y - 1, box[k].width + 2, box[k].height + 2) & all;
-    cv::Mat1b member = labels(roi) == k;
-    if (!known.empty()) member &= known(roi) != 0;
-    cv::Mat1b padded;  // 0 outside the image too
-    cv::copyMakeBorder(member, padded, 1, 1, 1, 1, cv::BORDER_CONSTANT, 0);
-    cv::Mat1f to_outside;
-    cv::distanceTransform(padded, to_outside, cv::DIST_L2, cv::DIST_MASK_3);
-    const cv::Mat1b interior = to_outside(cv::Rect(1, 1, roi.width, roi.height)) > e;
-    if (cv::countNonZero(interior) == 0) continue;
-    // The nearest interior pixel of each pixel: OpenCV numbers the zero pixels in raster order.
-    cv::Mat1f unused;
-    cv::Mat1i nearest;
-    cv::distanceTransform(~interior, unused, nearest, cv::DIST_L2, cv::DIST_MASK_3, cv::DIST_LABEL_PIXEL);
-    std::vector<float> interior_disparity(1, 0.f);
-    cv::Mat1f o = out(roi);
-    for (int y = 0; y < roi.height; ++y)
-      for (int x = 0; x < roi.width; ++x)
-        if (interior(y, x)) interior_disparity.push_back(o(y, x));
-    for (int y = 0; y < roi.height; ++y)
-      for (int x = 0; x < roi.width; ++x)
-        if (member(y, x) && !interior(y, x)) o(y, x) = std::max(o(y, x), interior_disparity[nearest(y, x)]);
-  }
+  for (int k = 1; k <= count; ++k)
+    if (hi[k] > 0) HoldBorderToInterior(out, labels, known, k, box[k]);
   return out;
 }
 

@@ -10,8 +10,9 @@
 // whose thickness is the object's width there: z in [z_m - W/2, z_m + W/2], W = the larger side of
 // its bounding box in pixels over the focal length, times z_m (a compact body is about as deep as
 // it is wide). And since the ramp is the depth map's blur, not the object's shape, a pixel within e
-// of the object's border (e = an eighth of its bounding box's smaller side) is no farther than its
-// nearest interior pixel (the object eroded by e): on flower.jpg the
+// of the object's border (e = an eighth of its bounding box's smaller side; the image frame is no
+// border) is no farther than its nearest interior pixel of known depth (the object eroded by e)
+// when that is within 2e of it (a part too thin for an interior keeps its depth): on flower.jpg the
 // flower's outer pixels otherwise sat at the slab's back and, moved with it, trailed it as a bright
 // rim and specks over what it vacates. The background and the pixels of unknown depth are
 // unchanged.
@@ -22,7 +23,8 @@
 namespace fa {
 
 // `disparity` (1 / depth, > 0) with the pixels of each object k = 1..max(labels) clamped to its
-// slab; `known` (may be empty: all known) excludes pixels from the median and from the clamp.
+// slab and held to its interior; `known` (may be empty: all known) excludes pixels from the median,
+// from the interior and from both bounds.
 cv::Mat1f BoundObjectDepths(const cv::Mat1f& disparity, const cv::Mat1b& labels, const cv::Mat1b& known,
                             const Intrinsics& intrinsics);
 

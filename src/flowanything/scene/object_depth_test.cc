@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include "flowanything/util/error.h"
 
 namespace fa {
@@ -63,6 +65,33 @@ TEST(ObjectDepth, AnObjectsBorderIsNoFartherThanItsInterior) {
   EXPECT_FLOAT_EQ(out(40, 60), 1.f / 2) << "the interior stays";
   EXPECT_FLOAT_EQ(out(30, 60), 1.f / 1.2f) << "a nearer pixel stops at the slab's front";
   EXPECT_FLOAT_EQ(out(5, 5), 1.f / 20) << "the background stays";
+}
+
+// Each border pixel takes its own nearest interior pixel's depth: an 80 x 48 px object (f = 100)
+// whose interior is at depth 1.8 on the left half and 2.2 on the right, with a 4 px ring at the
+// background's depth 20; a 4 px wide arm reaching 30 px out of its right side, too thin for an
+// interior, ramps to depth 2.6 (within the slab) and keeps it beyond 2e = 12 px from the body;
+// the object's left side lies on the image frame, where there is no blur to undo.
+TEST(ObjectDepth, EachBorderPixelIsHeldToItsNearestInteriorPixelButThinPartsAndTheFrameAreNot) {
+  cv::Mat1f disparity(80, 160, 1.f / 20);
+  cv::Mat1b labels(80, 160, uchar(0));
+  const cv::Rect object(0, 16, 80, 48), arm(80, 38, 30, 4);
+  labels(object).setTo(1);
+  labels(arm).setTo(1);
+  for (int y = object.y; y < object.br().y; ++y)
+    for (int x = object.x; x < object.br().x; ++x) {
+      const int ring = std::min({object.br().x - 1 - x, y - object.y, object.br().y - 1 - y});
+      disparity(y, x) = ring < 4 ? 1.f / 20 : (x < 40 ? 1.f / 1.8f : 1.f / 2.2f);
+    }
+  disparity(cv::Rect(0, 30, 4, 10)).setTo(1.f / 2.6f);  // on the frame, farther than the interior
+  for (int x = arm.x; x < arm.br().x; ++x) disparity(cv::Rect(x, arm.y, 1, arm.height)).setTo(1.f / 2.6f);
+  const Intrinsics k{100, 100, 80, 40};
+  const cv::Mat1f out = BoundObjectDepths(disparity, labels, {}, k);
+  EXPECT_FLOAT_EQ(out(16, 20), 1.f / 1.8f) << "the top ring over the left half takes the left's depth";
+  EXPECT_FLOAT_EQ(out(63, 60), 1.f / 2.2f) << "and over the right half the right's";
+  EXPECT_FLOAT_EQ(out(40, 79), 1.f / 2.2f);
+  EXPECT_FLOAT_EQ(out(35, 2), 1.f / 2.6f) << "the frame is not a border";
+  EXPECT_FLOAT_EQ(out(40, 105), 1.f / 2.6f) << "the arm's far end keeps its depth";
 }
 
 }  // namespace

@@ -129,8 +129,8 @@ TEST(ObjectProposals, NoPieceOfARegionTooLargeToBeAnObjectIsProposed) {
   EXPECT_GT(cv::countNonZero((ProposeObjects(image, disparity, 1.0, 2.0, any) > 0) & box), 0.05 * cv::countNonZero(box));
 }
 
-// With FA_PROPOSALS_DEBUG_DIR set, the shared-photo test writes each photo's proposals there.
-// (and its disparity as grey, p_min black to p_max white).
+// With FA_PROPOSALS_DEBUG_DIR set, the shared-photo test writes each photo's proposals there
+// (and its disparity as grey, p_min black to p_max white, and the instance ids as 16-bit PNG).
 void WriteOverlay(const std::string& name, const cv::Mat3b& photo, const cv::Mat1i& instances, const SceneDepth& depth) {
   const char* dir = std::getenv("FA_PROPOSALS_DEBUG_DIR");
   if (!dir) return;
@@ -139,6 +139,9 @@ void WriteOverlay(const std::string& name, const cv::Mat3b& photo, const cv::Mat
     depth.disparity.convertTo(grey, CV_8U, 255 / (depth.p_max - depth.p_min), -255 * depth.p_min / (depth.p_max - depth.p_min));
     std::filesystem::create_directories(dir);
     WritePng(std::string(dir) + "/" + name + "-disparity.png", grey);
+    cv::Mat1w ids;
+    instances.convertTo(ids, CV_16U);
+    WritePng(std::string(dir) + "/" + name + "-instances.png", ids);
   }
   static const cv::Vec3b colours[] = {{0, 0, 255}, {255, 128, 0}, {0, 255, 0}, {255, 0, 255}, {0, 255, 255}};
   cv::Mat3b out = photo.clone();
