@@ -51,16 +51,20 @@ void ForEachBorderPair(const cv::Mat1i& labels, const cv::Mat1f& disp, F&& f) {
     }
 }
 
-// Whether `m` (working size) is a piece of a larger region of continuous depth: whether a stretch
-// of its border of at least 10 % of its perimeter (and 3 pairs) meets one region of `labels` outside
-// it across which at most `max_edge_share` of the pairs are a depth edge. Regions that continuous
-// were cut apart only by the merges' area cap, or a strict proposal ends inside a depth ramp.
-bool RunsOn(const cv::Mat1b& m, const cv::Mat1i& labels, const cv::Mat1f& disp, float edge, double max_edge_share) {
+// A candidate meets a region (an object taken, or one it may be a piece of) along a good part of
+// its border when their border pairs are at least this share of its perimeter, and 3 pairs.
+constexpr double kMeetShare = 0.1;
+bool MeetsAlongAGoodPart(int pairs, int perimeter) { return pairs >= std::max(3.0, kMeetShare * perimeter); }
+
+// Whether `m` (working size) is a piece of a larger region of continuous depth: whether it meets one
+// region of `labels` (0..regions-1) outside it along a good part of its border across which at most
+// `max_edge_share` of the pairs are a depth edge. Regions that continuous were cut apart only by the
+// merges' area cap, or a strict proposal ends inside a depth ramp.
+bool RunsOn(const cv::Mat1b& m, const cv::Mat1i& labels, int regions, const cv::Mat1f& disp, float edge,
+            double max_edge_share) {
   cv::Mat1i probe = labels.clone();
   probe.setTo(-1, m);
-  double lo, hi;
-  cv::minMaxLoc(labels, &lo, &hi);
-  std::vector<int> pairs(static_cast<int>(hi) + 1, 0), edges(pairs.size(), 0);
+  std::vector<int> pairs(regions, 0), edges(regions, 0);
   int perimeter = 0;
   ForEachBorderPair(probe, disp, [&](int p, int q, float jump) {
     if (p != -1 && q != -1) return;
@@ -69,8 +73,8 @@ bool RunsOn(const cv::Mat1b& m, const cv::Mat1i& labels, const cv::Mat1f& disp, 
     ++pairs[outside];
     edges[outside] += jump > edge;
   });
-  for (size_t r = 0; r < pairs.size(); ++r)
-    if (pairs[r] >= std::max(3.0, 0.1 * perimeter) && edges[r] <= max_edge_share * pairs[r]) return true;
+  for (int r = 0; r < regions; ++r)
+    if (MeetsAlongAGoodPart(pairs[r], perimeter) && edges[r] <= max_edge_share * pairs[r]) return true;
   return false;
 }
 
@@ -326,7 +330,7 @@ cv::Mat1i ProposeObjects(const cv::Mat3b& image, const cv::Mat1f& disparity, dou
     const cv::Mat1b left = c.mask & (taken_small == 0);
     const int left_area = cv::countNonZero(left);
     if (left_area < 0.6 * a) continue;
-    if (RunsOn(left, labels, small_disp, edge, o.max_run_on_edge_share)) continue;
+    if (o.max_run_on_edge_share >= 0 && RunsOn(left, labels, n, small_disp, edge, o.max_run_on_edge_share)) continue;
     if (!objects.empty()) {
       cv::Mat1i probe(ws, 0);
       probe.setTo(-1, left);
@@ -340,7 +344,7 @@ cv::Mat1i ProposeObjects(const cv::Mat3b& image, const cv::Mat1f& disparity, dou
           edges += jump > edge;
         }
       });
-      if (shared >= std::max(3.0, 0.1 * perimeter) && edges <= 0.5 * shared) continue;
+      if (MeetsAlongAGoodPart(shared, perimeter) && edges <= 0.5 * shared) continue;
     }
     cv::Mat1b full;
     cv::resize(left, full, image.size(), 0, 0, cv::INTER_NEAREST);

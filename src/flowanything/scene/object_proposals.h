@@ -8,7 +8,7 @@
 // (ProposeObjectsFromDepth), then, while fewer than wanted, the regions ranked by how much nearer
 // they are than the ring around them. A region continuous in depth with an object already taken is
 // not taken as another object, nor is a candidate whose depth runs on into a region outside it
-// along a stretch of its border (a piece of something larger). Each object's border is snapped at
+// along a good part of its border (a piece of something larger). Each object's border is snapped at
 // full resolution to the nearer depth (or, where the depths on both sides agree or the pixel's
 // lies on the blurred ramp between them, colour) side, then grown by border_grow px.
 #include <opencv2/core.hpp>
@@ -29,11 +29,13 @@ struct ObjectProposalOptions {
   // The snapped border grown by this many px: the pixels of the edge blend the object's colour with
   // the background's, and left in the background they stay behind as an outline of the moved object.
   int border_grow = 1;
-  // Whole objects, not pieces: a candidate is dropped when a stretch of its border (at least 10 % of
-  // it) meets one region outside it across which at most this share is a depth edge. Pieces of a
-  // region too large to be one object (the cat filling chelsea.png, cut by max_area) and the front
-  // part of a depth ramp run on like that; an object's contact with what it stands on is shorter or
-  // more of an edge. Negative: no candidate is dropped for it.
+  // Whole objects, not pieces: a candidate is dropped when its border pairs with one region outside
+  // it, at least 10 % of its border, are at most this share depth edges. Pieces of a region too
+  // large to be one object (the cat filling chelsea.png, cut by max_area) and the front part of a
+  // depth ramp run on like that. So does an object whose depth meets its floor's where it stands,
+  // when the area cap kept it from merging with the floor (colour does not count, as a flower's
+  // centre must stay with it): weight-free proposals cannot tell it from a piece of the floor.
+  // Negative: no candidate is dropped for it.
   double max_run_on_edge_share = 0.2;
   void Check() const;              // throws fa::Error on a bad value
 };

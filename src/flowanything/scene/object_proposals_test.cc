@@ -159,7 +159,7 @@ void WriteOverlay(const std::string& name, const cv::Mat3b& photo, const cv::Mat
 }
 
 
-TEST(ObjectProposals, TwoWholeObjectsWithoutMasksOnAtLeastFiveOfTheEightSharedPhotos) {
+TEST(ObjectProposals, TwoObjectsWithoutMasksOnAtLeastFiveOfTheEightSharedPhotos) {
   FA_REQUIRE_SHARED_DATA(data);
   const NetworkDepth model(std::shared_ptr<const InferenceEngine>(LoadEngine(data + "/models/tcmonodepth_tcsmallnet_192x320.onnx", 2)),
                            FindDepthPreset("tcmonodepth"));
