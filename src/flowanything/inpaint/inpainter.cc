@@ -158,7 +158,7 @@ std::unique_ptr<Inpainter> MakeInpainter(const std::string& name) {
     SmoothFillOptions o;
     std::string rest = name.size() > 7 ? name.substr(7) : "";
     size_t pos = 0;
-    while (pos < rest.size()) {  // smooth:KEY=V;... with KEY in sr, s, fs, b0, b1
+    while (pos < rest.size()) {  // smooth:KEY=V;... with KEY in sr, s, fs, b0, b1, sn
       size_t end = rest.find_first_of(",;", pos);
       if (end == std::string::npos) end = rest.size();
       const std::string item = rest.substr(pos, end - pos);
@@ -176,12 +176,13 @@ std::unique_ptr<Inpainter> MakeInpainter(const std::string& name) {
       else if (k == "b0") o.blend_begin = v;
       else if (k == "b1") o.blend_end = v;
       else if (k == "fs") o.far_sigma = v;
-      else throw OptionError("inpaint", ": unknown key '" + k + "' in " + name + " (sr, s, fs, b0, b1)");
+      else if (k == "sn") o.min_source_neighbours = static_cast<int>(v);
+      else throw OptionError("inpaint", ": unknown key '" + k + "' in " + name + " (sr, s, fs, b0, b1, sn)");
       pos = end + 1;
     }
     if (!(o.sigma > 0 && o.sigma <= 50) || !(o.far_sigma >= 4 && o.far_sigma <= 200) || o.side_radius < 0 || o.side_radius > 200 || !(o.blend_begin >= 0) ||
-        !(o.blend_end == 0 || o.blend_end > o.blend_begin))
-      throw OptionError("inpaint", ": " + name + ": need 0 < s <= 50, 4 <= fs <= 200, 0 <= sr <= 200, 0 <= b0 < b1 (or b1 = 0)");
+        !(o.blend_end == 0 || o.blend_end > o.blend_begin) || o.min_source_neighbours < 0 || o.min_source_neighbours > 8)
+      throw OptionError("inpaint", ": " + name + ": need 0 < s <= 50, 4 <= fs <= 200, 0 <= sr <= 200, 0 <= b0 < b1 (or b1 = 0), 0 <= sn <= 8");
     return MakeSmoothInpainter(o);
   }
   if (name == "telea") return std::make_unique<OpenCvInpainter>(cv::INPAINT_TELEA, name);

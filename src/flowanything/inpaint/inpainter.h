@@ -45,6 +45,12 @@ struct SmoothFillOptions {
   double far_sigma = 12.0;   // the wider Gaussian far from the sources, px (at a quarter resolution)
   double blend_begin = 8.0;  // fill pixels farther than this from a source (px) fade into the wider blur,
   double blend_end = 32.0;   // reached at this distance (0: none)
+  // With moving objects in the picture (FillInput::not_sources not empty), a source needs at least
+  // this many sources among its 8 neighbours (0: any rendered pixel is one). A lone rendered pixel
+  // beside what an object vacated is most often the object's own, missed by its mask, and would
+  // give its colour to the large part of the fill nearest to it; without objects lone pixels are
+  // real content (docs/method.md).
+  int min_source_neighbours = 3;
 };
 cv::Mat3b SmoothFill(const FillInput& in, const SmoothFillOptions& options);
 std::unique_ptr<Inpainter> MakeSmoothInpainter(const SmoothFillOptions& options = {});

@@ -104,5 +104,36 @@ TEST(Inpainter, LayeredOptionsParseAndCheck) {
   EXPECT_THROW(MakeInpainter("nonsense"), Error);
 }
 
+// A 120x120 fill in a grey (100) image, vacated by a moving object (now at the right, its pixels
+// no sources), holds one lone rendered speck of white (a pixel of the object its mask missed): the
+// smooth filler does not give its colour to the fill around it, unless told to take every rendered
+// pixel as a source (sn=0), or when the picture has no moving objects.
+TEST(Inpainter, SmoothFillTakesNoColourFromALoneSpeckBesideWhatAnObjectVacated) {
+  cv::Mat3b image(160, 160, cv::Vec3b(100, 100, 100));
+  cv::Mat1b fill(160, 160, uchar(0)), object(160, 160, uchar(0));
+  fill(cv::Rect(20, 20, 120, 120)).setTo(255);
+  object(cv::Rect(140, 20, 20, 120)).setTo(255);
+  image(cv::Rect(140, 20, 20, 120)).setTo(cv::Vec3b(0, 0, 0));
+  fill(80, 80) = 0;
+  image(80, 80) = cv::Vec3b(255, 255, 255);
+  const cv::Mat1f depth(160, 160, 1.f);
+  const cv::Mat1b none;
+  const cv::Mat3b out = SmoothFill({image, fill, depth, none, &object}, SmoothFillOptions{});
+  double worst = 0;
+  for (int y = 20; y < 140; ++y)
+    for (int x = 20; x < 140; ++x)
+      if (fill(y, x)) worst = std::max(worst, cv::norm(cv::Vec3d(out(y, x)) - cv::Vec3d(100, 100, 100)));
+  EXPECT_LT(worst, 1.5) << "the speck coloured the fill";
+  EXPECT_EQ(out(80, 80), cv::Vec3b(255, 255, 255)) << "the speck itself stays";
+  SmoothFillOptions every;
+  every.min_source_neighbours = 0;
+  EXPECT_GT(SmoothFill({image, fill, depth, none, &object}, every)(82, 82)[0], 150)
+      << "with every rendered pixel a source, the speck's Voronoi cell is white";
+  EXPECT_GT(SmoothFill({image, fill, depth, none}, SmoothFillOptions{})(82, 82)[0], 150)
+      << "and so it is without moving objects";
+  EXPECT_THROW(MakeInpainter("smooth:sn=9"), Error);
+  EXPECT_NO_THROW(MakeInpainter("smooth:sn=0"));
+}
+
 }  // namespace
 }  // namespace fa

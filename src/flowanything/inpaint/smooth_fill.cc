@@ -1,7 +1,8 @@
 // The default filler ("smooth", docs/realism.md): every fill pixel starts from the colour of the
 // nearest source pixel (a Voronoi fill through cv::distanceTransform's labels), smoothed by a
 // Gaussian over the fill pixels only, cross-faded with the distance from the sources into a wider
-// blur. Sources are the rendered pixels but moving objects (FillInput::not_sources); with
+// blur. Sources are the rendered pixels but moving objects (FillInput::not_sources) and, where
+// there are moving objects, lone specks (fewer than min_source_neighbours sources around them); with
 // side_radius > 0, not those on the near side of a depth step next to a disocclusion either
 // (LocalFarSideSources).
 #include <algorithm>
@@ -22,7 +23,13 @@ cv::Mat3b SmoothFill(const FillInput& in, const SmoothFillOptions& o) {
   cv::Mat1b sources = fill == 0;
   if (o.side_radius > 0 && cv::countNonZero(inside) > 0) sources &= LocalFarSideSources(inside, in.depth, o.side_radius);
   // Moving objects never fill what they uncover.
-  if (in.not_sources && !in.not_sources->empty()) sources &= *in.not_sources == 0;
+  const bool objects = in.not_sources && !in.not_sources->empty() && cv::countNonZero(*in.not_sources) > 0;
+  if (objects) sources &= *in.not_sources == 0;
+  if (objects && o.min_source_neighbours > 0) {  // no lone specks beside what they vacate
+    cv::Mat1b count;
+    cv::boxFilter(sources / 255, count, CV_8U, {3, 3}, {-1, -1}, false, cv::BORDER_CONSTANT);
+    sources &= count > o.min_source_neighbours;  // the count includes the pixel itself
+  }
   if (cv::countNonZero(sources) == 0) sources = fill == 0;
   if (cv::countNonZero(sources) == 0) return out;  // nothing to fill from
   // Nearest source of every pixel: distanceTransform labels each zero pixel of its input and gives
