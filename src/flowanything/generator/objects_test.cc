@@ -81,6 +81,17 @@ TEST(Objects, FlowIsTheObjectsMotionInsideTheMaskAndTheCamerasOutside) {
   EXPECT_LT(worst_out, 0.01);
 }
 
+// The largest error, px, over `box` of the pair's flow against `motion` applied at depth1.
+double WorstFlowError(const Pair& p, const Rigid3& motion, const cv::Rect& box) {
+  double worst = 0;
+  for (int y = box.y; y < box.br().y; ++y)
+    for (int x = box.x; x < box.br().x; ++x) {
+      const cv::Vec2d t = Project(motion, x, y, p.depth1(y, x));
+      worst = std::max({worst, std::abs(x + p.flow(y, x)[0] - t[0]), std::abs(y + p.flow(y, x)[1] - t[1])});
+    }
+  return worst;
+}
+
 // The box's outer 4 px carry the wall's depth, as a monocular depth map blurred across a silhouette
 // does. The object is held to its slab (scene/object_depth.h: 70 px wide at 2 m is 0.505 m, so
 // depths 1.747..2.253 m) and no farther than its interior, all at 2 m. depth1 says so, and the flow
@@ -100,14 +111,7 @@ TEST(Objects, AnObjectsRampedBorderKeepsItsInteriorsDepthAndItsFlowIsExactForIt)
   EXPECT_NEAR(p.depth1(kBox.y, kBox.x), 2.0, 1e-4) << "the ring stops at the interior's depth";
   EXPECT_NEAR(p.depth1(kBox.y + 30, kBox.x + 35), 2.0, 1e-6) << "the body keeps its depth";
   EXPECT_NEAR(p.depth1(10, 10), 8.0, 1e-6) << "the background keeps its depth";
-  const Rigid3 expect = kCamera * kOwn;
-  double worst = 0;
-  for (int y = kBox.y; y < kBox.br().y; ++y)
-    for (int x = kBox.x; x < kBox.br().x; ++x) {
-      const cv::Vec2d t = Project(expect, x, y, p.depth1(y, x));
-      worst = std::max({worst, std::abs(x + p.flow(y, x)[0] - t[0]), std::abs(y + p.flow(y, x)[1] - t[1])});
-    }
-  EXPECT_LT(worst, 0.01) << "largest flow error on the object, px";
+  EXPECT_LT(WorstFlowError(p, kCamera * kOwn, kBox), 0.01) << "largest flow error on the object, px";
 }
 
 // With --missing-depth farthest an object's pixels without a depth value are rendered at the
@@ -127,14 +131,7 @@ TEST(Objects, AnObjectsPixelsWithoutDepthRenderedAtTheFarthestAreHeldToItsDepth)
   const Pair p = scene.Render(m);
   ASSERT_EQ(p.segments.size(), 2u);
   EXPECT_NEAR(p.depth1(kBox.y + 22, kBox.x), 2.0, 1e-4) << "the unknown pixel takes the box's depth";
-  const Rigid3 expect = kCamera * kOwn;
-  double worst = 0;
-  for (int y = kBox.y; y < kBox.br().y; ++y)
-    for (int x = kBox.x; x < kBox.br().x; ++x) {
-      const cv::Vec2d t = Project(expect, x, y, p.depth1(y, x));
-      worst = std::max({worst, std::abs(x + p.flow(y, x)[0] - t[0]), std::abs(y + p.flow(y, x)[1] - t[1])});
-    }
-  EXPECT_LT(worst, 0.01) << "largest flow error on the object, px";
+  EXPECT_LT(WorstFlowError(p, kCamera * kOwn, kBox), 0.01) << "largest flow error on the object, px";
 }
 
 TEST(Objects, AnObjectWithoutOwnMotionMovesWithTheScene) {
