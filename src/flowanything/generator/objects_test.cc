@@ -115,11 +115,12 @@ TEST(Objects, AnObjectsRampedBorderKeepsItsInteriorsDepthAndItsFlowIsExactForIt)
 }
 
 // With --missing-depth farthest an object's pixels without a depth value are rendered at the
-// farthest neighbour's depth, here the wall's: they are held to the object's depth like the rest of
-// it (and left out of its centroid), so they move with it and the flow stays exact.
+// farthest neighbour's depth, here the wall's: they take the depth of the object's nearest interior
+// pixel (none of them counts in its median or interior), on its edge and deeper inside than
+// e = 60 / 8 = 7 px alike, so they move with it; the flow is that of the depth they are given.
 TEST(Objects, AnObjectsPixelsWithoutDepthRenderedAtTheFarthestAreHeldToItsDepth) {
   BoxScene b = MakeBoxScene({{kBox, 2.f}});
-  b.depth(cv::Rect(kBox.x, kBox.y + 20, 2, 6)).setTo(0.f);  // unknown, on the box's left edge
+  b.depth(cv::Rect(kBox.x, kBox.y + 20, 16, 6)).setTo(0.f);  // unknown, from the box's left edge in
   GeneratorOptions o;
   o.objects.pick.max_objects = 1;
   o.objects.explicit_own = {{1, kOwn}};
@@ -130,7 +131,8 @@ TEST(Objects, AnObjectsPixelsWithoutDepthRenderedAtTheFarthestAreHeldToItsDepth)
   m.camera = kCamera;
   const Pair p = scene.Render(m);
   ASSERT_EQ(p.segments.size(), 2u);
-  EXPECT_NEAR(p.depth1(kBox.y + 22, kBox.x), 2.0, 1e-4) << "the unknown pixel takes the box's depth";
+  EXPECT_NEAR(p.depth1(kBox.y + 22, kBox.x), 2.0, 1e-4) << "an unknown pixel on the edge takes the box's depth";
+  EXPECT_NEAR(p.depth1(kBox.y + 22, kBox.x + 12), 2.0, 1e-4) << "and one inside it";
   EXPECT_LT(WorstFlowError(p, kCamera * kOwn, kBox), 0.01) << "largest flow error on the object, px";
 }
 

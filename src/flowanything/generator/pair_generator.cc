@@ -123,7 +123,8 @@ ImageScene::Segmented ImageScene::Build(const Segmentation& s) const {
   const cv::Mat1b rendered = drop_unknown ? depth_.known : cv::Mat1b();  // empty: every pixel
   // What the MPIs are built from: the depth map, each object's rendered pixels within its slab.
   const bool bounded = s.count() > 0 && !options_.mpi_model;
-  out.disparity = bounded ? BoundObjectDepths(depth_.disparity, s.labels, rendered, intrinsics_) : depth_.disparity;
+  out.disparity = bounded ? BoundObjectDepths(depth_.disparity, s.labels, depth_.known, intrinsics_, !drop_unknown)
+                          : depth_.disparity;
   if (bounded) {
     cv::divide(1.0, out.disparity, out.depth);
   } else {
@@ -224,7 +225,7 @@ ViewPair ImageScene::Views(const Rigid3& motion) const {
 void ImageScene::FillIn(Pair& pair) const {
   cv::Mat1b objects;  // rendered pixels of moving objects: never a source for what they uncover
   if (!pair.img2_segments.empty()) objects = (pair.img2_segments > 0) & (pair.hole == 0);
-  pair.img2 = inpainter_->FillRegions({pair.img2, pair.hole, pair.depth2, pair.outside, &objects});
+  pair.img2 = inpainter_->FillRegions({pair.img2, pair.hole, pair.depth2, pair.outside, &objects, pair.segments.size() > 1});
   pair.filler = inpainter_->Name();
 }
 

@@ -176,7 +176,8 @@ std::unique_ptr<Inpainter> MakeInpainter(const std::string& name) {
       else if (k == "b0") o.blend_begin = v;
       else if (k == "b1") o.blend_end = v;
       else if (k == "fs") o.far_sigma = v;
-      else if (k == "sn") o.min_source_neighbours = static_cast<int>(v);
+      else if (k == "sn" && v == std::floor(v)) o.min_source_neighbours = static_cast<int>(v);
+      else if (k == "sn") throw OptionError("inpaint", ": '" + item + "' in " + name + ": sn is a whole number");
       else throw OptionError("inpaint", ": unknown key '" + k + "' in " + name + " (sr, s, fs, b0, b1, sn)");
       pos = end + 1;
     }

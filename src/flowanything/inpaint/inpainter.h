@@ -16,6 +16,7 @@ struct FillInput {
   const cv::Mat1f& depth;  // rendered target depth, 0 in fill pixels
   const cv::Mat1b& outside;  // nonzero: a fill pixel no scene depth maps into the source frame; may be empty
   const cv::Mat1b* not_sources = nullptr;  // nonzero: rendered pixels no fill may copy from (moving objects); may be null
+  bool moving_objects = false;  // the picture has moving objects (whether or not any is in view)
 };
 
 class Inpainter {
@@ -45,8 +46,9 @@ struct SmoothFillOptions {
   double far_sigma = 12.0;   // the wider Gaussian far from the sources, px (at a quarter resolution)
   double blend_begin = 8.0;  // fill pixels farther than this from a source (px) fade into the wider blur,
   double blend_end = 32.0;   // reached at this distance (0: none)
-  // With moving objects in the picture (FillInput::not_sources not empty), a source needs at least
-  // this many sources among its 8 neighbours (0: any rendered pixel is one). A lone rendered pixel
+  // With moving objects in the picture (FillInput::moving_objects), a source needs at least this
+  // many sources among its 8 neighbours (pixels beyond the image are none; 0: any rendered pixel
+  // not a moving object's is a source). A lone rendered pixel
   // beside what an object vacated is most often the object's own, missed by its mask, and would
   // give its colour to the large part of the fill nearest to it; without objects lone pixels are
   // real content (docs/method.md).

@@ -105,33 +105,50 @@ TEST(Inpainter, LayeredOptionsParseAndCheck) {
 }
 
 // A 120x120 fill in a grey (100) image, vacated by a moving object (now at the right, its pixels
-// no sources), holds one lone rendered speck of white (a pixel of the object its mask missed): the
-// smooth filler does not give its colour to the fill around it, unless told to take every rendered
-// pixel as a source (sn=0), or when the picture has no moving objects.
+// no sources), holds one lone rendered speck of white (a pixel of the object its mask missed) and
+// a 2x2 block of blue (each of its pixels has 3 rendered neighbours): the smooth filler takes no
+// colour from the speck, and from the block only while 3 neighbours are enough (sn=3, the
+// default; not sn=4); with every rendered pixel a source (sn=0) or without moving objects the
+// speck's Voronoi cell is white.
 TEST(Inpainter, SmoothFillTakesNoColourFromALoneSpeckBesideWhatAnObjectVacated) {
   cv::Mat3b image(160, 160, cv::Vec3b(100, 100, 100));
   cv::Mat1b fill(160, 160, uchar(0)), object(160, 160, uchar(0));
   fill(cv::Rect(20, 20, 120, 120)).setTo(255);
   object(cv::Rect(140, 20, 20, 120)).setTo(255);
   image(cv::Rect(140, 20, 20, 120)).setTo(cv::Vec3b(0, 0, 0));
-  fill(80, 80) = 0;
-  image(80, 80) = cv::Vec3b(255, 255, 255);
+  fill(60, 60) = 0;
+  image(60, 60) = cv::Vec3b(255, 255, 255);
+  fill(cv::Rect(100, 100, 2, 2)).setTo(0);
+  image(cv::Rect(100, 100, 2, 2)).setTo(cv::Vec3b(255, 0, 0));
   const cv::Mat1f depth(160, 160, 1.f);
   const cv::Mat1b none;
-  const cv::Mat3b out = SmoothFill({image, fill, depth, none, &object}, SmoothFillOptions{});
-  double worst = 0;
-  for (int y = 20; y < 140; ++y)
-    for (int x = 20; x < 140; ++x)
-      if (fill(y, x)) worst = std::max(worst, cv::norm(cv::Vec3d(out(y, x)) - cv::Vec3d(100, 100, 100)));
-  EXPECT_LT(worst, 1.5) << "the speck coloured the fill";
-  EXPECT_EQ(out(80, 80), cv::Vec3b(255, 255, 255)) << "the speck itself stays";
-  SmoothFillOptions every;
-  every.min_source_neighbours = 0;
-  EXPECT_GT(SmoothFill({image, fill, depth, none, &object}, every)(82, 82)[0], 150)
-      << "with every rendered pixel a source, the speck's Voronoi cell is white";
-  EXPECT_GT(SmoothFill({image, fill, depth, none}, SmoothFillOptions{})(82, 82)[0], 150)
-      << "and so it is without moving objects";
+  const auto fill_with = [&](int sn, bool moving) {
+    SmoothFillOptions o;
+    o.min_source_neighbours = sn;
+    return SmoothFill({image, fill, depth, none, &object, moving}, o);
+  };
+  const cv::Mat3b out = fill_with(3, true);
+  // Red tells the white speck's colour (grey and blue have little).
+  EXPECT_LT(out(62, 62)[2], 105) << "the speck coloured the fill";
+  EXPECT_EQ(out(60, 60), cv::Vec3b(255, 255, 255)) << "the speck itself stays";
+  EXPECT_GT(out(103, 103)[0], 150) << "the block (3 neighbours each) is a source with sn=3";
+  EXPECT_LT(fill_with(4, true)(103, 103)[0], 110) << "and not with sn=4";
+  EXPECT_GT(fill_with(0, true)(62, 62)[2], 150) << "with every rendered pixel a source, the speck's cell is white";
+  EXPECT_GT(fill_with(3, false)(62, 62)[2], 150) << "and so it is without moving objects";
+  // Where no source has enough neighbours, the rule gives way (the lone pixels, not the objects'):
+  // a fill whose only rendered pixels are the speck and the object's.
+  cv::Mat1b all = fill.clone();
+  all(cv::Rect(0, 0, 160, 20)).setTo(255);
+  all(cv::Rect(0, 140, 160, 20)).setTo(255);
+  all(cv::Rect(0, 0, 20, 160)).setTo(255);
+  all(cv::Rect(100, 100, 2, 2)).setTo(255);
+  SmoothFillOptions strict;
+  strict.min_source_neighbours = 8;
+  const cv::Mat3b only = SmoothFill({image, all, depth, none, &object, true}, strict);
+  EXPECT_GT(only(62, 62)[2], 150) << "the speck, the only source that is not the object's";
+  EXPECT_GT(only(80, 135)[2], 150) << "even next to the object, whose pixels stay no sources";
   EXPECT_THROW(MakeInpainter("smooth:sn=9"), Error);
+  EXPECT_THROW(MakeInpainter("smooth:sn=2.5"), Error);
   EXPECT_NO_THROW(MakeInpainter("smooth:sn=0"));
 }
 

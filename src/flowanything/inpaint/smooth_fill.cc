@@ -23,12 +23,12 @@ cv::Mat3b SmoothFill(const FillInput& in, const SmoothFillOptions& o) {
   cv::Mat1b sources = fill == 0;
   if (o.side_radius > 0 && cv::countNonZero(inside) > 0) sources &= LocalFarSideSources(inside, in.depth, o.side_radius);
   // Moving objects never fill what they uncover.
-  const bool objects = in.not_sources && !in.not_sources->empty() && cv::countNonZero(*in.not_sources) > 0;
-  if (objects) sources &= *in.not_sources == 0;
-  if (objects && o.min_source_neighbours > 0) {  // no lone specks beside what they vacate
+  if (in.not_sources && !in.not_sources->empty()) sources &= *in.not_sources == 0;
+  if (in.moving_objects && o.min_source_neighbours > 0) {  // no lone specks beside what they vacate
     cv::Mat1b count;
     cv::boxFilter(sources / 255, count, CV_8U, {3, 3}, {-1, -1}, false, cv::BORDER_CONSTANT);
-    sources &= count > o.min_source_neighbours;  // the count includes the pixel itself
+    const cv::Mat1b solid = sources & (count > o.min_source_neighbours);  // the count includes the pixel
+    if (cv::countNonZero(solid) > 0) sources = solid;
   }
   if (cv::countNonZero(sources) == 0) sources = fill == 0;
   if (cv::countNonZero(sources) == 0) return out;  // nothing to fill from

@@ -15,8 +15,10 @@ namespace {
 // image frame is no border) is no farther than its nearest interior pixel of known depth (the
 // object eroded by e), if that is within 2e of it: a part of the object too thin to have an
 // interior of its own (a stem, a leg) keeps its depth. Distance transforms: the cost does not grow
-// with e.
-void HoldBorderToInterior(cv::Mat1f& out, const cv::Mat1b& labels, const cv::Mat1b& known, int k, const cv::Rect& box) {
+// with e. With hold_unknown, a pixel of unknown depth (rendered at its farthest neighbour's) takes
+// its nearest interior pixel's depth, however far that is.
+void HoldBorderToInterior(cv::Mat1f& out, const cv::Mat1b& labels, const cv::Mat1b& known, int k, const cv::Rect& box,
+                          bool hold_unknown) {
   const int e = std::min(box.width, box.height) / 8;
   if (e < 1) return;
   const cv::Rect roi = cv::Rect(box.x - 1, box.y - 1, box.width + 2, box.height + 2) & cv::Rect(0, 0, labels.cols, labels.rows);
@@ -38,16 +40,21 @@ void HoldBorderToInterior(cv::Mat1f& out, const cv::Mat1b& labels, const cv::Mat
     for (int x = 0; x < roi.width; ++x)
       if (interior(y, x)) disparity_of[std::min<size_t>(nearest(y, x), disparity_of.size() - 1)] = o(y, x);
   for (int y = 0; y < roi.height; ++y)
-    for (int x = 0; x < roi.width; ++x)
-      if (member(y, x) && !interior(y, x) && to_interior(y, x) <= 2 * e &&
-          (known.empty() || known(roi.y + y, roi.x + x)))
-        o(y, x) = std::max(o(y, x), disparity_of[std::min<size_t>(nearest(y, x), disparity_of.size() - 1)]);
+    for (int x = 0; x < roi.width; ++x) {
+      if (!member(y, x) || interior(y, x)) continue;
+      const float held = disparity_of[std::min<size_t>(nearest(y, x), disparity_of.size() - 1)];
+      if (known.empty() || known(roi.y + y, roi.x + x)) {
+        if (to_interior(y, x) <= 2 * e) o(y, x) = std::max(o(y, x), held);
+      } else if (hold_unknown) {
+        o(y, x) = held;
+      }
+    }
 }
 
 }  // namespace
 
 cv::Mat1f BoundObjectDepths(const cv::Mat1f& disparity, const cv::Mat1b& labels, const cv::Mat1b& known,
-                            const Intrinsics& intrinsics) {
+                            const Intrinsics& intrinsics, bool hold_unknown) {
   if (labels.size() != disparity.size() || (!known.empty() && known.size() != disparity.size()))
     throw Error("object depths: labels, known and disparity sizes differ");
   double max_label = 0;
@@ -78,11 +85,11 @@ cv::Mat1f BoundObjectDepths(const cv::Mat1f& disparity, const cv::Mat1b& labels,
   for (int y = 0; y < labels.rows; ++y)
     for (int x = 0; x < labels.cols; ++x) {
       const int k = labels(y, x);
-      if (k <= 0 || hi[k] == 0 || (!known.empty() && !known(y, x))) continue;
+      if (k <= 0 || hi[k] == 0 || (!known.empty() && !known(y, x) && !hold_unknown)) continue;
       out(y, x) = std::clamp(out(y, x), lo[k], hi[k]);
     }
   for (int k = 1; k <= count; ++k)
-    if (hi[k] > 0) HoldBorderToInterior(out, labels, known, k, box[k]);
+    if (hi[k] > 0) HoldBorderToInterior(out, labels, known, k, box[k], hold_unknown);
   return out;
 }
 

@@ -14,8 +14,8 @@
 // border) is no farther than its nearest interior pixel of known depth (the object eroded by e)
 // when that is within 2e of it (a part too thin for an interior keeps its depth): on flower.jpg the
 // flower's outer pixels otherwise sat at the slab's back and, moved with it, trailed it as a bright
-// rim and specks over what it vacates. The background and the pixels of unknown depth are
-// unchanged.
+// rim and specks over what it vacates. The background is unchanged, and so are the pixels of
+// unknown depth unless they are rendered (hold_unknown).
 #include <opencv2/core.hpp>
 
 #include "flowanything/geometry/intrinsics.h"
@@ -23,9 +23,11 @@
 namespace fa {
 
 // `disparity` (1 / depth, > 0) with the pixels of each object k = 1..max(labels) clamped to its
-// slab and held to its interior; `known` (may be empty: all known) excludes pixels from the median,
-// from the interior and from both bounds.
+// slab and held to its interior. `known` (may be empty: all known) excludes pixels from the median,
+// the bounding box and the interior; the pixels it excludes are left as they are, or, with
+// hold_unknown (they are rendered, at their farthest neighbour's depth), clamped to the slab and
+// given their nearest interior pixel's depth.
 cv::Mat1f BoundObjectDepths(const cv::Mat1f& disparity, const cv::Mat1b& labels, const cv::Mat1b& known,
-                            const Intrinsics& intrinsics);
+                            const Intrinsics& intrinsics, bool hold_unknown = false);
 
 }  // namespace fa

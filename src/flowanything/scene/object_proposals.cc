@@ -96,11 +96,12 @@ cv::Mat1b SnapBorder(const cv::Mat1b& m, const cv::Mat3b& image, const cv::Mat1f
   const int pad = 3 * r + 2;
   const cv::Rect roi = cv::Rect(box.x - pad, box.y - pad, box.width + 2 * pad, box.height + 2 * pad) & all;
   const cv::Mat1b mr = m(roi);
-  const cv::Mat kernel = cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * r + 1, 2 * r + 1});
-  cv::Mat1b inner, grown;
-  cv::erode(mr, inner, kernel);
-  cv::dilate(mr, grown, kernel);
-  const cv::Mat1b outer = ~grown;
+  // More than r px inside it, and more than r px outside (distance transforms: the cost does not
+  // grow with r).
+  cv::Mat1f to_outside, to_inside;
+  cv::distanceTransform(mr, to_outside, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+  cv::distanceTransform(~mr, to_inside, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+  const cv::Mat1b inner = to_outside > r, outer = to_inside > r;
   std::vector<cv::Mat1f> in_sum(5), out_sum(5);
   std::vector<cv::Mat1f> values(5);
   disp(roi).copyTo(values[0]);
@@ -131,7 +132,7 @@ cv::Mat1b SnapBorder(const cv::Mat1b& m, const cv::Mat3b& image, const cv::Mat1f
         // Where the sides differ in depth, a pixel whose depth is clearly one side's goes there;
         // one in the middle third between them is on the depth map's blurred ramp, and its colour
         // decides.
-        const float t = std::abs(di - d_o) >= edge ? (d - d_o) / (di - d_o) : 0.5f;
+        const float t = edge > 0 && std::abs(di - d_o) >= edge ? (d - d_o) / (di - d_o) : 0.5f;
         if (t > 2.f / 3 || t < 1.f / 3) {
           object = t > 0.5f;
         } else {
