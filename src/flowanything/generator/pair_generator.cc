@@ -158,10 +158,11 @@ ImageScene::Segmented ImageScene::Build(const Segmentation& s) const {
   std::vector<double> n(s.count() + 1, 0);
   const cv::Matx33d kinv = intrinsics_.KInv();
   if (s.count() > 0) {  // the objects' centroids, of their rendered pixels (the background's stays unused)
+    const cv::Mat1b centroid_of = options_.mpi_model ? cv::Mat1b() : rendered;  // a network renders every pixel
     for (int y = 0; y < image_.rows; ++y)
       for (int x = 0; x < image_.cols; ++x) {
         const int k = s.labels(y, x);
-        if (k == 0 || (!rendered.empty() && !rendered(y, x))) continue;
+        if (k == 0 || (!centroid_of.empty() && !centroid_of(y, x))) continue;
         out.centroids[k] += kinv * cv::Vec3d(x, y, 1) * static_cast<double>(out.depth(y, x));
         ++n[k];
       }

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
 #include <type_traits>
 #include <vector>
 
@@ -164,20 +165,24 @@ std::unique_ptr<Inpainter> MakeInpainter(const std::string& name) {
       const std::string item = rest.substr(pos, end - pos);
       const size_t eq = item.find('=');
       double v = 0;
+      const std::string value = item.substr(eq == std::string::npos ? item.size() : eq + 1);
       try {
-        v = std::stod(item.substr(eq == std::string::npos ? item.size() : eq + 1));
+        size_t used = 0;
+        v = std::stod(value, &used);
+        if (used != value.size()) throw std::invalid_argument("trailing characters");
       } catch (const std::logic_error&) {
         throw OptionError("inpaint", ": '" + item + "' in " + name + " is not KEY=NUMBER");
       }
       const std::string k = item.substr(0, eq);
       if (!std::isfinite(v) || std::abs(v) > 1e6) throw OptionError("inpaint", ": '" + item + "' in " + name + " is out of range");
+      if ((k == "sr" || k == "sn") && v != std::floor(v))
+        throw OptionError("inpaint", ": '" + item + "' in " + name + ": " + k + " is a whole number");
       if (k == "sr") o.side_radius = static_cast<int>(v);
       else if (k == "s") o.sigma = v;
       else if (k == "b0") o.blend_begin = v;
       else if (k == "b1") o.blend_end = v;
       else if (k == "fs") o.far_sigma = v;
-      else if (k == "sn" && v == std::floor(v)) o.min_source_neighbours = static_cast<int>(v);
-      else if (k == "sn") throw OptionError("inpaint", ": '" + item + "' in " + name + ": sn is a whole number");
+      else if (k == "sn") o.min_source_neighbours = static_cast<int>(v);
       else throw OptionError("inpaint", ": unknown key '" + k + "' in " + name + " (sr, s, fs, b0, b1, sn)");
       pos = end + 1;
     }

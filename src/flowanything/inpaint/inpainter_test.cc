@@ -149,6 +149,9 @@ TEST(Inpainter, SmoothFillTakesNoColourFromALoneSpeckBesideWhatAnObjectVacated) 
   EXPECT_GT(only(80, 135)[2], 150) << "even next to the object, whose pixels stay no sources";
   EXPECT_THROW(MakeInpainter("smooth:sn=9"), Error);
   EXPECT_THROW(MakeInpainter("smooth:sn=2.5"), Error);
+  EXPECT_THROW(MakeInpainter("smooth:sr=1.5"), Error);
+  EXPECT_THROW(MakeInpainter("smooth:s=2x"), Error);
+  EXPECT_NO_THROW(MakeInpainter("smooth:s=2.5;sr=3"));
   EXPECT_NO_THROW(MakeInpainter("smooth:sn=0"));
 }
 
