@@ -56,25 +56,36 @@ void ForEachBorderPair(const cv::Mat1i& labels, const cv::Mat1f& disp, F&& f) {
 constexpr double kMeetShare = 0.1;
 bool MeetsAlongAGoodPart(int pairs, int perimeter) { return pairs >= std::max(3.0, kMeetShare * perimeter); }
 
-// Whether `m` (working size) is a piece of a larger region of continuous depth: whether it meets one
-// region of `labels` (0..regions-1) outside it along a good part of its border across which at most
-// `max_edge_share` of the pairs are a depth edge. Regions that continuous were cut apart only by the
-// merges' area cap, or a strict proposal ends inside a depth ramp.
-bool RunsOn(const cv::Mat1b& m, const cv::Mat1i& labels, int regions, const cv::Mat1f& disp, float edge,
-            double max_edge_share) {
-  cv::Mat1i probe = labels.clone();
-  probe.setTo(-1, m);
-  std::vector<int> pairs(regions, 0), edges(regions, 0);
+// How the border of `m` (working size; pairs of 4-neighbours across it, the frame not counted)
+// meets the regions of `outside` (labels 0..regions-1): per region its pairs and how many of them are
+// a depth edge (disparity 3 px apart differing by more than `edge`).
+struct BorderMeeting {
   int perimeter = 0;
+  std::vector<int> pairs, edges;
+};
+BorderMeeting MeetingOf(const cv::Mat1b& m, const cv::Mat1i& outside, int regions, const cv::Mat1f& disp, float edge) {
+  cv::Mat1i probe = outside.clone();
+  probe.setTo(-1, m);
+  BorderMeeting b{0, std::vector<int>(regions, 0), std::vector<int>(regions, 0)};
   ForEachBorderPair(probe, disp, [&](int p, int q, float jump) {
     if (p != -1 && q != -1) return;
-    const int outside = p == -1 ? q : p;
-    ++perimeter;
-    ++pairs[outside];
-    edges[outside] += jump > edge;
+    const int r = p == -1 ? q : p;
+    ++b.perimeter;
+    ++b.pairs[r];
+    b.edges[r] += jump > edge;
   });
+  return b;
+}
+
+// Whether `m` is a piece of a larger region of continuous depth: whether it meets one region of
+// `labels` outside it along a good part of its border across which at most `max_edge_share` of the
+// pairs are a depth edge. Regions that continuous were cut apart only by the merges' area cap, or a
+// strict proposal ends inside a depth ramp.
+bool RunsOn(const cv::Mat1b& m, const cv::Mat1i& labels, int regions, const cv::Mat1f& disp, float edge,
+            double max_edge_share) {
+  const BorderMeeting b = MeetingOf(m, labels, regions, disp, edge);
   for (int r = 0; r < regions; ++r)
-    if (MeetsAlongAGoodPart(pairs[r], perimeter) && edges[r] <= max_edge_share * pairs[r]) return true;
+    if (MeetsAlongAGoodPart(b.pairs[r], b.perimeter) && b.edges[r] <= max_edge_share * b.pairs[r]) return true;
   return false;
 }
 
@@ -332,20 +343,11 @@ cv::Mat1i ProposeObjects(const cv::Mat3b& image, const cv::Mat1f& disparity, dou
     const int left_area = cv::countNonZero(left);
     if (left_area < 0.6 * a) continue;
     if (o.max_run_on_edge_share >= 0 && RunsOn(left, labels, n, small_disp, edge, o.max_run_on_edge_share)) continue;
-    if (!objects.empty()) {
-      cv::Mat1i probe(ws, 0);
-      probe.setTo(-1, left);
-      probe.setTo(1, taken_small > 0);
-      int shared = 0, edges = 0, perimeter = 0;
-      ForEachBorderPair(probe, small_disp, [&](int p, int q, float jump) {
-        if (p != -1 && q != -1) return;
-        ++perimeter;
-        if (p + q == 0) {
-          ++shared;
-          edges += jump > edge;
-        }
-      });
-      if (MeetsAlongAGoodPart(shared, perimeter) && edges <= 0.5 * shared) continue;
+    if (!objects.empty()) {  // region 1: the objects taken
+      cv::Mat1i taken_any;
+      cv::Mat1b(taken_small > 0).convertTo(taken_any, CV_32S, 1.0 / 255);
+      const BorderMeeting b = MeetingOf(left, taken_any, 2, small_disp, edge);
+      if (MeetsAlongAGoodPart(b.pairs[1], b.perimeter) && b.edges[1] <= 0.5 * b.pairs[1]) continue;
     }
     cv::Mat1b full;
     cv::resize(left, full, image.size(), 0, 0, cv::INTER_NEAREST);

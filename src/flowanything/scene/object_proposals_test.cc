@@ -134,15 +134,14 @@ TEST(ObjectProposals, NoPieceOfARegionTooLargeToBeAnObjectIsProposed) {
 void WriteOverlay(const std::string& name, const cv::Mat3b& photo, const cv::Mat1i& instances, const SceneDepth& depth) {
   const char* dir = std::getenv("FA_PROPOSALS_DEBUG_DIR");
   if (!dir) return;
-  {
-    cv::Mat1b grey;
-    depth.disparity.convertTo(grey, CV_8U, 255 / (depth.p_max - depth.p_min), -255 * depth.p_min / (depth.p_max - depth.p_min));
-    std::filesystem::create_directories(dir);
-    WritePng(std::string(dir) + "/" + name + "-disparity.png", grey);
-    cv::Mat1w ids;
-    instances.convertTo(ids, CV_16U);
-    WritePng(std::string(dir) + "/" + name + "-instances.png", ids);
-  }
+  std::filesystem::create_directories(dir);
+  const std::string stem = std::string(dir) + "/" + name;
+  cv::Mat1b grey;
+  depth.disparity.convertTo(grey, CV_8U, 255 / (depth.p_max - depth.p_min), -255 * depth.p_min / (depth.p_max - depth.p_min));
+  WritePng(stem + "-disparity.png", grey);
+  cv::Mat1w ids;
+  instances.convertTo(ids, CV_16U);
+  WritePng(stem + "-instances.png", ids);
   static const cv::Vec3b colours[] = {{0, 0, 255}, {255, 128, 0}, {0, 255, 0}, {255, 0, 255}, {0, 255, 255}};
   cv::Mat3b out = photo.clone();
   for (int y = 0; y < photo.rows; ++y)
@@ -154,8 +153,7 @@ void WriteOverlay(const std::string& name, const cv::Mat3b& photo, const cv::Mat
                           (x + 1 < photo.cols && instances(y, x + 1) != v) || (y + 1 < photo.rows && instances(y + 1, x) != v);
       for (int k = 0; k < 3; ++k) out(y, x)[k] = border ? 255 : static_cast<uchar>((photo(y, x)[k] + c[k]) / 2);
     }
-  std::filesystem::create_directories(dir);
-  WritePng(std::string(dir) + "/" + name + ".png", out);
+  WritePng(stem + ".png", out);
 }
 
 
