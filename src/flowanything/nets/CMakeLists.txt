@@ -105,6 +105,22 @@ endif()
 target_include_directories(fa_nets PUBLIC ${FA_NETS_REPO_ROOT}/src)
 target_link_libraries(fa_nets PUBLIC ${TORCH_LIBRARIES} Threads::Threads ZLIB::ZLIB
                               PRIVATE nlohmann_json::nlohmann_json fa_warnings)
+# ATen's at::parallel_for (the correlation lookups' loops) is a header template: compiled without
+# OpenMP it runs the whole range on the calling thread, whatever torch::set_num_threads says. So
+# fa_nets is compiled with OpenMP, against LibTorch's own runtime: Debian's LibTorch links the
+# system libgomp (OpenMP::OpenMP_CXX); a PyTorch wheel brings its own renamed copy
+# (torch/lib/libgomp-*.so.1), which is then linked instead, so that one process never holds two
+# OpenMP thread pools.
+find_package(OpenMP REQUIRED COMPONENTS CXX)
+file(GLOB FA_TORCH_BUNDLED_GOMP "${TORCH_INSTALL_PREFIX}/lib/libgomp-*.so*")
+if(FA_TORCH_BUNDLED_GOMP)
+  list(GET FA_TORCH_BUNDLED_GOMP 0 FA_NETS_OPENMP_LIBRARIES)
+  message(STATUS "fa_nets: OpenMP from LibTorch's ${FA_NETS_OPENMP_LIBRARIES}")
+else()
+  set(FA_NETS_OPENMP_LIBRARIES ${OpenMP_CXX_LIBRARIES})
+endif()
+target_compile_options(fa_nets PRIVATE ${OpenMP_CXX_FLAGS})
+target_link_libraries(fa_nets PUBLIC ${FA_NETS_OPENMP_LIBRARIES})
 # LibTorch's required flags (the C++11 ABI switch of the build it comes from); the torch target
 # carries them too, so in most set-ups this repeats them (CMake drops the duplicates).
 separate_arguments(FA_TORCH_CXX_FLAGS UNIX_COMMAND "${TORCH_CXX_FLAGS}")

@@ -3,6 +3,7 @@
 #include "flowanything/nets/layers.h"
 
 #include <ATen/Parallel.h>
+#include <ATen/record_function.h>
 #include <ATen/core/ivalue.h>
 #include <c10/core/GradMode.h>
 #include <torch/autograd.h>
@@ -163,6 +164,7 @@ struct AxisTaps {
 // and the same weights and sum order as ATen's CPU kernel (ApplyGridSample, bilinear, zeros).
 torch::Tensor FusedWindowLookup(const std::vector<torch::Tensor>& volumes, const torch::Tensor& coords_nchw,
                                 int64_t r) {
+  RECORD_FUNCTION("fa::window_lookup", std::vector<c10::IValue>());
   const int64_t n = coords_nchw.size(0), h = coords_nchw.size(2), w = coords_nchw.size(3), hw = h * w;
   const int64_t side = 2 * r + 1, win = side * side, levels = static_cast<int64_t>(volumes.size());
   const torch::Tensor coords = coords_nchw.contiguous();

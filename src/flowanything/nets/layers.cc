@@ -3,6 +3,7 @@
 #include "flowanything/nets/numerics.h"
 
 #include <ATen/autocast_mode.h>
+#include <ATen/record_function.h>
 #include <torch/torch.h>
 
 #include <array>
@@ -136,6 +137,7 @@ dnnl::memory::desc PlainDesc(const torch::Tensor& t) {
 
 torch::Tensor OnednnProduct(const torch::Tensor& a, const torch::Tensor& b, const torch::Tensor& bias) {
   if (a.numel() == 0 || b.numel() == 0) return torch::Tensor();
+  RECORD_FUNCTION("fa::onednn_matmul", std::vector<c10::IValue>());
   const int64_t batch = std::max(a.size(0), b.size(0)), m = a.size(1), n = b.size(2);
   torch::Tensor out = torch::empty({batch, m, n}, a.options());
   const torch::Tensor bias3 = bias.defined() ? bias.contiguous().view({1, 1, n}) : torch::Tensor();
@@ -271,6 +273,7 @@ torch::Tensor Conv2dImpl::forward(const torch::Tensor& input) {
   }
   if (!entry->supported) return torch::nn::Conv2dImpl::forward(input);
 
+  RECORD_FUNCTION("fa::winograd_conv", std::vector<c10::IValue>());
   const torch::Tensor x = input.contiguous();
   const torch::Tensor b = has_bias ? bias.contiguous() : torch::Tensor();
   const auto dst_dims = entry->pd.dst_desc().dims();

@@ -5,6 +5,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <cstdio>
 #include <fstream>
 #include <map>
@@ -15,6 +16,7 @@
 #include "flowanything/nets/flow_estimator.h"
 #include "flowanything/nets/flow_net.h"
 #include "flowanything/nets/numerics.h"
+#include "flowanything/nets/parallel.h"
 #include "flowanything/nets/raft.h"
 #include "flowanything/nets/sea_raft.h"
 #include "flowanything/nets/test_support.h"
@@ -461,8 +463,24 @@ TEST(AllPairsCorr, FusedLookupIsGridSampleBitForBit) {
       const auto b = sampled(coords.clone().requires_grad_(true)).detach();
       ASSERT_EQ(a.sizes(), b.sizes());
       EXPECT_TRUE(torch::equal(a, b)) << "max |diff| " << (a - b).abs().max().item<double>() << " at " << h << "x" << w;
+      const int threads = torch::get_num_threads();
+      torch::set_num_threads(3 - std::min(threads, 2));  // the other of 1 and 2
+      EXPECT_TRUE(torch::equal(fused(coords), a)) << "thread count changed the lookup at " << h << "x" << w;
+      torch::set_num_threads(threads);
     }
   }
+}
+
+// The lookups' loops (at::parallel_for in this library) run on the threads torch is set to: a
+// build without OpenMP in fa_nets ran them on one thread, whatever the setting.
+TEST(Parallel, LibraryLoopsUseTheThreadsTorchIsSetTo) {
+  const int threads = torch::get_num_threads();
+  for (const int th : {1, 2, 3}) {
+    torch::set_num_threads(th);
+    EXPECT_EQ(ParallelForThreads(64), th);
+    EXPECT_EQ(ParallelForThreads(2), std::min(th, 2));
+  }
+  torch::set_num_threads(threads);
 }
 
 // In training the fused lookup carries the volumes' gradient itself (summed in place over the
