@@ -1,6 +1,7 @@
 #include "flowanything/nets/corr.h"
 
 #include "flowanything/nets/layers.h"
+#include "flowanything/nets/parallel.h"
 
 #include <ATen/Parallel.h>
 #include <ATen/record_function.h>
@@ -138,8 +139,8 @@ inline TapPosition PositionOf(float c, int64_t offset, float n1) {
 // The 2r+1 taps of a window on one axis, centred at c: per tap the sample below it, the weight of
 // the one above (frac) and of the one below (rest = 1 - frac); [lo, hi] the samples they touch.
 struct AxisTaps {
-  std::vector<int64_t> below;
-  std::vector<float> frac, rest;
+  LineScratch<int64_t> below;  // per thread: written for every query (parallel.h)
+  LineScratch<float> frac, rest;
   int64_t lo = 0, hi = 0;
   explicit AxisTaps(int64_t side) : below(side), frac(side), rest(side) {}
   void Place(float c, int64_t r, float n1) {
@@ -236,7 +237,7 @@ void AddWindowLookupGradient(const std::vector<torch::Tensor>& sums, const torch
   for (const auto& s : sums) sp.push_back(s.data_ptr<float>());
   at::parallel_for(0, n * hw, 16, [&](int64_t begin, int64_t end) {
     AxisTaps tx(side), ty(side);  // the forward's positions
-    std::vector<float> local;
+    LineScratch<float> local;
     for (int64_t q = begin; q < end; ++q) {
       const int64_t b = q / hw, p = q % hw;
       const float x = cp[(b * 2) * hw + p], y = cp[(b * 2 + 1) * hw + p];

@@ -1,6 +1,7 @@
 #include "flowanything/nets/layers.h"
 
 #include "flowanything/nets/numerics.h"
+#include "flowanything/nets/winograd_1d.h"
 
 #include <ATen/autocast_mode.h>
 #include <ATen/record_function.h>
@@ -25,10 +26,10 @@ namespace {
 std::atomic<int64_t> g_winograd_forwards{0};
 std::atomic<int64_t> g_onednn_products{0};
 
-// A k x k, stride-1, undilated, single-group, untransposed convolution with its padding given as
+// A kh x kw, stride-1, undilated, single-group, untransposed convolution with its padding given as
 // numbers: the padding, else nullptr.
-const torch::ExpandingArray<2>* PlainConvPadding(const torch::nn::detail::ConvNdOptions<2>& o, int64_t k) {
-  const bool plain = (*o.kernel_size())[0] == k && (*o.kernel_size())[1] == k && (*o.stride())[0] == 1 &&
+const torch::ExpandingArray<2>* PlainConvPadding(const torch::nn::detail::ConvNdOptions<2>& o, int64_t kh, int64_t kw) {
+  const bool plain = (*o.kernel_size())[0] == kh && (*o.kernel_size())[1] == kw && (*o.stride())[0] == 1 &&
                      (*o.stride())[1] == 1 && (*o.dilation())[0] == 1 && (*o.dilation())[1] == 1 && o.groups() == 1 &&
                      !o.transposed();
   return plain ? c10::get_if<torch::ExpandingArray<2>>(&o.padding()) : nullptr;
@@ -36,7 +37,7 @@ const torch::ExpandingArray<2>* PlainConvPadding(const torch::nn::detail::ConvNd
 
 // 1x1 without padding: a product per image.
 bool PointwiseShape(const torch::nn::detail::ConvNdOptions<2>& o) {
-  const auto* pad = PlainConvPadding(o, 1);
+  const auto* pad = PlainConvPadding(o, 1, 1);
   return pad != nullptr && (**pad)[0] == 0 && (**pad)[1] == 0;
 }
 
@@ -46,7 +47,18 @@ torch::Tensor OnednnProduct(const torch::Tensor& a, const torch::Tensor& b, cons
 
 // 3x3 with zero padding: what the Winograd primitive computes.
 bool WinogradShape(const torch::nn::detail::ConvNdOptions<2>& o) {
-  return PlainConvPadding(o, 3) != nullptr && c10::holds_alternative<torch::enumtype::kZeros>(o.padding_mode());
+  return PlainConvPadding(o, 3, 3) != nullptr && c10::holds_alternative<torch::enumtype::kZeros>(o.padding_mode());
+}
+
+// 1x5 with padding (0, 2) or 5x1 with padding (2, 0), zeros: what Winograd1dConv computes. The axis,
+// else nullopt.
+std::optional<Winograd1dAxis> Winograd1dShape(const torch::nn::detail::ConvNdOptions<2>& o) {
+  if (!c10::holds_alternative<torch::enumtype::kZeros>(o.padding_mode())) return std::nullopt;
+  const auto* across = PlainConvPadding(o, 1, 5);
+  if (across != nullptr && (**across)[0] == 0 && (**across)[1] == 2) return Winograd1dAxis::kWidth;
+  const auto* down = PlainConvPadding(o, 5, 1);
+  if (down != nullptr && (**down)[0] == 2 && (**down)[1] == 0) return Winograd1dAxis::kHeight;
+  return std::nullopt;
 }
 
 }  // namespace
@@ -190,6 +202,10 @@ struct Conv2dImpl::WinogradCache {
   static constexpr size_t kMaxShapes = 4;
   std::mutex mutex;
   std::map<std::array<int64_t, 6>, std::shared_ptr<Entry>> entries;  // (n, c, h, w, k, bias)
+  // 1x5 and 5x1 kernels: the F(4, 5) weights (any input shape) and what they were made from.
+  torch::Tensor weights_1d;
+  c10::Storage weights_1d_storage;
+  int64_t weights_1d_version = -1;
 };
 
 bool WinogradAvailable() {
@@ -213,6 +229,28 @@ torch::Tensor Conv2dImpl::forward(const torch::Tensor& input) {
       if (bias.defined()) out.add_(bias.view({1, k, 1}));
       return out.view({n, k, h, w});
     }
+  }
+  const std::optional<Winograd1dAxis> axis = Winograd1dShape(options);
+  if (axis && FastPathFor(input) && FastPathFor(weight) && input.dim() == 4 && input.size(1) == weight.size(1) &&
+      (!bias.defined() || FastPathFor(bias))) {
+    torch::Tensor weights;
+    {
+      {
+        static std::mutex creation;
+        std::lock_guard<std::mutex> lock(creation);
+        if (!winograd_) winograd_ = std::make_shared<WinogradCache>();
+      }
+      std::lock_guard<std::mutex> lock(winograd_->mutex);
+      if (!winograd_->weights_1d.defined() || !winograd_->weights_1d_storage.is_alias_of(weight.storage()) ||
+          winograd_->weights_1d_version != static_cast<int64_t>(weight._version())) {
+        winograd_->weights_1d = Winograd1dWeights(weight);
+        winograd_->weights_1d_storage = weight.storage();
+        winograd_->weights_1d_version = static_cast<int64_t>(weight._version());
+      }
+      weights = winograd_->weights_1d;
+    }
+    g_winograd_forwards.fetch_add(1);
+    return Winograd1dConv(input, weights, bias, *axis);
   }
   if (!FastPathFor(input) || !FastPathFor(weight) || input.dim() != 4 || !WinogradShape(options) ||
       !WinogradAvailable()) {
@@ -316,6 +354,7 @@ torch::Tensor OnednnProduct(const torch::Tensor&, const torch::Tensor&, const to
 torch::Tensor Conv2dImpl::forward(const torch::Tensor& input) {
   (void)WinogradShape;
   (void)PointwiseShape;
+  (void)Winograd1dShape;
   return torch::nn::Conv2dImpl::forward(input);
 }
 

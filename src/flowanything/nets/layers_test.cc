@@ -104,7 +104,7 @@ TEST(Conv2d, LibTorchPathWhereWinogradMayNotRun) {
   const int64_t before = WinogradForwardCount();
   Conv2d plain(torch::nn::Conv2dOptions(32, 32, 3).padding(1));
   Conv2d strided(torch::nn::Conv2dOptions(32, 32, 3).padding(1).stride(2));
-  Conv2d wide(torch::nn::Conv2dOptions(32, 32, {1, 5}).padding({0, 2}));
+  Conv2d wide(torch::nn::Conv2dOptions(32, 32, {1, 7}).padding({0, 3}));  // 1x5 and 5x1 only: Winograd1d
   Conv2d grouped(torch::nn::Conv2dOptions(32, 32, 3).padding(1).groups(4));
   {
     const FastNumericsScope scope(true);
@@ -199,6 +199,37 @@ TEST(Conv2d, ScopesNestAndRestore) {
   }
   conv(x);
   EXPECT_EQ(WinogradForwardCount(), count + 1);
+}
+
+
+// The 1x5 and 5x1 convolutions of the separable ConvGRU under fast numerics: the F(4, 5) Winograd
+// path (winograd_1d.h), within float rounding of LibTorch's, on sizes that leave partial tiles, with
+// and without bias, batched; and the weights it caches are remade when they change in place.
+TEST(Conv2d, Winograd1dAgreesWithLibTorchWithinRounding) {
+  if (!OnednnAvailable()) GTEST_SKIP() << "no oneDNN in this build (the 1-D Winograd path needs its product)";
+  torch::manual_seed(4);
+  for (const bool across : {true, false}) {
+    for (const auto& [n, h, w, bias] : {std::make_tuple(1, 46, 62, true), std::make_tuple(2, 13, 17, false),
+                                        std::make_tuple(1, 3, 2, true)}) {
+      const std::vector<int64_t> kernel = across ? std::vector<int64_t>{1, 5} : std::vector<int64_t>{5, 1};
+      const std::vector<int64_t> pad = across ? std::vector<int64_t>{0, 2} : std::vector<int64_t>{2, 0};
+      Conv2d conv(torch::nn::Conv2dOptions(96, 40, kernel).padding(pad).bias(bias));
+      const torch::Tensor x = torch::randn({n, 96, h, w});
+      const int64_t before = WinogradForwardCount();
+      const torch::Tensor fast = WinogradForward(conv, x), exact = Exact(conv, x);
+      EXPECT_EQ(WinogradForwardCount(), before + 1);
+      ASSERT_EQ(fast.sizes(), exact.sizes());
+      const double scale = exact.abs().max().item<double>();
+      // Float rounding of a different algorithm, as the 3x3 Winograd's: far below the output, not 0.
+      EXPECT_LE(MaxAbsDiff(fast, exact), 1e-5 * scale) << (across ? "1x5 " : "5x1 ") << h << "x" << w;
+      EXPECT_GT(MaxAbsDiff(fast, exact), 0.0);
+      {
+        torch::NoGradGuard no_grad;
+        conv->weight.mul_(-0.5);  // in place: the cached transform must follow
+      }
+      EXPECT_LE(MaxAbsDiff(WinogradForward(conv, x), Exact(conv, x)), 1e-5 * scale);
+    }
+  }
 }
 
 }  // namespace
