@@ -63,6 +63,12 @@ std::optional<Winograd1dAxis> Winograd1dShape(const torch::nn::detail::ConvNdOpt
 
 }  // namespace
 
+// The fast forward (oneDNN) of a convolution with these options, weight and bias, or undefined
+// where no fast path applies. `cache` keeps what it made for them (made on the first call).
+torch::Tensor FastConvolution(const torch::nn::detail::ConvNdOptions<2>& options, const torch::Tensor& weight,
+                              const torch::Tensor& bias, std::shared_ptr<FastConvCache>& cache,
+                              const torch::Tensor& input);
+
 bool FastPathFor(const torch::Tensor& t) {
   return FastNumerics() && !torch::GradMode::is_enabled() && !at::autocast::is_cpu_enabled() && t.defined() &&
          t.device().is_cpu() && t.scalar_type() == torch::kFloat;
@@ -184,7 +190,7 @@ torch::Tensor OnednnProduct(const torch::Tensor& a, const torch::Tensor& b, cons
 
 bool OnednnAvailable() { return true; }
 
-struct Conv2dImpl::WinogradCache {
+struct FastConvCache {
   struct Entry {
     bool supported = false;
     dnnl::convolution_forward::primitive_desc pd;
@@ -220,7 +226,9 @@ bool WinogradAvailable() {
   return available;
 }
 
-torch::Tensor Conv2dImpl::forward(const torch::Tensor& input) {
+torch::Tensor FastConvolution(const torch::nn::detail::ConvNdOptions<2>& options, const torch::Tensor& weight,
+                              const torch::Tensor& bias, std::shared_ptr<FastConvCache>& winograd_,
+                              const torch::Tensor& input) {
   if (FastPathFor(input) && FastPathFor(weight) && input.dim() == 4 && input.size(1) == weight.size(1) &&
       PointwiseShape(options)) {  // a 1x1 convolution is W (K, C) x x (C, HW) per image
     const int64_t n = input.size(0), h = input.size(2), w = input.size(3), k = weight.size(0);
@@ -238,7 +246,7 @@ torch::Tensor Conv2dImpl::forward(const torch::Tensor& input) {
       {
         static std::mutex creation;
         std::lock_guard<std::mutex> lock(creation);
-        if (!winograd_) winograd_ = std::make_shared<WinogradCache>();
+        if (!winograd_) winograd_ = std::make_shared<FastConvCache>();
       }
       std::lock_guard<std::mutex> lock(winograd_->mutex);
       if (!winograd_->weights_1d.defined() || !winograd_->weights_1d_storage.is_alias_of(weight.storage()) ||
@@ -254,29 +262,31 @@ torch::Tensor Conv2dImpl::forward(const torch::Tensor& input) {
   }
   if (!FastPathFor(input) || !FastPathFor(weight) || input.dim() != 4 || !WinogradShape(options) ||
       !WinogradAvailable()) {
-    return torch::nn::Conv2dImpl::forward(input);
+    return torch::Tensor();
   }
   const auto& pad = c10::get<torch::ExpandingArray<2>>(options.padding());
   const int64_t n = input.size(0), c = input.size(1), h = input.size(2), w = input.size(3), k = weight.size(0);
-  if (c != weight.size(1) || h + 2 * (*pad)[0] < 3 || w + 2 * (*pad)[1] < 3) return torch::nn::Conv2dImpl::forward(input);
+  // oneDNN's Winograd on fewer than 16 input channels is slower than the direct convolution
+  // (3x3, 8 -> 8 channels at 184x248, RAFT-small's encoder: 1.35 against 1.03 ms on 1 thread).
+  if (c != weight.size(1) || c < 16 || h + 2 * (*pad)[0] < 3 || w + 2 * (*pad)[1] < 3) return torch::Tensor();
   const bool has_bias = bias.defined();
 
-  std::shared_ptr<WinogradCache::Entry> entry;
+  std::shared_ptr<FastConvCache::Entry> entry;
   torch::Tensor weights;
   {
     {
       static std::mutex creation;  // the first forwards of a module may come from several threads
       std::lock_guard<std::mutex> lock(creation);
-      if (!winograd_) winograd_ = std::make_shared<WinogradCache>();
+      if (!winograd_) winograd_ = std::make_shared<FastConvCache>();
     }
     std::lock_guard<std::mutex> lock(winograd_->mutex);
     const std::array<int64_t, 6> key{n, c, h, w, k, has_bias ? 1 : 0};
-    if (winograd_->entries.size() >= WinogradCache::kMaxShapes && !winograd_->entries.count(key)) {
+    if (winograd_->entries.size() >= FastConvCache::kMaxShapes && !winograd_->entries.count(key)) {
       winograd_->entries.clear();
     }
     auto& slot = winograd_->entries[key];
     if (!slot) {
-      slot = std::make_shared<WinogradCache::Entry>();
+      slot = std::make_shared<FastConvCache::Entry>();
       try {
         slot->pd = MakePrimitiveDesc(n, c, h, w, k, (*pad)[0], (*pad)[1], has_bias);
         slot->conv = dnnl::convolution_forward(slot->pd);
@@ -309,7 +319,7 @@ torch::Tensor Conv2dImpl::forward(const torch::Tensor& input) {
     }
     weights = entry->weights;
   }
-  if (!entry->supported) return torch::nn::Conv2dImpl::forward(input);
+  if (!entry->supported) return torch::Tensor();
 
   RECORD_FUNCTION("fa::winograd_conv", std::vector<c10::IValue>());
   const torch::Tensor x = input.contiguous();
@@ -345,19 +355,84 @@ torch::Tensor Conv2dImpl::forward(const torch::Tensor& input) {
 
 #else  // no oneDNN in this build: LibTorch's convolution always
 
-struct Conv2dImpl::WinogradCache {};
+struct FastConvCache {};
 bool WinogradAvailable() { return false; }
 bool OnednnAvailable() { return false; }
 namespace {
 torch::Tensor OnednnProduct(const torch::Tensor&, const torch::Tensor&, const torch::Tensor&) { return torch::Tensor(); }
 }  // namespace
-torch::Tensor Conv2dImpl::forward(const torch::Tensor& input) {
+torch::Tensor FastConvolution(const torch::nn::detail::ConvNdOptions<2>&, const torch::Tensor&, const torch::Tensor&,
+                              std::shared_ptr<FastConvCache>&, const torch::Tensor&) {
   (void)WinogradShape;
   (void)PointwiseShape;
   (void)Winograd1dShape;
-  return torch::nn::Conv2dImpl::forward(input);
+  return torch::Tensor();
 }
 
 #endif
+
+torch::Tensor Conv2dImpl::forward(const torch::Tensor& input) {
+  const torch::Tensor out = FastConvolution(options, weight, bias, cache_, input);
+  return out.defined() ? out : torch::nn::Conv2dImpl::forward(input);
+}
+
+namespace {
+// Same input, same geometry: the pair can be one convolution of the stacked weights.
+bool SameGeometry(const torch::nn::detail::ConvNdOptions<2>& a, const torch::nn::detail::ConvNdOptions<2>& b) {
+  return a.in_channels() == b.in_channels() && *a.kernel_size() == *b.kernel_size() && *a.stride() == *b.stride() &&
+         *a.dilation() == *b.dilation() && a.groups() == b.groups() && a.transposed() == b.transposed() &&
+         a.padding_mode().index() == b.padding_mode().index() && a.padding().index() == b.padding().index() &&
+         c10::get_if<torch::ExpandingArray<2>>(&a.padding()) != nullptr &&
+         **c10::get_if<torch::ExpandingArray<2>>(&a.padding()) == **c10::get_if<torch::ExpandingArray<2>>(&b.padding());
+}
+
+bool SameTensor(const c10::Storage& storage, int64_t version, const torch::Tensor& t) {
+  return storage.is_alias_of(t.storage()) && version == static_cast<int64_t>(t._version());
+}
+}  // namespace
+
+struct ConvPair::State {
+  std::mutex mutex;
+  torch::Tensor weight, bias;  // stacked: a's output channels, then b's
+  // What they were stacked from (held, as FastConvCache holds its weights' storage).
+  std::array<c10::Storage, 4> sources;
+  std::array<int64_t, 4> versions{-1, -1, -1, -1};
+  std::shared_ptr<FastConvCache> cache;
+};
+
+ConvPair::ConvPair() : state_(std::make_shared<State>()) {}
+
+std::pair<torch::Tensor, torch::Tensor> ConvPair::operator()(Conv2dImpl& a, Conv2dImpl& b, const torch::Tensor& x) {
+  const bool stackable = FastPathFor(x) && FastPathFor(a.weight) && FastPathFor(b.weight) &&
+                         a.bias.defined() == b.bias.defined() && SameGeometry(a.options, b.options);
+  if (stackable) {
+    torch::Tensor out;
+    {
+      std::lock_guard<std::mutex> lock(state_->mutex);
+      State& st = *state_;
+      const bool bias = a.bias.defined();
+      const bool current = st.weight.defined() && SameTensor(st.sources[0], st.versions[0], a.weight) &&
+                           SameTensor(st.sources[1], st.versions[1], b.weight) &&
+                           (!bias || (SameTensor(st.sources[2], st.versions[2], a.bias) &&
+                                      SameTensor(st.sources[3], st.versions[3], b.bias)));
+      if (!current) {
+        st.weight = torch::cat({a.weight, b.weight}, 0);
+        st.bias = bias ? torch::cat({a.bias, b.bias}, 0) : torch::Tensor();
+        const std::array<const torch::Tensor*, 4> from{&a.weight, &b.weight, &a.bias, &b.bias};
+        for (size_t i = 0; i < from.size(); ++i) {
+          st.sources[i] = from[i]->defined() ? from[i]->storage() : c10::Storage();
+          st.versions[i] = from[i]->defined() ? static_cast<int64_t>(from[i]->_version()) : -1;
+        }
+      }
+      // The geometry is a's; FastConvolution's own cache sees the stacked weight's new storage.
+      out = FastConvolution(a.options, st.weight, st.bias, st.cache, x);
+    }
+    if (out.defined()) {
+      const int64_t ka = a.weight.size(0);
+      return {out.narrow(1, 0, ka), out.narrow(1, ka, out.size(1) - ka)};
+    }
+  }
+  return {a.forward(x), b.forward(x)};
+}
 
 }  // namespace fa::nets

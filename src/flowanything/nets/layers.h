@@ -7,12 +7,15 @@
 // EstimateOptions::exact), autograd is off, the tensors are float32 on the CPU, and this build has
 // oneDNN (libdnnl-dev, FA_NETS_HAVE_DNNL).
 //
-// Conv2d: 3x3, stride 1, dilation 1, one group, numeric zero padding -> oneDNN's Winograd
-//   F(4x4, 3x3): 36 instead of 144 multiplications per 4x4 output tile and channel pair, 2-3x
-//   faster than the direct convolution LibTorch uses, where the CPU runs it (oneDNN 2.x: AVX-512;
-//   WinogradAvailable()). The transformed weights are cached per input shape and remade when the
-//   weight tensor changes (its storage or version counter), so training between two inference
-//   calls is seen. 1x1, stride 1, one group, no padding -> Matmul below.
+// Conv2d: 3x3, stride 1, dilation 1, one group, numeric zero padding, at least 16 input channels
+//   -> oneDNN's Winograd F(4x4, 3x3): 36 instead of 144 multiplications per 4x4 output tile and
+//   channel pair, 2-3x faster than the direct convolution LibTorch uses, where the CPU runs it
+//   (oneDNN 2.x: AVX-512; WinogradAvailable()). 1x5 with padding (0, 2) and 5x1 with (2, 0) (RAFT's
+//   separable GRU) -> our one-dimensional Winograd F(4, 5) (winograd_1d.h). The transformed
+//   weights are cached (per input shape for oneDNN's) and remade when the weight tensor changes
+//   (its storage or version counter), so training between two inference calls is seen. 1x1,
+//   stride 1, one group, no padding -> Matmul below.
+// ConvPair: two such convolutions of one input as one of their stacked weights.
 // Linear, Matmul: oneDNN's matrix product (about 200 GFLOP/s on one core here, against 50-100 for
 //   LibTorch's OpenBLAS on these shapes).
 #pragma once
@@ -23,20 +26,36 @@
 #include <torch/types.h>
 
 #include <memory>
+#include <utility>
 
 namespace fa::nets {
+
+struct FastConvCache;  // a convolution's oneDNN primitives and transformed weights (layers.cc)
 
 class Conv2dImpl : public torch::nn::Conv2dImpl {
  public:
   using torch::nn::Conv2dImpl::Conv2dImpl;
   torch::Tensor forward(const torch::Tensor& input);
 
-  struct WinogradCache;  // the oneDNN primitives and weights of each input shape (layers.cc)
-
  private:
-  std::shared_ptr<WinogradCache> winograd_;
+  std::shared_ptr<FastConvCache> cache_;
 };
 TORCH_MODULE(Conv2d);
+
+// Two convolutions of the same input with the same geometry (a GRU's update and reset gates):
+// under the fast path's conditions, one convolution of their stacked weights (one input transform,
+// one larger product; the stacked weights are remade when either's weights change), split into
+// a's and b's outputs (views of one tensor); otherwise a(x) and b(x), bit for bit. Not a module:
+// it holds no parameters of its own. Thread-safe.
+class ConvPair {
+ public:
+  ConvPair();
+  std::pair<torch::Tensor, torch::Tensor> operator()(Conv2dImpl& a, Conv2dImpl& b, const torch::Tensor& x);
+
+ private:
+  struct State;
+  std::shared_ptr<State> state_;
+};
 
 class LinearImpl : public torch::nn::LinearImpl {
  public:

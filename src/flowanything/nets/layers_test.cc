@@ -114,6 +114,9 @@ TEST(Conv2d, LibTorchPathWhereWinogradMayNotRun) {
     EXPECT_EQ(MaxAbsDiff(y.detach(), Exact(plain, x)), 0.0);
     torch::NoGradGuard no_grad;
     for (Conv2d* c : {&strided, &wide, &grouped}) EXPECT_EQ(MaxAbsDiff((*c)(x), Exact(*c, x)), 0.0);
+    Conv2d narrow(torch::nn::Conv2dOptions(8, 8, 3).padding(1));  // fewer than 16 input channels
+    const torch::Tensor x8 = torch::randn({1, 8, 20, 24});
+    EXPECT_EQ(MaxAbsDiff(narrow(x8), Exact(narrow, x8)), 0.0);
     Conv2d doubles(torch::nn::Conv2dOptions(32, 32, 3).padding(1));
     doubles->to(torch::kFloat64);
     const torch::Tensor x64 = x.to(torch::kFloat64);
@@ -229,6 +232,52 @@ TEST(Conv2d, Winograd1dAgreesWithLibTorchWithinRounding) {
       }
       EXPECT_LE(MaxAbsDiff(WinogradForward(conv, x), Exact(conv, x)), 1e-5 * scale);
     }
+  }
+}
+
+// The gates' pair: under fast numerics one convolution of the stacked weights (one Winograd
+// forward for both), each output within float rounding of its own exact convolution, and the
+// stacked weights follow either weight changed in place; without fast numerics, with autograd on,
+// or for convolutions of different geometry, each its own forward, bit for bit.
+TEST(ConvPair, OneStackedConvolutionUnderFastNumericsElseEachItsOwn) {
+  torch::manual_seed(8);
+  Conv2d a(torch::nn::Conv2dOptions(48, 24, 3).padding(1)), b(torch::nn::Conv2dOptions(48, 40, 3).padding(1));
+  const torch::Tensor x = torch::randn({1, 48, 23, 31});
+  ConvPair pair;
+  {
+    torch::NoGradGuard no_grad;
+    const FastNumericsScope fast(true);
+    for (int round = 0; round < 2; ++round) {
+      const int64_t before = WinogradForwardCount();
+      const auto [ya, yb] = pair(*a, *b, x);
+      if (WinogradAvailable()) EXPECT_EQ(WinogradForwardCount(), before + 1) << "one convolution for both";
+      const torch::Tensor ea = Exact(a, x), eb = Exact(b, x);
+      ASSERT_EQ(ya.sizes(), ea.sizes());
+      ASSERT_EQ(yb.sizes(), eb.sizes());
+      EXPECT_LE(MaxAbsDiff(ya, ea), 1e-5 * ea.abs().max().item<double>()) << "round " << round;
+      EXPECT_LE(MaxAbsDiff(yb, eb), 1e-5 * eb.abs().max().item<double>()) << "round " << round;
+      b->weight.mul_(-0.5);  // in place: the next round must see it
+      a->bias.add_(1.0);
+    }
+  }
+  const auto exact_pair = [&](const torch::Tensor& in) {
+    const auto [ya, yb] = pair(*a, *b, in);
+    EXPECT_TRUE(torch::equal(ya, a(in)) && torch::equal(yb, b(in)));
+  };
+  {
+    torch::NoGradGuard no_grad;
+    exact_pair(x);  // no fast numerics
+  }
+  {
+    const FastNumericsScope fast(true);
+    const auto [ya, yb] = pair(*a, *b, x);  // autograd on: training
+    EXPECT_TRUE(ya.requires_grad() && yb.requires_grad());
+    EXPECT_TRUE(torch::equal(ya.detach(), Exact(a, x)) && torch::equal(yb.detach(), Exact(b, x)));
+    torch::NoGradGuard no_grad;
+    Conv2d other(torch::nn::Conv2dOptions(48, 24, 3).padding(2).dilation(2));
+    const auto [oa, ob] = pair(*a, *other, x);
+    EXPECT_LE(MaxAbsDiff(oa, Exact(a, x)), 1e-5 * oa.abs().max().item<double>());
+    EXPECT_TRUE(torch::equal(ob, Exact(other, x))) << "different geometry: each its own (LibTorch's here)";
   }
 }
 

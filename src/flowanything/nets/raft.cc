@@ -176,11 +176,15 @@ struct ConvGRU : nn::Module {
   }
   Tensor forward(const Tensor& h, const Tensor& x) {
     auto hx = torch::cat({h, x}, 1);
-    auto z = torch::sigmoid(convz->forward(hx));
-    auto r = torch::sigmoid(convr->forward(hx));
+    const auto [z_in, r_in] = zr_(*convz, *convr, hx);  // the gates' convolutions share their input
+    auto z = torch::sigmoid(z_in);
+    auto r = torch::sigmoid(r_in);
     auto q = torch::tanh(convq->forward(torch::cat({r * h, x}, 1)));
     return (1 - z) * h + z * q;
   }
+
+ private:
+  ConvPair zr_;
 };
 
 struct UpdateOut {

@@ -26,17 +26,21 @@ struct SepConvGRU : torch::nn::Module {
     convr2 = conv("convr2", {5, 1}, {2, 0});
     convq2 = conv("convq2", {5, 1}, {2, 0});
   }
-  static torch::Tensor Step(Conv2d& cz, Conv2d& cr, Conv2d& cq, const torch::Tensor& h,
+  static torch::Tensor Step(Conv2d& cz, Conv2d& cr, Conv2d& cq, ConvPair& zr, const torch::Tensor& h,
                             const torch::Tensor& x) {
     const torch::Tensor hx = torch::cat({h, x}, 1);
-    const torch::Tensor z = torch::sigmoid(cz->forward(hx));
-    const torch::Tensor r = torch::sigmoid(cr->forward(hx));
+    const auto [z_in, r_in] = zr(*cz, *cr, hx);  // the gates' convolutions share their input
+    const torch::Tensor z = torch::sigmoid(z_in);
+    const torch::Tensor r = torch::sigmoid(r_in);
     const torch::Tensor q = torch::tanh(cq->forward(torch::cat({r * h, x}, 1)));
     return (1 - z) * h + z * q;
   }
   torch::Tensor forward(const torch::Tensor& h, const torch::Tensor& x) {
-    return Step(convz2, convr2, convq2, Step(convz1, convr1, convq1, h, x), x);
+    return Step(convz2, convr2, convq2, zr2_, Step(convz1, convr1, convq1, zr1_, h, x), x);
   }
+
+ private:
+  ConvPair zr1_, zr2_;
 };
 
 }  // namespace fa::nets
