@@ -45,6 +45,7 @@ struct BenchArgs {
   bool exact = false;
   std::string device = "cpu";  // --model rows: where the network runs
   std::vector<std::string> contention;  // jobs of `--contention` (empty: not that bench)
+  std::vector<std::string> wait_policies;  // their waits (empty: ContentionBenchOptions' default)
 };
 
 double Median(std::vector<double> v) {
@@ -149,8 +150,9 @@ void ModelRow(const BenchArgs& a, const std::string& model, int w, int h, int th
 int RunModelBench(const BenchArgs& a) {
   const char* wait = std::getenv(kOpenMpWaitVariable);
   std::printf("flow models (%s weights, %d timed runs after one warm-up, median; each row in its own process; "
-              "OMP_WAIT_POLICY=%s)\n",
-              a.weights.empty() ? "random" : "given", a.repeat, wait ? wait : "unset");
+              "OMP_WAIT_POLICY=%s; threads %s)\n",
+              a.weights.empty() ? "random" : "given", a.repeat, wait ? wait : "unset",
+              std::getenv("FLOWANYTHING_FIXED_THREADS") ? "as asked" : "at most as asked, the cores other processes leave");
   std::printf("%-12s %-10s %7s %11s %13s %9s\n", "model", "size", "threads", "ms/pair", "peak_RSS_MiB", "load_ms");
   for (const std::string& model : a.models)
     for (const std::string& s : a.model_sizes) {
@@ -186,6 +188,7 @@ int RunBench(const BenchArgs& a) {
     ContentionBenchOptions o;
     o.jobs = a.contention;
     o.threads = a.threads.back();
+    if (!a.wait_policies.empty()) o.policies = a.wait_policies;
     return RunContentionBench(o);
   }
   if (!a.models.empty()) return RunModelBench(a);
@@ -264,6 +267,11 @@ std::function<int()> AddBenchCommand(CLI::App& app) {
   c->add_option("--contention", args->contention,
                  "Two copies of a job at once against one alone, for each OpenMP wait policy: train, flow (comma list; "
                  "--threads: its last value per process)")
+      ->delimiter(',');
+  c->add_option("--wait-policies", args->wait_policies,
+                 "With --contention: the waits to compare: default (the executable's own), fixed (libgomp's spin, threads "
+                 "as asked), PASSIVE, ACTIVE (OMP_WAIT_POLICY) or SPIN=N (GOMP_SPINCOUNT=N) (comma list; default "
+                 "default,fixed,PASSIVE)")
       ->delimiter(',');
   return [args] { return RunBench(*args); };
 }

@@ -20,14 +20,42 @@ namespace {
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 
-// Starts /proc/self/exe with `args` and OMP_WAIT_POLICY=policy (empty: unchanged); stdout and
-// stderr go to `log`.
+// "SPIN=N": N digits, else empty.
+std::string SpinCountOf(const std::string& policy) {
+  const std::string prefix = "SPIN=";
+  if (policy.rfind(prefix, 0) != 0 || policy.size() == prefix.size() || policy.size() > prefix.size() + 12) return "";
+  const std::string n = policy.substr(prefix.size());
+  return n.find_first_not_of("0123456789") == std::string::npos ? n : "";
+}
+
+// Sets the child's wait: "default" leaves the executable's own choice (train: PASSIVE; flow:
+// libgomp's spin with the cores other processes leave, nets/thread_share.h); "fixed" is that
+// spin with the threads as asked (FLOWANYTHING_FIXED_THREADS); PASSIVE and ACTIVE set
+// OMP_WAIT_POLICY, SPIN=N GOMP_SPINCOUNT=N (libgomp honours it when OMP_WAIT_POLICY is unset:
+// idle threads spin N times, then sleep), each with the threads as asked.
+void SetWait(const std::string& policy) {
+  ::unsetenv(kOpenMpWaitVariable);
+  ::unsetenv("GOMP_SPINCOUNT");
+  ::unsetenv("FLOWANYTHING_FIXED_THREADS");
+  if (policy == "default") return;
+  ::setenv("FLOWANYTHING_FIXED_THREADS", "1", 1);
+  const std::string spins = SpinCountOf(policy);
+  if (!spins.empty()) {
+    ::setenv("GOMP_SPINCOUNT", spins.c_str(), 1);
+  } else if (policy == "fixed") {
+    ::setenv("GOMP_SPINCOUNT", "300000", 1);  // libgomp's default, and a choice: train does not re-exec
+  } else {
+    ::setenv(kOpenMpWaitVariable, policy.c_str(), 1);
+  }
+}
+
+// Starts /proc/self/exe with `args` and the wait `policy` (SetWait); stdout and stderr go to `log`.
 pid_t Spawn(const std::vector<std::string>& args, const std::string& policy, const fs::path& log) {
   std::fflush(stdout);
   const pid_t pid = ::fork();
   if (pid < 0) throw Error("bench --contention: cannot start a process");
   if (pid > 0) return pid;
-  if (!policy.empty()) ::setenv(kOpenMpWaitVariable, policy.c_str(), 1);
+  SetWait(policy);
   if (std::freopen(log.c_str(), "w", stdout) == nullptr || ::dup2(::fileno(stdout), 2) < 0) _exit(126);
   std::vector<char*> argv;
   std::string self = "flowanything";
@@ -111,7 +139,8 @@ void ContentionBenchOptions::Check() const {
   for (const std::string& j : jobs)
     if (j != "train" && j != "flow") throw Error("bench --contention: unknown job '" + j + "' (train, flow)");
   for (const std::string& p : policies)
-    if (p != "PASSIVE" && p != "ACTIVE") throw Error("bench --contention: unknown wait policy '" + p + "' (PASSIVE, ACTIVE)");
+    if (p != "default" && p != "fixed" && p != "PASSIVE" && p != "ACTIVE" && SpinCountOf(p).empty())
+      throw Error("bench --contention: unknown wait policy '" + p + "' (default, fixed, PASSIVE, ACTIVE, SPIN=N)");
   if (threads < 1) throw Error("bench --contention: threads must be >= 1");
   if (jobs.empty() || policies.empty()) throw Error("bench --contention: nothing to run");
 }
@@ -130,7 +159,7 @@ int RunContentionBench(const ContentionBenchOptions& o) {
   Prepare(dir);
   std::printf("two copies of one job at once against one alone: %d LibTorch threads each, %u hardware threads\n",
               o.threads, std::thread::hardware_concurrency());
-  std::printf("%-6s %-15s %8s %15s %7s\n", "job", "OMP_WAIT_POLICY", "alone_s", "two_at_once_s", "ratio");
+  std::printf("%-6s %-15s %8s %15s %7s\n", "job", "wait", "alone_s", "two_at_once_s", "ratio");
   for (const std::string& job : o.jobs)
     for (const std::string& policy : o.policies) {
       const auto make = job == "train" ? TrainJob : FlowJob;
@@ -141,7 +170,8 @@ int RunContentionBench(const ContentionBenchOptions& o) {
       std::printf("%-6s %-15s %8.2f %15.2f %7.2f\n", job.c_str(), policy.c_str(), alone, two, two / alone);
       std::fflush(stdout);
     }
-  std::printf("(flowanything runs with OMP_WAIT_POLICY=%s unless OMP_WAIT_POLICY or GOMP_SPINCOUNT is set)\n",
+  std::printf("(default: train waits with OMP_WAIT_POLICY=%s; flow keeps libgomp's spin and takes the cores other "
+              "processes leave; fixed: libgomp's spin, threads as asked)\n",
               kOpenMpDefaultWait);
   return 0;
 }

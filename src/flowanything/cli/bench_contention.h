@@ -1,6 +1,6 @@
 #pragma once
 // `bench --contention`: how much two copies of the same job slow each other down on this machine,
-// under each OpenMP wait policy (util/openmp_wait.h). Each job runs alone, then two copies at once,
+// under each OpenMP wait policy (util/openmp_wait.h, nets/thread_share.h). Each job runs alone, then two copies at once,
 // as child processes of this executable; the figures are wall seconds.
 #include <string>
 #include <vector>
@@ -11,7 +11,9 @@ struct ContentionBenchOptions {
   std::vector<std::string> jobs = {"train", "flow"};  // train: RAFT-small, batch 2, 128x160, 30 steps;
                                                       // flow: RAFT-small on 8 pairs of the demo scene
   int threads = 2;                                    // LibTorch threads of each process
-  std::vector<std::string> policies = {"PASSIVE", "ACTIVE"};  // OMP_WAIT_POLICY of the children
+  // The children's waits (bench_contention.cc, SetWait): default (the executable's own), fixed,
+  // PASSIVE, ACTIVE, SPIN=N.
+  std::vector<std::string> policies = {"default", "fixed", "PASSIVE"};
   void Check() const;
 };
 

@@ -280,8 +280,9 @@ TEST(PlotCli, WritesTheCurvesAndBadRunsAreOneLineErrors) {
 namespace fa {
 namespace {
 
-// The executable chooses the passive OpenMP wait for itself (util/openmp_wait.h) unless the user
-// set one: bench --model reports the policy its process runs under.
+// Only train chooses the passive OpenMP wait for itself (util/openmp_wait.h); bench, like flow and
+// eval, keeps libgomp's spin and shares the cores (nets/thread_share.h): bench --model reports the
+// wait and the thread rule its process runs under.
 std::string BenchHeader(const std::string& env) {
   const std::string out = MakeTempDir("wait-policy") + "/out.txt";
   const std::string cmd = env + " " + FA_CLI_PATH +
@@ -290,16 +291,22 @@ std::string BenchHeader(const std::string& env) {
   return ReadText(out);
 }
 
-TEST(WaitPolicy, PassiveUnlessTheUserChose) {
-  EXPECT_NE(BenchHeader("env -u OMP_WAIT_POLICY -u GOMP_SPINCOUNT").find("OMP_WAIT_POLICY=PASSIVE"), std::string::npos);
+TEST(WaitPolicy, InferenceSpinsAndSharesTheCoresUnlessTheUserChose) {
+  const std::string plain = BenchHeader("env -u OMP_WAIT_POLICY -u GOMP_SPINCOUNT -u FLOWANYTHING_FIXED_THREADS");
+  EXPECT_NE(plain.find("OMP_WAIT_POLICY=unset; threads at most as asked, the cores other processes leave"),
+            std::string::npos) << plain;
   EXPECT_NE(BenchHeader("env OMP_WAIT_POLICY=ACTIVE").find("OMP_WAIT_POLICY=ACTIVE"), std::string::npos);
-  EXPECT_NE(BenchHeader("env -u OMP_WAIT_POLICY GOMP_SPINCOUNT=1000").find("OMP_WAIT_POLICY=unset"), std::string::npos);
+  EXPECT_NE(BenchHeader("env -u OMP_WAIT_POLICY FLOWANYTHING_FIXED_THREADS=1").find("threads as asked"), std::string::npos);
 }
 
 TEST(WaitPolicy, ContentionBenchRejectsUnknownJobs) {
   std::string err;
   EXPECT_EQ(RunCliBinary("bench --contention render", &err), 1);
   EXPECT_NE(err.find("unknown job 'render'"), std::string::npos) << err;
+  for (const char* bad : {"SPIN=", "SPIN=12x", "LAZY"}) {
+    EXPECT_EQ(RunCliBinary(std::string("bench --contention flow --wait-policies ") + bad, &err), 1) << bad;
+    EXPECT_NE(err.find("unknown wait policy"), std::string::npos) << err;
+  }
 }
 
 }  // namespace

@@ -4,6 +4,7 @@
 #include <stdexcept>
 
 #include "flowanything/nets/flow_net.h"
+#include "flowanything/nets/thread_share.h"
 #include "flowanything/nets/tiling.h"
 
 namespace fa::nets {
@@ -12,6 +13,7 @@ struct FlowEstimator::Impl {
   std::shared_ptr<FlowNet> net;
   EstimateOptions options;
   std::optional<TileOptions> tiles;  // tiled inference when set
+  std::unique_ptr<ThreadShare> share;  // options.threads > 0: the threads the other processes leave
 };
 
 FlowEstimator::FlowEstimator(const EstimatorOptions& o) : impl_(std::make_unique<Impl>()) {
@@ -22,6 +24,7 @@ FlowEstimator::FlowEstimator(const EstimatorOptions& o) : impl_(std::make_unique
   impl_->net->eval();
   impl_->options.iters = o.iters;
   impl_->options.threads = o.threads;
+  if (o.threads > 0) impl_->share = std::make_unique<ThreadShare>(o.threads);
   impl_->options.scale = o.scale;
   impl_->options.corr = o.on_demand_corr ? CorrImpl::kOnDemand : CorrImpl::kAllPairs;
   impl_->options.pad_mode = o.kitti_padding ? PadMode::kKitti : PadMode::kSintel;
@@ -69,8 +72,10 @@ FlowField FlowEstimator::Estimate(const RgbImage& image1, const RgbImage& image2
     throw std::invalid_argument("FlowEstimator: the two images differ in size");
   }
   const torch::Tensor a = ToTensor(image1, "image1"), b = ToTensor(image2, "image2");
-  const FlowOutput out = impl_->tiles ? EstimateTiled(*impl_->net, a, b, *impl_->tiles, impl_->options)
-                                      : fa::nets::Estimate(*impl_->net, a, b, impl_->options);
+  EstimateOptions eo = impl_->options;
+  if (impl_->share) eo.threads = impl_->share->Update();  // re-read before each pair (thread_share.h)
+  const FlowOutput out = impl_->tiles ? EstimateTiled(*impl_->net, a, b, *impl_->tiles, eo)
+                                      : fa::nets::Estimate(*impl_->net, a, b, eo);
   FlowField f;
   f.width = image1.width;
   f.height = image1.height;

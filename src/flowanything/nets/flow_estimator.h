@@ -35,7 +35,9 @@ struct EstimatorOptions {
   std::string model = "raft";  // raft, raft-small, sea-raft-s|m|l, flowformer++, or a SEA-RAFT config .json
   std::string weights;         // .pth or .safetensors; empty = random weights (testing only)
   int iters = 0;               // <= 0: the model's default
-  int threads = 1;             // torch intra-op threads (process-wide); <= 0 leaves it unchanged
+  // torch intra-op threads (process-wide), at most: before each pair, fewer where other processes
+  // keep cores busy (ThreadShare, thread_share.h); <= 0 leaves the count unchanged
+  int threads = 1;
   std::optional<int> scale;    // SEA-RAFT evaluation scale (default: the config's, -1 for spring)
   bool on_demand_corr = false; // memory-lean correlation for large images
   bool kitti_padding = false;  // RAFT, FlowFormer++: pad at the bottom (evaluate.py kitti mode)

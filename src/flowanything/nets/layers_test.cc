@@ -250,7 +250,9 @@ TEST(ConvPair, OneStackedConvolutionUnderFastNumericsElseEachItsOwn) {
     for (int round = 0; round < 2; ++round) {
       const int64_t before = WinogradForwardCount();
       const auto [ya, yb] = pair(*a, *b, x);
-      if (WinogradAvailable()) EXPECT_EQ(WinogradForwardCount(), before + 1) << "one convolution for both";
+      if (WinogradAvailable()) {
+        EXPECT_EQ(WinogradForwardCount(), before + 1) << "one convolution for both";
+      }
       const torch::Tensor ea = Exact(a, x), eb = Exact(b, x);
       ASSERT_EQ(ya.sizes(), ea.sizes());
       ASSERT_EQ(yb.sizes(), eb.sizes());

@@ -120,6 +120,27 @@ TEST(Train, OverfitsAFewGeneratedSamples) {
   EXPECT_TRUE(fs::exists(flow));
 }
 
+// train waits passively (util/openmp_wait.h: its thread count stays as asked, for bit-exact runs)
+// unless the user chose a wait; the run's description says which wait it runs under.
+TEST(Train, WaitsPassivelyUnlessTheUserChose) {
+  FA_REQUIRE_PLUGIN();
+  const std::string data = DemoData(2);
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"env -u OMP_WAIT_POLICY -u GOMP_SPINCOUNT", "1 threads (OMP_WAIT_POLICY=PASSIVE)"},
+      {"env -u GOMP_SPINCOUNT OMP_WAIT_POLICY=ACTIVE", "1 threads (OMP_WAIT_POLICY=ACTIVE)"},
+      {"env -u OMP_WAIT_POLICY GOMP_SPINCOUNT=1000", "1 threads (OMP_WAIT_POLICY=unset)"}};
+  for (const auto& [env, expected] : cases) {
+    const std::string dir = MakeTempDir("wait");
+    const std::string cmd = env + " " + FA_CLI_PATH + " train --model raft-small --data " + data + " --out " + dir +
+                            "/run --steps 1 --batch 1 --crop 128,128 --iters 1 --threads 1 --workers 1 2> " + dir +
+                            "/err.txt > /dev/null";
+    ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+    std::ifstream in(dir + "/err.txt");
+    const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    EXPECT_NE(text.find(expected), std::string::npos) << env << ":\n" << text;
+  }
+}
+
 TEST(Train, KillAndResumeGiveTheLossesOfAnUninterruptedRun) {
   FA_REQUIRE_PLUGIN();
   const std::string data = DemoData(3), dir = MakeTempDir("resume");

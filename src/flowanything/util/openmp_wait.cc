@@ -13,11 +13,11 @@ bool OpenMpWaitChosenByUser() {
   return std::getenv(kOpenMpWaitVariable) != nullptr || std::getenv("GOMP_SPINCOUNT") != nullptr;
 }
 
-bool SubcommandUsesOpenMp(int argc, char** argv) {
+bool SubcommandWaitsPassively(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) {
     const std::string_view a = argv[i];
     if (a.empty() || a[0] == '-') continue;  // --version, --help before the subcommand
-    return a == "train" || a == "flow" || a == "eval" || a == "bench";
+    return a == "train";
   }
   return false;
 }
@@ -37,7 +37,7 @@ bool SelfIsTheProgram() {
 }  // namespace
 
 void ExecWithPassiveOpenMpWait(int argc, char** argv) {
-  if (OpenMpWaitChosenByUser() || !SubcommandUsesOpenMp(argc, argv)) return;
+  if (OpenMpWaitChosenByUser() || !SubcommandWaitsPassively(argc, argv)) return;
   if (std::getenv("FLOWANYTHING_NO_REEXEC") != nullptr || !SelfIsTheProgram()) return;
   if (::setenv(kOpenMpWaitVariable, kOpenMpDefaultWait, 1) != 0) return;
   ::execv("/proc/self/exe", argv);
