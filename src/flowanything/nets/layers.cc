@@ -400,33 +400,38 @@ struct ConvPair::State {
   std::shared_ptr<FastConvCache> cache;
 };
 
-ConvPair::ConvPair() : state_(std::make_shared<State>()) {}
+ConvPair::ConvPair() : state_(std::make_shared<State>()) { state_->cache = std::make_shared<FastConvCache>(); }
 
 std::pair<torch::Tensor, torch::Tensor> ConvPair::operator()(Conv2dImpl& a, Conv2dImpl& b, const torch::Tensor& x) {
   const bool stackable = FastPathFor(x) && FastPathFor(a.weight) && FastPathFor(b.weight) &&
                          a.bias.defined() == b.bias.defined() && SameGeometry(a.options, b.options);
   if (stackable) {
-    torch::Tensor out;
+    torch::Tensor weight, bias;
+    std::shared_ptr<FastConvCache> cache;
     {
       std::lock_guard<std::mutex> lock(state_->mutex);
       State& st = *state_;
-      const bool bias = a.bias.defined();
+      const bool has_bias = a.bias.defined();
       const bool current = st.weight.defined() && SameTensor(st.sources[0], st.versions[0], a.weight) &&
                            SameTensor(st.sources[1], st.versions[1], b.weight) &&
-                           (!bias || (SameTensor(st.sources[2], st.versions[2], a.bias) &&
+                           (!has_bias || (SameTensor(st.sources[2], st.versions[2], a.bias) &&
                                       SameTensor(st.sources[3], st.versions[3], b.bias)));
       if (!current) {
         st.weight = torch::cat({a.weight, b.weight}, 0);
-        st.bias = bias ? torch::cat({a.bias, b.bias}, 0) : torch::Tensor();
+        st.bias = has_bias ? torch::cat({a.bias, b.bias}, 0) : torch::Tensor();
         const std::array<const torch::Tensor*, 4> from{&a.weight, &b.weight, &a.bias, &b.bias};
         for (size_t i = 0; i < from.size(); ++i) {
           st.sources[i] = from[i]->defined() ? from[i]->storage() : c10::Storage();
           st.versions[i] = from[i]->defined() ? static_cast<int64_t>(from[i]->_version()) : -1;
         }
       }
-      // The geometry is a's; FastConvolution's own cache sees the stacked weight's new storage.
-      out = FastConvolution(a.options, st.weight, st.bias, st.cache, x);
+      weight = st.weight;
+      bias = st.bias;
+      cache = st.cache;
     }
+    // The geometry is a's; the cache sees a new stacked weight by its storage. Outside the lock:
+    // concurrent forwards run at once, as Conv2d's do.
+    const torch::Tensor out = FastConvolution(a.options, weight, bias, cache, x);
     if (out.defined()) {
       const int64_t ka = a.weight.size(0);
       return {out.narrow(1, 0, ka), out.narrow(1, ka, out.size(1) - ka)};
