@@ -9,6 +9,7 @@
 
 #include <array>
 #include <atomic>
+#include <initializer_list>
 #include <map>
 #include <mutex>
 #include <optional>
@@ -386,17 +387,42 @@ bool SameGeometry(const torch::nn::detail::ConvNdOptions<2>& a, const torch::nn:
          **c10::get_if<torch::ExpandingArray<2>>(&a.padding()) == **c10::get_if<torch::ExpandingArray<2>>(&b.padding());
 }
 
-bool SameTensor(const c10::Storage& storage, int64_t version, const torch::Tensor& t) {
-  return storage.is_alias_of(t.storage()) && version == static_cast<int64_t>(t._version());
-}
+// The tensors a derived weight was made from (stacked, folded): their storages (held, as
+// FastConvCache holds its weights' storage, so that a new tensor cannot take an old one's address)
+// and version counters. Undefined tensors count as themselves.
+class Sources {
+ public:
+  bool Match(std::initializer_list<const torch::Tensor*> ts) const {
+    if (ts.size() != storages_.size()) return false;
+    size_t i = 0;
+    for (const torch::Tensor* t : ts) {
+      const bool same = t->defined() ? storages_[i].is_alias_of(t->storage()) && versions_[i] == Version(*t)
+                                     : versions_[i] == -1;
+      if (!same) return false;
+      ++i;
+    }
+    return true;
+  }
+  void Record(std::initializer_list<const torch::Tensor*> ts) {
+    storages_.clear();
+    versions_.clear();
+    for (const torch::Tensor* t : ts) {
+      storages_.push_back(t->defined() ? t->storage() : c10::Storage());
+      versions_.push_back(t->defined() ? Version(*t) : -1);
+    }
+  }
+
+ private:
+  static int64_t Version(const torch::Tensor& t) { return static_cast<int64_t>(t._version()); }
+  std::vector<c10::Storage> storages_;
+  std::vector<int64_t> versions_;
+};
 }  // namespace
 
 struct ConvPair::State {
   std::mutex mutex;
   torch::Tensor weight, bias;  // stacked: a's output channels, then b's
-  // What they were stacked from (held, as FastConvCache holds its weights' storage).
-  std::array<c10::Storage, 4> sources;
-  std::array<int64_t, 4> versions{-1, -1, -1, -1};
+  Sources sources;             // a's and b's weights and biases
   std::shared_ptr<FastConvCache> cache;
 };
 
@@ -411,19 +437,10 @@ std::pair<torch::Tensor, torch::Tensor> ConvPair::operator()(Conv2dImpl& a, Conv
     {
       std::lock_guard<std::mutex> lock(state_->mutex);
       State& st = *state_;
-      const bool has_bias = a.bias.defined();
-      const bool current = st.weight.defined() && SameTensor(st.sources[0], st.versions[0], a.weight) &&
-                           SameTensor(st.sources[1], st.versions[1], b.weight) &&
-                           (!has_bias || (SameTensor(st.sources[2], st.versions[2], a.bias) &&
-                                      SameTensor(st.sources[3], st.versions[3], b.bias)));
-      if (!current) {
+      if (!st.weight.defined() || !st.sources.Match({&a.weight, &b.weight, &a.bias, &b.bias})) {
         st.weight = torch::cat({a.weight, b.weight}, 0);
-        st.bias = has_bias ? torch::cat({a.bias, b.bias}, 0) : torch::Tensor();
-        const std::array<const torch::Tensor*, 4> from{&a.weight, &b.weight, &a.bias, &b.bias};
-        for (size_t i = 0; i < from.size(); ++i) {
-          st.sources[i] = from[i]->defined() ? from[i]->storage() : c10::Storage();
-          st.versions[i] = from[i]->defined() ? static_cast<int64_t>(from[i]->_version()) : -1;
-        }
+        st.bias = a.bias.defined() ? torch::cat({a.bias, b.bias}, 0) : torch::Tensor();
+        st.sources.Record({&a.weight, &b.weight, &a.bias, &b.bias});
       }
       weight = st.weight;
       bias = st.bias;
@@ -438,6 +455,50 @@ std::pair<torch::Tensor, torch::Tensor> ConvPair::operator()(Conv2dImpl& a, Conv
     }
   }
   return {a.forward(x), b.forward(x)};
+}
+
+struct ConvBatchNorm::State {
+  std::mutex mutex;
+  torch::Tensor weight, bias;  // folded
+  Sources sources;             // the convolution's weight and bias, the norm's four tensors
+  std::shared_ptr<FastConvCache> cache;
+};
+
+ConvBatchNorm::ConvBatchNorm() : state_(std::make_shared<State>()) { state_->cache = std::make_shared<FastConvCache>(); }
+
+torch::Tensor ConvBatchNorm::operator()(Conv2dImpl& conv, torch::nn::BatchNorm2dImpl& bn, const torch::Tensor& x) {
+  const auto& bo = bn.options;
+  const bool foldable = FastPathFor(x) && FastPathFor(conv.weight) && !bn.is_training() && bo.affine() &&
+                        bo.track_running_stats() && !conv.options.transposed() &&
+                        c10::get_if<torch::ExpandingArray<2>>(&conv.options.padding()) != nullptr &&
+                        c10::holds_alternative<torch::enumtype::kZeros>(conv.options.padding_mode()) &&
+                        FastPathFor(bn.weight) && FastPathFor(bn.running_var);
+  if (!foldable) return bn.forward(conv.forward(x));
+  torch::Tensor weight, bias;
+  std::shared_ptr<FastConvCache> cache;
+  {
+    std::lock_guard<std::mutex> lock(state_->mutex);
+    State& st = *state_;
+    const std::initializer_list<const torch::Tensor*> from{&conv.weight, &conv.bias, &bn.weight,
+                                                          &bn.bias, &bn.running_mean, &bn.running_var};
+    if (!st.weight.defined() || !st.sources.Match(from)) {
+      // In double, then rounded once: w * g / sqrt(var + eps), (b - mean) * g / sqrt(var + eps) + beta.
+      const torch::Tensor scale = bn.weight.to(torch::kFloat64) / (bn.running_var.to(torch::kFloat64) + bo.eps()).sqrt();
+      const torch::Tensor b0 = conv.bias.defined() ? conv.bias.to(torch::kFloat64) : torch::zeros_like(scale);
+      st.weight = (conv.weight.to(torch::kFloat64) * scale.view({-1, 1, 1, 1})).to(torch::kFloat32).contiguous();
+      st.bias = ((b0 - bn.running_mean.to(torch::kFloat64)) * scale + bn.bias.to(torch::kFloat64)).to(torch::kFloat32);
+      st.sources.Record(from);
+    }
+    weight = st.weight;
+    bias = st.bias;
+    cache = st.cache;
+  }
+  const torch::Tensor out = FastConvolution(conv.options, weight, bias, cache, x);
+  if (out.defined()) return out;
+  // No oneDNN kernel for this geometry (a strided or 7x7 convolution): LibTorch's, of the folded weights.
+  const auto& o = conv.options;
+  return torch::conv2d(x, weight, bias, *o.stride(), **c10::get_if<torch::ExpandingArray<2>>(&o.padding()), *o.dilation(),
+                       o.groups());
 }
 
 }  // namespace fa::nets

@@ -15,11 +15,13 @@
 //   weights are cached (per input shape for oneDNN's) and remade when the weight tensor changes
 //   (its storage or version counter), so training between two inference calls is seen. 1x1,
 //   stride 1, one group, no padding -> Matmul below.
-// ConvPair: two such convolutions of one input as one of their stacked weights.
+// ConvPair: two such convolutions of one input as one of their stacked weights. ConvBatchNorm: a
+// convolution with the eval-mode BatchNorm after it folded into its weights.
 // Linear, Matmul: oneDNN's matrix product (about 200 GFLOP/s on one core here, against 50-100 for
 //   LibTorch's OpenBLAS on these shapes).
 #pragma once
 
+#include <torch/nn/modules/batchnorm.h>
 #include <torch/nn/modules/conv.h>
 #include <torch/nn/modules/linear.h>
 #include <torch/nn/pimpl.h>
@@ -51,6 +53,21 @@ class ConvPair {
  public:
   ConvPair();
   std::pair<torch::Tensor, torch::Tensor> operator()(Conv2dImpl& a, Conv2dImpl& b, const torch::Tensor& x);
+
+ private:
+  struct State;
+  std::shared_ptr<State> state_;
+};
+
+// A convolution and the BatchNorm after it (eval mode, affine, running statistics): under the
+// fast path's conditions, one convolution of the folded weights w * g / sqrt(var + eps) and bias
+// (b - mean) * g / sqrt(var + eps) + beta (remade when any of the six tensors changes), through the
+// fast kernels where they apply and LibTorch's convolution elsewhere; otherwise bn(conv(x)), bit
+// for bit. Not a module. Thread-safe.
+class ConvBatchNorm {
+ public:
+  ConvBatchNorm();
+  torch::Tensor operator()(Conv2dImpl& conv, torch::nn::BatchNorm2dImpl& bn, const torch::Tensor& x);
 
  private:
   struct State;

@@ -283,5 +283,59 @@ TEST(ConvPair, OneStackedConvolutionUnderFastNumericsElseEachItsOwn) {
   }
 }
 
+// A convolution and its eval-mode BatchNorm: under fast numerics one convolution of the folded
+// weights, within float rounding of bn(conv(x)), for a Winograd geometry and a strided one
+// (LibTorch's kernel, folded weights), following the statistics changed in place; with the norm
+// in training mode or without fast numerics, bn(conv(x)) bit for bit.
+TEST(ConvBatchNorm, FoldedUnderFastNumericsElseConvThenNorm) {
+  torch::manual_seed(9);
+  Conv2d plain(torch::nn::Conv2dOptions(32, 48, 3).padding(1));
+  Conv2d strided(torch::nn::Conv2dOptions(32, 48, 3).padding(1).stride(2).bias(false));
+  torch::nn::BatchNorm2d bn(48);
+  {
+    torch::NoGradGuard no_grad;
+    bn->weight.uniform_(0.5, 2.0);
+    bn->bias.uniform_(-1.0, 1.0);
+    bn->running_mean.uniform_(-0.5, 0.5);
+    bn->running_var.uniform_(0.2, 3.0);
+  }
+  bn->eval();
+  const torch::Tensor x = torch::randn({2, 32, 20, 26});
+  const auto reference = [&](Conv2d& c) {
+    torch::NoGradGuard no_grad;
+    return bn->forward(torch::conv2d(x, c->weight, c->bias, *c->options.stride(),
+                                     c10::get<torch::ExpandingArray<2>>(c->options.padding())));
+  };
+  ConvBatchNorm fold_plain, fold_strided;
+  {
+    torch::NoGradGuard no_grad;
+    const FastNumericsScope fast(true);
+    for (int round = 0; round < 2; ++round) {
+      for (auto [conv, fold] : {std::make_pair(&plain, &fold_plain), std::make_pair(&strided, &fold_strided)}) {
+        const torch::Tensor want = reference(*conv), got = (*fold)(**conv, *bn, x);
+        ASSERT_EQ(got.sizes(), want.sizes());
+        EXPECT_LE(MaxAbsDiff(got, want), 1e-5 * want.abs().max().item<double>()) << "round " << round;
+        EXPECT_GT(MaxAbsDiff(got, want), 0.0) << "the folded weights round differently";
+      }
+      bn->running_var.mul_(1.5);  // in place: the next round must see it
+      bn->running_mean.add_(0.25);
+    }
+    const FastNumericsScope exact(false);
+    EXPECT_TRUE(torch::equal(fold_plain(*plain, *bn, x), bn->forward(plain->forward(x))));
+  }
+  bn->train();  // batch statistics, and the running ones updated: never folded
+  torch::NoGradGuard no_grad;
+  const FastNumericsScope fast(true);
+  const torch::Tensor mean_before = bn->running_mean.clone();
+  torch::nn::BatchNorm2d twin(48);
+  twin->weight.copy_(bn->weight);
+  twin->bias.copy_(bn->bias);
+  twin->running_mean.copy_(bn->running_mean);
+  twin->running_var.copy_(bn->running_var);
+  const torch::Tensor got = fold_strided(*strided, *bn, x);
+  EXPECT_TRUE(torch::equal(got, twin->forward(strided->forward(x))));
+  EXPECT_FALSE(torch::equal(bn->running_mean, mean_before)) << "training mode updates the running mean";
+}
+
 }  // namespace
 }  // namespace fa::nets

@@ -107,7 +107,7 @@ Conv2d Conv(int64_t in, int64_t out, int64_t k, int64_t stride = 1, int64_t pad 
 
 // ReLU(x' + ReLU(bn2(conv2(ReLU(bn1(conv1 x)))))), x' = bn3(conv1x1/stride x) when shapes change.
 struct BasicBlock : nn::Module {
-  Conv2d conv1{nullptr}, conv2{nullptr};
+  Conv2d conv1{nullptr}, conv2{nullptr}, down{nullptr};
   nn::BatchNorm2d bn1{nullptr}, bn2{nullptr}, bn3{nullptr};
   nn::Sequential downsample{nullptr};
 
@@ -118,16 +118,21 @@ struct BasicBlock : nn::Module {
     bn2 = register_module("bn2", nn::BatchNorm2d(planes));
     if (!(stride == 1 && in == planes)) {
       bn3 = register_module("bn3", nn::BatchNorm2d(planes));
+      down = Conv(in, planes, 1, stride, 0);  // registered as "downsample.0" only
       // The same BatchNorm under "bn3" and "downsample.1", as in the official state dict.
-      downsample = register_module("downsample", nn::Sequential(Conv(in, planes, 1, stride, 0), bn3));
+      downsample = register_module("downsample", nn::Sequential(down, bn3));
     }
   }
   Tensor forward(const Tensor& x) {
-    auto y = bn1->forward(conv1->forward(x)).relu_();
-    y = bn2->forward(conv2->forward(y)).relu_();
-    const Tensor s = downsample ? downsample->forward(x) : x;
+    // Each BatchNorm folded into its convolution under fast numerics (ConvBatchNorm, layers.h).
+    auto y = fold1_(*conv1, *bn1, x).relu_();
+    y = fold2_(*conv2, *bn2, y).relu_();
+    const Tensor s = downsample ? fold3_(*down, *bn3, x) : x;
     return (s + y).relu_();
   }
+
+ private:
+  ConvBatchNorm fold1_, fold2_, fold3_;
 };
 
 // The ResNet trunk ("ResNetFPN"): 7x7/2 stem, three stages (strides 1, 2, 2), 1x1 output conv.
@@ -166,10 +171,13 @@ struct ResNetFPN : nn::Module {
     }
   }
   Tensor forward(const Tensor& image) {
-    auto x = bn1->forward(conv1->forward(image)).relu_();
+    auto x = stem_(*conv1, *bn1, image).relu_();
     for (auto& b : blocks) x = b->forward(x);
     return final_conv->forward(x);
   }
+
+ private:
+  ConvBatchNorm stem_;
 };
 
 // proj1x1(x + gamma * MLP(LN(dwconv7x7 x))): the residual is added before the projection.
