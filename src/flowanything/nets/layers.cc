@@ -3,12 +3,14 @@
 #include "flowanything/nets/numerics.h"
 #include "flowanything/nets/winograd_1d.h"
 
+#include <ATen/Parallel.h>
 #include <ATen/autocast_mode.h>
 #include <ATen/record_function.h>
 #include <torch/torch.h>
 
 #include <array>
 #include <atomic>
+#include <cmath>
 #include <initializer_list>
 #include <map>
 #include <mutex>
@@ -499,6 +501,47 @@ torch::Tensor ConvBatchNorm::operator()(Conv2dImpl& conv, torch::nn::BatchNorm2d
   const auto& o = conv.options;
   return torch::conv2d(x, weight, bias, *o.stride(), **c10::get_if<torch::ExpandingArray<2>>(&o.padding()), *o.dilation(),
                        o.groups());
+}
+
+torch::Tensor InstanceNorm(torch::nn::InstanceNorm2dImpl& m, const torch::Tensor& input) {
+  const auto& options = m.options;
+  if (!FastPathFor(input) || input.dim() != 4 || options.affine() || options.track_running_stats() ||
+      input.size(2) * input.size(3) < 2) {
+    return m.forward(input);
+  }
+  RECORD_FUNCTION("fa::instance_norm", std::vector<c10::IValue>());
+  const torch::Tensor x = input.contiguous();
+  torch::Tensor out = torch::empty_like(x);
+  const int64_t planes = x.size(0) * x.size(1);
+  const double eps_all = options.eps();
+  at::parallel_for(0, planes, 1, [&](int64_t begin, int64_t end) {
+    const int64_t hw = x.size(2) * x.size(3);  // this thread's own copies (parallel.h)
+    const double eps = eps_all;
+    const float* xp = x.data_ptr<float>();
+    float* op = out.data_ptr<float>();
+    constexpr int kLanes = 16;  // independent sums: vectorised, and pairwise-like in their error
+    for (int64_t p = begin; p < end; ++p) {
+      const float* src = xp + p * hw;
+      float* dst = op + p * hw;
+      float acc[kLanes] = {};
+      int64_t i = 0;
+      for (; i + kLanes <= hw; i += kLanes)
+        for (int j = 0; j < kLanes; ++j) acc[j] += src[i + j];
+      double sum = 0;
+      for (int j = 0; j < kLanes; ++j) sum += acc[j];
+      for (; i < hw; ++i) sum += src[i];
+      const float mean = static_cast<float>(sum / static_cast<double>(hw));
+      float sq[kLanes] = {};
+      for (i = 0; i + kLanes <= hw; i += kLanes)
+        for (int j = 0; j < kLanes; ++j) sq[j] += (src[i + j] - mean) * (src[i + j] - mean);
+      double ss = 0;
+      for (int j = 0; j < kLanes; ++j) ss += sq[j];
+      for (; i < hw; ++i) ss += static_cast<double>(src[i] - mean) * (src[i] - mean);
+      const float rstd = static_cast<float>(1.0 / std::sqrt(ss / static_cast<double>(hw) + eps));  // biased, as PyTorch
+      for (i = 0; i < hw; ++i) dst[i] = (src[i] - mean) * rstd;
+    }
+  });
+  return out;
 }
 
 }  // namespace fa::nets

@@ -16,18 +16,22 @@
 //   (its storage or version counter), so training between two inference calls is seen. 1x1,
 //   stride 1, one group, no padding -> Matmul below.
 // ConvPair: two such convolutions of one input as one of their stacked weights. ConvBatchNorm: a
-// convolution with the eval-mode BatchNorm after it folded into its weights.
+// convolution with the eval-mode BatchNorm after it folded into its weights. InstanceNorm: our own
+// pass per plane.
 // Linear, Matmul: oneDNN's matrix product (about 200 GFLOP/s on one core here, against 50-100 for
 //   LibTorch's OpenBLAS on these shapes).
 #pragma once
 
 #include <torch/nn/modules/batchnorm.h>
 #include <torch/nn/modules/conv.h>
+#include <torch/nn/functional/instancenorm.h>
+#include <torch/nn/modules/instancenorm.h>
 #include <torch/nn/modules/linear.h>
 #include <torch/nn/pimpl.h>
 #include <torch/types.h>
 
 #include <memory>
+#include <ostream>
 #include <utility>
 
 namespace fa::nets {
@@ -73,6 +77,13 @@ class ConvBatchNorm {
   struct State;
   std::shared_ptr<State> state_;
 };
+
+// m(x) for an InstanceNorm2d without affine parameters or running statistics (RAFT's feature
+// encoder): under the fast path's conditions our own pass per plane (mean, then the variance about
+// it, then the normalised plane: the plane stays in cache after the first read; the planes in
+// parallel); otherwise LibTorch's, bit for bit. A function, not a subclass: LibTorch does not
+// export what a subclass of its InstanceNorm2dImpl needs.
+torch::Tensor InstanceNorm(torch::nn::InstanceNorm2dImpl& m, const torch::Tensor& x);
 
 class LinearImpl : public torch::nn::LinearImpl {
  public:

@@ -337,5 +337,29 @@ TEST(ConvBatchNorm, FoldedUnderFastNumericsElseConvThenNorm) {
   EXPECT_FALSE(torch::equal(bn->running_mean, mean_before)) << "training mode updates the running mean";
 }
 
+// RAFT's instance norm (no affine parameters, no running statistics): under fast numerics our own
+// pass, within float rounding of LibTorch's, on planes of a non-multiple of 16 values, one with a
+// large offset (the variance is taken about the mean) and a constant one; otherwise, with autograd
+// on or with affine parameters, LibTorch's, bit for bit.
+TEST(InstanceNorm, OwnPassUnderFastNumericsElseLibTorchs) {
+  torch::manual_seed(10);
+  torch::nn::InstanceNorm2d norm(24), affine(torch::nn::InstanceNorm2dOptions(24).affine(true));
+  torch::Tensor x = torch::randn({2, 24, 19, 23}) * 3;
+  x[0][1] += 1000.0f;
+  x[1][2].fill_(5.0f);
+  torch::NoGradGuard no_grad;
+  const torch::Tensor want = norm->forward(x);
+  {
+    const FastNumericsScope fast(true);
+    const torch::Tensor got = InstanceNorm(*norm, x);
+    ASSERT_EQ(got.sizes(), want.sizes());
+    EXPECT_LE(MaxAbsDiff(got, want), 1e-4) << "normalised values are O(1)";
+    EXPECT_GT(MaxAbsDiff(got, want), 0.0) << "our own pass rounds differently";
+    EXPECT_EQ(got[1][2].abs().max().item<float>(), 0.0f) << "a constant plane is 0 (LibTorch's: within 1e-4)";
+    EXPECT_TRUE(torch::equal(InstanceNorm(*affine, x), affine->forward(x)));
+  }
+  EXPECT_TRUE(torch::equal(InstanceNorm(*norm, x), want)) << "no fast numerics";
+}
+
 }  // namespace
 }  // namespace fa::nets

@@ -35,6 +35,12 @@ nn::AnyModule MakeNorm(NormKind kind, int64_t channels) {
   return nn::AnyModule(nn::Identity());  // 'none': an empty nn.Sequential, no state
 }
 
+// norm(x); an instance norm through InstanceNorm (layers.h: our own pass under fast numerics).
+Tensor Norm(nn::AnyModule& norm, const Tensor& x) {
+  if (auto* in = norm.ptr()->as<nn::InstanceNorm2dImpl>()) return InstanceNorm(*in, x);
+  return norm.forward(x);
+}
+
 Conv2d Conv(int64_t in, int64_t out, int64_t k, int64_t stride = 1, int64_t pad = 0) {
   return Conv2d(nn::Conv2dOptions(in, out, k).stride(stride).padding(pad));
 }
@@ -66,8 +72,8 @@ struct ResidualBlock : Block {
     }
   }
   Tensor forward(const Tensor& x) override {
-    auto y = norm1.forward(conv1->forward(x)).relu_();
-    y = norm2.forward(conv2->forward(y)).relu_();
+    auto y = Norm(norm1, conv1->forward(x)).relu_();
+    y = Norm(norm2, conv2->forward(y)).relu_();
     const Tensor s = downsample ? downsample->forward(x) : x;
     return (s + y).relu_();
   }
@@ -99,9 +105,9 @@ struct BottleneckBlock : Block {
     }
   }
   Tensor forward(const Tensor& x) override {
-    auto y = norm1.forward(conv1->forward(x)).relu_();
-    y = norm2.forward(conv2->forward(y)).relu_();
-    y = norm3.forward(conv3->forward(y)).relu_();
+    auto y = Norm(norm1, conv1->forward(x)).relu_();
+    y = Norm(norm2, conv2->forward(y)).relu_();
+    y = Norm(norm3, conv3->forward(y)).relu_();
     const Tensor s = downsample ? downsample->forward(x) : x;
     return (s + y).relu_();
   }
@@ -151,7 +157,7 @@ struct Encoder : nn::Module {
     }
   }
   Tensor forward(const Tensor& image) {
-    auto x = norm1.forward(conv1->forward(image)).relu_();
+    auto x = Norm(norm1, conv1->forward(image)).relu_();
     for (auto& b : blocks) x = b->forward(x);
     return conv2->forward(x);
   }
