@@ -48,6 +48,37 @@ bool PointwiseShape(const torch::nn::detail::ConvNdOptions<2>& o) {
 // any strides oneDNN takes. Undefined when this build or oneDNN has no kernel for them.
 torch::Tensor OnednnProduct(const torch::Tensor& a, const torch::Tensor& b, const torch::Tensor& bias);
 
+// The tensors a derived weight (transformed, stacked, folded) was made from: their storages (held,
+// so that a new tensor cannot take an old one's address; set_data swaps it) and version counters
+// (in-place updates bump them). Undefined tensors count as themselves.
+class Sources {
+ public:
+  bool Match(std::initializer_list<const torch::Tensor*> ts) const {
+    if (ts.size() != storages_.size()) return false;
+    size_t i = 0;
+    for (const torch::Tensor* t : ts) {
+      const bool same = t->defined() ? storages_[i].is_alias_of(t->storage()) && versions_[i] == Version(*t)
+                                     : versions_[i] == -1;
+      if (!same) return false;
+      ++i;
+    }
+    return true;
+  }
+  void Record(std::initializer_list<const torch::Tensor*> ts) {
+    storages_.clear();
+    versions_.clear();
+    for (const torch::Tensor* t : ts) {
+      storages_.push_back(t->defined() ? t->storage() : c10::Storage());
+      versions_.push_back(t->defined() ? Version(*t) : -1);
+    }
+  }
+
+ private:
+  static int64_t Version(const torch::Tensor& t) { return static_cast<int64_t>(t._version()); }
+  std::vector<c10::Storage> storages_;
+  std::vector<int64_t> versions_;
+};
+
 // 3x3 with zero padding: what the Winograd primitive computes.
 bool WinogradShape(const torch::nn::detail::ConvNdOptions<2>& o) {
   return PlainConvPadding(o, 3, 3) != nullptr && c10::holds_alternative<torch::enumtype::kZeros>(o.padding_mode());
@@ -67,10 +98,9 @@ std::optional<Winograd1dAxis> Winograd1dShape(const torch::nn::detail::ConvNdOpt
 }  // namespace
 
 // The fast forward (oneDNN) of a convolution with these options, weight and bias, or undefined
-// where no fast path applies. `cache` keeps what it made for them (made on the first call).
+// where no fast path applies. `cache` keeps what it made for them.
 torch::Tensor FastConvolution(const torch::nn::detail::ConvNdOptions<2>& options, const torch::Tensor& weight,
-                              const torch::Tensor& bias, std::shared_ptr<FastConvCache>& cache,
-                              const torch::Tensor& input);
+                              const torch::Tensor& bias, FastConvCache& cache, const torch::Tensor& input);
 
 bool FastPathFor(const torch::Tensor& t) {
   return FastNumerics() && !torch::GradMode::is_enabled() && !at::autocast::is_cpu_enabled() && t.defined() &&
@@ -201,10 +231,7 @@ struct FastConvCache {
     dnnl::memory::desc user_src, user_dst;  // NCHW, as the torch tensors
     std::optional<dnnl::reorder> to_src, from_dst;  // unset when the primitive takes NCHW as it is
     torch::Tensor weights;                          // in the primitive's (transformed) layout
-    // What they were made from: the weight's storage (held, so that a new one cannot take its
-    // address; set_data swaps it) and version (in-place updates bump it).
-    c10::Storage weights_storage;
-    int64_t weights_version = -1;
+    Sources weights_from;                           // the module's weight they were made from
   };
   // At most this many input shapes per module (each holds its own transformed weights, about 4x the
   // weights): a new shape beyond it starts the cache afresh.
@@ -213,8 +240,7 @@ struct FastConvCache {
   std::map<std::array<int64_t, 6>, std::shared_ptr<Entry>> entries;  // (n, c, h, w, k, bias)
   // 1x5 and 5x1 kernels: the F(4, 5) weights (any input shape) and what they were made from.
   torch::Tensor weights_1d;
-  c10::Storage weights_1d_storage;
-  int64_t weights_1d_version = -1;
+  Sources weights_1d_from;
 };
 
 bool WinogradAvailable() {
@@ -230,8 +256,7 @@ bool WinogradAvailable() {
 }
 
 torch::Tensor FastConvolution(const torch::nn::detail::ConvNdOptions<2>& options, const torch::Tensor& weight,
-                              const torch::Tensor& bias, std::shared_ptr<FastConvCache>& winograd_,
-                              const torch::Tensor& input) {
+                              const torch::Tensor& bias, FastConvCache& cache, const torch::Tensor& input) {
   if (FastPathFor(input) && FastPathFor(weight) && input.dim() == 4 && input.size(1) == weight.size(1) &&
       PointwiseShape(options)) {  // a 1x1 convolution is W (K, C) x x (C, HW) per image
     const int64_t n = input.size(0), h = input.size(2), w = input.size(3), k = weight.size(0);
@@ -246,19 +271,12 @@ torch::Tensor FastConvolution(const torch::nn::detail::ConvNdOptions<2>& options
       (!bias.defined() || FastPathFor(bias))) {
     torch::Tensor weights;
     {
-      {
-        static std::mutex creation;
-        std::lock_guard<std::mutex> lock(creation);
-        if (!winograd_) winograd_ = std::make_shared<FastConvCache>();
+      std::lock_guard<std::mutex> lock(cache.mutex);
+      if (!cache.weights_1d.defined() || !cache.weights_1d_from.Match({&weight})) {
+        cache.weights_1d = Winograd1dWeights(weight);
+        cache.weights_1d_from.Record({&weight});
       }
-      std::lock_guard<std::mutex> lock(winograd_->mutex);
-      if (!winograd_->weights_1d.defined() || !winograd_->weights_1d_storage.is_alias_of(weight.storage()) ||
-          winograd_->weights_1d_version != static_cast<int64_t>(weight._version())) {
-        winograd_->weights_1d = Winograd1dWeights(weight);
-        winograd_->weights_1d_storage = weight.storage();
-        winograd_->weights_1d_version = static_cast<int64_t>(weight._version());
-      }
-      weights = winograd_->weights_1d;
+      weights = cache.weights_1d;
     }
     g_winograd_forwards.fetch_add(1);
     return Winograd1dConv(input, weights, bias, *axis);
@@ -277,17 +295,12 @@ torch::Tensor FastConvolution(const torch::nn::detail::ConvNdOptions<2>& options
   std::shared_ptr<FastConvCache::Entry> entry;
   torch::Tensor weights;
   {
-    {
-      static std::mutex creation;  // the first forwards of a module may come from several threads
-      std::lock_guard<std::mutex> lock(creation);
-      if (!winograd_) winograd_ = std::make_shared<FastConvCache>();
-    }
-    std::lock_guard<std::mutex> lock(winograd_->mutex);
+    std::lock_guard<std::mutex> lock(cache.mutex);
     const std::array<int64_t, 6> key{n, c, h, w, k, has_bias ? 1 : 0};
-    if (winograd_->entries.size() >= FastConvCache::kMaxShapes && !winograd_->entries.count(key)) {
-      winograd_->entries.clear();
+    if (cache.entries.size() >= FastConvCache::kMaxShapes && !cache.entries.count(key)) {
+      cache.entries.clear();
     }
-    auto& slot = winograd_->entries[key];
+    auto& slot = cache.entries[key];
     if (!slot) {
       slot = std::make_shared<FastConvCache::Entry>();
       try {
@@ -307,8 +320,7 @@ torch::Tensor FastConvolution(const torch::nn::detail::ConvNdOptions<2>& options
       }
     }
     entry = slot;
-    if (entry->supported && (!entry->weights_storage.is_alias_of(weight.storage()) ||
-                             entry->weights_version != static_cast<int64_t>(weight._version()))) {
+    if (entry->supported && !entry->weights_from.Match({&weight})) {
       const torch::Tensor plain = weight.contiguous();
       torch::Tensor transformed = Buffer(entry->pd.weights_desc().get_size());
       const dnnl::memory::desc user_weights({k, c, 3, 3}, Dt::f32, Tag::oihw);
@@ -317,8 +329,7 @@ torch::Tensor FastConvolution(const torch::nn::detail::ConvNdOptions<2>& options
       dnnl::reorder(from, to).execute(stream, from, to);
       stream.wait();
       entry->weights = transformed;
-      entry->weights_storage = weight.storage();
-      entry->weights_version = static_cast<int64_t>(weight._version());
+      entry->weights_from.Record({&weight});
     }
     weights = entry->weights;
   }
@@ -365,7 +376,7 @@ namespace {
 torch::Tensor OnednnProduct(const torch::Tensor&, const torch::Tensor&, const torch::Tensor&) { return torch::Tensor(); }
 }  // namespace
 torch::Tensor FastConvolution(const torch::nn::detail::ConvNdOptions<2>&, const torch::Tensor&, const torch::Tensor&,
-                              std::shared_ptr<FastConvCache>&, const torch::Tensor&) {
+                              FastConvCache&, const torch::Tensor&) {
   (void)WinogradShape;
   (void)PointwiseShape;
   (void)Winograd1dShape;
@@ -374,8 +385,10 @@ torch::Tensor FastConvolution(const torch::nn::detail::ConvNdOptions<2>&, const 
 
 #endif
 
+std::shared_ptr<FastConvCache> NewFastConvCache() { return std::make_shared<FastConvCache>(); }
+
 torch::Tensor Conv2dImpl::forward(const torch::Tensor& input) {
-  const torch::Tensor out = FastConvolution(options, weight, bias, cache_, input);
+  const torch::Tensor out = FastConvolution(options, weight, bias, *cache_, input);
   return out.defined() ? out : torch::nn::Conv2dImpl::forward(input);
 }
 
@@ -388,37 +401,6 @@ bool SameGeometry(const torch::nn::detail::ConvNdOptions<2>& a, const torch::nn:
          c10::get_if<torch::ExpandingArray<2>>(&a.padding()) != nullptr &&
          **c10::get_if<torch::ExpandingArray<2>>(&a.padding()) == **c10::get_if<torch::ExpandingArray<2>>(&b.padding());
 }
-
-// The tensors a derived weight was made from (stacked, folded): their storages (held, as
-// FastConvCache holds its weights' storage, so that a new tensor cannot take an old one's address)
-// and version counters. Undefined tensors count as themselves.
-class Sources {
- public:
-  bool Match(std::initializer_list<const torch::Tensor*> ts) const {
-    if (ts.size() != storages_.size()) return false;
-    size_t i = 0;
-    for (const torch::Tensor* t : ts) {
-      const bool same = t->defined() ? storages_[i].is_alias_of(t->storage()) && versions_[i] == Version(*t)
-                                     : versions_[i] == -1;
-      if (!same) return false;
-      ++i;
-    }
-    return true;
-  }
-  void Record(std::initializer_list<const torch::Tensor*> ts) {
-    storages_.clear();
-    versions_.clear();
-    for (const torch::Tensor* t : ts) {
-      storages_.push_back(t->defined() ? t->storage() : c10::Storage());
-      versions_.push_back(t->defined() ? Version(*t) : -1);
-    }
-  }
-
- private:
-  static int64_t Version(const torch::Tensor& t) { return static_cast<int64_t>(t._version()); }
-  std::vector<c10::Storage> storages_;
-  std::vector<int64_t> versions_;
-};
 }  // namespace
 
 struct ConvPair::State {
@@ -428,7 +410,7 @@ struct ConvPair::State {
   std::shared_ptr<FastConvCache> cache;
 };
 
-ConvPair::ConvPair() : state_(std::make_shared<State>()) { state_->cache = std::make_shared<FastConvCache>(); }
+ConvPair::ConvPair() : state_(std::make_shared<State>()) { state_->cache = NewFastConvCache(); }
 
 std::pair<torch::Tensor, torch::Tensor> ConvPair::operator()(Conv2dImpl& a, Conv2dImpl& b, const torch::Tensor& x) {
   const bool stackable = FastPathFor(x) && FastPathFor(a.weight) && FastPathFor(b.weight) &&
@@ -450,7 +432,7 @@ std::pair<torch::Tensor, torch::Tensor> ConvPair::operator()(Conv2dImpl& a, Conv
     }
     // The geometry is a's; the cache sees a new stacked weight by its storage. Outside the lock:
     // concurrent forwards run at once, as Conv2d's do.
-    const torch::Tensor out = FastConvolution(a.options, weight, bias, cache, x);
+    const torch::Tensor out = FastConvolution(a.options, weight, bias, *cache, x);
     if (out.defined()) {
       const int64_t ka = a.weight.size(0);
       return {out.narrow(1, 0, ka), out.narrow(1, ka, out.size(1) - ka)};
@@ -466,7 +448,7 @@ struct ConvBatchNorm::State {
   std::shared_ptr<FastConvCache> cache;
 };
 
-ConvBatchNorm::ConvBatchNorm() : state_(std::make_shared<State>()) { state_->cache = std::make_shared<FastConvCache>(); }
+ConvBatchNorm::ConvBatchNorm() : state_(std::make_shared<State>()) { state_->cache = NewFastConvCache(); }
 
 torch::Tensor ConvBatchNorm::operator()(Conv2dImpl& conv, torch::nn::BatchNorm2dImpl& bn, const torch::Tensor& x) {
   const auto& bo = bn.options;
@@ -495,7 +477,7 @@ torch::Tensor ConvBatchNorm::operator()(Conv2dImpl& conv, torch::nn::BatchNorm2d
     bias = st.bias;
     cache = st.cache;
   }
-  const torch::Tensor out = FastConvolution(conv.options, weight, bias, cache, x);
+  const torch::Tensor out = FastConvolution(conv.options, weight, bias, *cache, x);
   if (out.defined()) return out;
   // No oneDNN kernel for this geometry (a strided or 7x7 convolution): LibTorch's, of the folded weights.
   const auto& o = conv.options;

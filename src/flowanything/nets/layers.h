@@ -37,6 +37,7 @@
 namespace fa::nets {
 
 struct FastConvCache;  // a convolution's oneDNN primitives and transformed weights (layers.cc)
+std::shared_ptr<FastConvCache> NewFastConvCache();
 
 class Conv2dImpl : public torch::nn::Conv2dImpl {
  public:
@@ -44,7 +45,7 @@ class Conv2dImpl : public torch::nn::Conv2dImpl {
   torch::Tensor forward(const torch::Tensor& input);
 
  private:
-  std::shared_ptr<FastConvCache> cache_;
+  std::shared_ptr<FastConvCache> cache_ = NewFastConvCache();
 };
 TORCH_MODULE(Conv2d);
 

@@ -45,7 +45,6 @@ class ThreadShare {
   // (tests); without one and without /proc, the count stays.
   int Update(const std::optional<CpuReading>& reading = std::nullopt);
   int threads() const;
-  int asked() const { return asked_; }
 
  private:
   const int asked_;

@@ -201,6 +201,20 @@ void OutputTransform(const Layout& l, const Transforms& t, const float* mp, int6
   }
 }
 
+// fn(layout, transforms, scratch, i) for every i in [0, n), over all threads, each working from
+// its own copies of the layout and the transforms and its own `scratch` floats (parallel.h): read
+// through the caller's references, the input transform took 2.5x as long per channel on 2
+// threads as on 1 (RAFT at 368x496).
+template <typename Fn>
+void OnEveryThread(int64_t n, const Layout& l, const Transforms& t, int64_t scratch, const Fn& fn) {
+  at::parallel_for(0, n, 1, [&](int64_t begin, int64_t end) {
+    const Layout lo = l;
+    const Transforms tr = t;
+    LineScratch<float> buffer(static_cast<size_t>(scratch));
+    for (int64_t i = begin; i < end; ++i) fn(lo, tr, buffer.data(), i);
+  });
+}
+
 }  // namespace
 
 torch::Tensor Winograd1dConv(const torch::Tensor& input, const torch::Tensor& transformed_weights,
@@ -216,19 +230,13 @@ torch::Tensor Winograd1dConv(const torch::Tensor& input, const torch::Tensor& tr
 
   // The three stages, each over all threads: the input transform by channel, the 8 products over
   // the channels as one batched product, m[j] = U[j] (K x C) x V[j] (C x columns), and the output
-  // transform by output channel. All tensors come from the calling thread. Each thread works from
-  // its own copies of the layout and the transforms, and its own scratch (parallel.h): read
-  // through the caller's references, the input transform took 2.5x as long per channel on 2
-  // threads as on 1 (RAFT at 368x496).
+  // transform by output channel. All tensors come from the calling thread.
   torch::Tensor v = torch::empty({kIn * l.v_plane}, x.options()).as_strided({kIn, l.c, l.cols}, {l.v_plane, l.cols, 1});
   float* vp = v.data_ptr<float>();
   {
     RECORD_FUNCTION("fa::winograd_1d_input", std::vector<c10::IValue>());
-    at::parallel_for(0, l.c, 1, [&](int64_t begin, int64_t end) {
-      const Layout lo = l;
-      const Transforms tr = t;
-      LineScratch<float> buffer(static_cast<size_t>(buffer_size));
-      for (int64_t ch = begin; ch < end; ++ch) InputTransform(lo, tr, xp, ch, vp, buffer.data());
+    OnEveryThread(l.c, l, t, buffer_size, [xp, vp](const Layout& lo, const Transforms& tr, float* buffer, int64_t ch) {
+      InputTransform(lo, tr, xp, ch, vp, buffer);
     });
   }
   const torch::Tensor m = Matmul(transformed_weights, v).contiguous();
@@ -236,11 +244,8 @@ torch::Tensor Winograd1dConv(const torch::Tensor& input, const torch::Tensor& tr
   torch::Tensor out = torch::empty({l.n, l.k, l.h, l.w}, x.options());
   float* op = out.data_ptr<float>();
   RECORD_FUNCTION("fa::winograd_1d_output", std::vector<c10::IValue>());
-  at::parallel_for(0, l.k, 1, [&](int64_t begin, int64_t end) {
-    const Layout lo = l;
-    const Transforms tr = t;
-    LineScratch<float> buffer(static_cast<size_t>(buffer_size));
-    for (int64_t kk = begin; kk < end; ++kk) OutputTransform(lo, tr, mp, kk, bp ? bp[kk] : 0.f, op, buffer.data());
+  OnEveryThread(l.k, l, t, buffer_size, [mp, bp, op](const Layout& lo, const Transforms& tr, float* buffer, int64_t kk) {
+    OutputTransform(lo, tr, mp, kk, bp ? bp[kk] : 0.f, op, buffer);
   });
   return out;
 }

@@ -467,12 +467,13 @@ class Trainer {
   }
 
   void DescribeRun() const {
+    const char* wait_env = std::getenv("OMP_WAIT_POLICY");  // the wait this process runs under
+    const std::string wait = wait_env ? wait_env : "unset";
     Info("training " + net_->Name() + " (" + std::to_string(net_->ParameterCount()) + " parameters) on " +
          data_->Describe() + "; batch " + std::to_string(o_.batch) +
          (env_.world_size > 1 ? " over " + std::to_string(env_.world_size) + " processes" : "") + ", crop " +
          std::to_string(o_.crop_h) + "x" + std::to_string(o_.crop_w) + ", " + std::to_string(threads_) +
-         " threads (OMP_WAIT_POLICY=" + (std::getenv("OMP_WAIT_POLICY") ? std::getenv("OMP_WAIT_POLICY") : "unset") +
-         "), BatchNorm " + (freeze_ ? "frozen" : "training") +
+         " threads (OMP_WAIT_POLICY=" + wait + "), BatchNorm " + (freeze_ ? "frozen" : "training") +
          (device_.is_cpu() ? "" : ", on " + device_.str()) + (o_.precision == "fp32" ? "" : ", " + o_.precision));
     for (const std::string& note : data_->Notes()) Info("warning: " + note);
     for (size_t i = 0; i < o_.val.size(); ++i)
